@@ -1,0 +1,21 @@
+//! # exisph
+//!
+//! The fully-explicit incompressible SPH of Barcarolo, Le Touzé & de Vuyst
+//! (`shared/paper/explicit-isph.md`), with the reference schemes it is compared against.
+//! Equation numbers in the documentation refer to that paper.
+//!
+//! One code path serves 2D and 3D: every type is generic over the dimension `D`
+//! (a const generic, with positions as [`nalgebra::SVector<f64, D>`]).
+
+pub mod domain;
+pub mod kernel;
+pub mod lattice;
+pub mod neighbours;
+pub mod operators;
+pub mod particles;
+pub mod scene;
+
+pub use domain::{Domain, Vector};
+pub use kernel::{Kernel, KernelKind};
+pub use neighbours::NeighbourList;
+pub use particles::{Kind, Particles};
