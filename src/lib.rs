@@ -14,6 +14,7 @@ pub mod neighbours;
 pub mod operators;
 pub mod particles;
 pub mod scene;
+pub mod verification;
 
 pub use domain::{Domain, Vector};
 pub use kernel::{Kernel, KernelKind};
