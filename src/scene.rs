@@ -74,6 +74,21 @@ pub struct Scene {
     /// The effects the scene calls for; absent ones are not simulated.
     #[serde(default)]
     pub physics: Physics,
+    /// Walls on the faces of the domain; a face that is neither periodic nor a wall is open.
+    #[serde(default)]
+    pub walls: Walls,
+    /// Stabilisation terms (XSPH, background pressure); each absent unless declared.
+    #[serde(default)]
+    pub stabilisation: Stabilisation,
+    /// The time-stepping scheme and its parameters.
+    #[serde(default)]
+    pub scheme: Scheme,
+    /// Time-step control and end time.
+    #[serde(default)]
+    pub time: Time,
+    /// Snapshots and probes.
+    #[serde(default)]
+    pub output: Output,
 }
 
 fn default_kernel() -> KernelKind {
@@ -113,6 +128,223 @@ pub struct FluidSpec {
     /// Rest density ρ0 [kg/m³].
     pub density: f64,
     pub blocks: Vec<Block>,
+    /// The velocity at t = 0 (default: at rest).
+    #[serde(default)]
+    pub initial_velocity: InitialVelocity,
+    /// The pressure at t = 0 (default: zero).
+    #[serde(default)]
+    pub initial_pressure: InitialPressure,
+}
+
+/// The velocity field at t = 0.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
+pub enum InitialVelocity {
+    /// At rest.
+    #[default]
+    Rest,
+    /// A uniform velocity [m/s].
+    Uniform { velocity: Vec<f64> },
+    /// The 2D Taylor–Green vortex `u = −U cos(2πx/L) sin(2πy/L)`, `v = U sin(2πx/L) cos(2πy/L)`,
+    /// with `L` the domain's x length and `U` the amplitude [m/s].
+    TaylorGreen { amplitude: f64 },
+}
+
+/// The pressure field at t = 0.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
+pub enum InitialPressure {
+    /// p = 0.
+    #[default]
+    Zero,
+    /// `p = ρ0 F · (x − x_ref)` (the hydrostatic field of the body force), zero at `reference`.
+    Hydrostatic { reference: Vec<f64> },
+    /// The Taylor–Green pressure `p = −ρ0 U²/4 [cos(4πx/L) + cos(4πy/L)]`
+    /// (needs the Taylor–Green initial velocity).
+    TaylorGreen,
+}
+
+/// How a wall treats the velocity.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum WallCondition {
+    /// Ghost velocities mirrored symmetrically (tangential kept, normal reversed).
+    FreeSlip,
+    /// Ghost velocities antisymmetric about the wall velocity (`u_g = 2 u_w − u`).
+    NoSlip,
+}
+
+/// One wall on a face of the domain.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Wall {
+    pub condition: WallCondition,
+    /// Tangential velocity of a moving wall (the cavity lid) [m/s]; absent for a fixed wall.
+    #[serde(default)]
+    pub velocity: Option<Vec<f64>>,
+}
+
+/// Where no-slip is imposed.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum NoSlipTreatment {
+    /// De Leffe et al.: no-slip in the viscous term only, free-slip for the PPE and the
+    /// pressure gradient (the paper's choice, section 6.1).
+    #[default]
+    ViscousOnly,
+    /// No-slip ghost velocities everywhere.
+    Everywhere,
+}
+
+/// Walls on the faces of the domain box, by face.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Walls {
+    #[serde(default)]
+    pub x_min: Option<Wall>,
+    #[serde(default)]
+    pub x_max: Option<Wall>,
+    #[serde(default)]
+    pub y_min: Option<Wall>,
+    #[serde(default)]
+    pub y_max: Option<Wall>,
+    #[serde(default)]
+    pub z_min: Option<Wall>,
+    #[serde(default)]
+    pub z_max: Option<Wall>,
+    /// How no-slip walls enter the scheme (default: De Leffe's split).
+    #[serde(default)]
+    pub no_slip: NoSlipTreatment,
+}
+
+impl Walls {
+    /// The walls as `(axis, is_max_face, wall, key)`.
+    pub fn faces(&self) -> Vec<(usize, bool, &Wall, &'static str)> {
+        let all = [
+            (0, false, &self.x_min, "walls.x_min"),
+            (0, true, &self.x_max, "walls.x_max"),
+            (1, false, &self.y_min, "walls.y_min"),
+            (1, true, &self.y_max, "walls.y_max"),
+            (2, false, &self.z_min, "walls.z_min"),
+            (2, true, &self.z_max, "walls.z_max"),
+        ];
+        all.into_iter().filter_map(|(axis, max, wall, key)| wall.as_ref().map(|w| (axis, max, w, key))).collect()
+    }
+}
+
+/// Optional stabilisation terms.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Stabilisation {
+    /// XSPH ε (eq 23), applied to the advection velocity; absent for no XSPH.
+    #[serde(default)]
+    pub xsph_eps: Option<f64>,
+    /// Background pressure added in the pressure gradient (eq 12) [Pa]; absent for none.
+    #[serde(default)]
+    pub background_pressure: Option<f64>,
+}
+
+/// The time-stepping scheme.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
+pub enum Scheme {
+    /// The fully-explicit ISPH_DF of section 5: `jacobi_sweeps` Jacobi sweeps of the PPE per
+    /// step (1 is the paper's).
+    ExplicitIsph {
+        #[serde(default = "one")]
+        jacobi_sweeps: usize,
+    },
+}
+
+fn one() -> usize {
+    1
+}
+
+impl Default for Scheme {
+    fn default() -> Self {
+        Scheme::ExplicitIsph { jacobi_sweeps: 1 }
+    }
+}
+
+/// Time-step control (eq 24–25 and a body-force limit).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Time {
+    /// Simulated end time [s].
+    #[serde(default = "default_end")]
+    pub end: f64,
+    /// Convective CFL number of eq 24, `Δt ≤ CFL h / u_max`.
+    #[serde(default = "default_cfl")]
+    pub cfl: f64,
+    /// Viscous number of eq 25, `Δt ≤ CFL_ν h² / ν`.
+    #[serde(default = "default_cfl_viscous")]
+    pub cfl_viscous: f64,
+    /// Body-force number, `Δt ≤ CFL_F √(h / |F|)`.
+    #[serde(default = "default_cfl_force")]
+    pub cfl_force: f64,
+    /// A fixed time step [s], overriding the limits above (to compare schemes at equal Δt).
+    #[serde(default)]
+    pub dt: Option<f64>,
+    /// The smallest `u_max` used in eq 24 [m/s] (flows that start at rest); default: the
+    /// largest of the initial speed, the wall speeds and `√(|F| L)` with `L` the longest edge.
+    #[serde(default)]
+    pub velocity_floor: Option<f64>,
+}
+
+fn default_end() -> f64 {
+    1.0
+}
+fn default_cfl() -> f64 {
+    0.1
+}
+fn default_cfl_viscous() -> f64 {
+    0.125
+}
+fn default_cfl_force() -> f64 {
+    0.25
+}
+
+impl Default for Time {
+    fn default() -> Self {
+        Time {
+            end: default_end(),
+            cfl: default_cfl(),
+            cfl_viscous: default_cfl_viscous(),
+            cfl_force: default_cfl_force(),
+            dt: None,
+            velocity_floor: None,
+        }
+    }
+}
+
+/// Snapshots and probes.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Output {
+    /// Interval between VTK snapshots [s]; absent for none.
+    #[serde(default)]
+    pub snapshot_interval: Option<f64>,
+    /// Interval between probe samples [s] (default: every 1/100 of the run).
+    #[serde(default)]
+    pub probe_interval: Option<f64>,
+    #[serde(default)]
+    pub probes: Vec<Probe>,
+}
+
+/// A point probe or a line profile, sampled by SPH interpolation.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
+pub enum Probe {
+    Point { name: String, position: Vec<f64> },
+    Line { name: String, from: Vec<f64>, to: Vec<f64>, points: usize },
+}
+
+impl Probe {
+    pub fn name(&self) -> &str {
+        match self {
+            Probe::Point { name, .. } | Probe::Line { name, .. } => name,
+        }
+    }
 }
 
 /// A region filled with particles on a cell-centred lattice of spacing Δx.
@@ -258,6 +490,145 @@ impl Scene {
                 return Err(invalid("physics.body_force", "is zero; omit the key for no body force"));
             }
         }
+        self.validate_initial_state(&vector)?;
+        self.validate_walls(&vector)?;
+        self.validate_numerics()?;
+        self.validate_output(&vector)
+    }
+
+    fn validate_initial_state(&self, vector: &dyn Fn(&str, &[f64]) -> Result<(), SceneError>) -> Result<(), SceneError> {
+        match &self.fluid.initial_velocity {
+            InitialVelocity::Rest => {}
+            InitialVelocity::Uniform { velocity } => vector("fluid.initial_velocity.velocity", velocity)?,
+            InitialVelocity::TaylorGreen { amplitude } => {
+                if self.dimension != 2 {
+                    return Err(invalid("fluid.initial_velocity", "taylor_green is a 2D field"));
+                }
+                if !(amplitude.is_finite() && *amplitude > 0.0) {
+                    return Err(invalid("fluid.initial_velocity.amplitude", format!("must be positive, got {amplitude}")));
+                }
+            }
+        }
+        match &self.fluid.initial_pressure {
+            InitialPressure::Zero => {}
+            InitialPressure::Hydrostatic { reference } => {
+                vector("fluid.initial_pressure.reference", reference)?;
+                if self.physics.body_force.is_none() {
+                    return Err(invalid("fluid.initial_pressure", "hydrostatic needs physics.body_force"));
+                }
+            }
+            InitialPressure::TaylorGreen => {
+                if !matches!(self.fluid.initial_velocity, InitialVelocity::TaylorGreen { .. }) {
+                    return Err(invalid("fluid.initial_pressure", "taylor_green needs the taylor_green initial velocity"));
+                }
+            }
+        }
+        Ok(())
+    }
+
+    fn validate_walls(&self, vector: &dyn Fn(&str, &[f64]) -> Result<(), SceneError>) -> Result<(), SceneError> {
+        let periodic = self.periodic();
+        for (axis, _, wall, key) in self.walls.faces() {
+            if axis >= self.dimension {
+                return Err(invalid(key, format!("there is no axis {axis} in a {}D scene", self.dimension)));
+            }
+            if periodic[axis] {
+                return Err(invalid(key, format!("axis {axis} is periodic (domain.periodic[{axis}]): it cannot have a wall")));
+            }
+            if let Some(velocity) = &wall.velocity {
+                let vkey = format!("{key}.velocity");
+                vector(&vkey, velocity)?;
+                if velocity[axis] != 0.0 {
+                    return Err(invalid(
+                        format!("{vkey}[{axis}]"),
+                        format!("a moving wall slides along itself: the normal component must be 0, got {}", velocity[axis]),
+                    ));
+                }
+            }
+        }
+        Ok(())
+    }
+
+    fn validate_numerics(&self) -> Result<(), SceneError> {
+        let positive = |key: &str, value: f64| {
+            if value.is_finite() && value > 0.0 {
+                Ok(())
+            } else {
+                Err(invalid(key, format!("must be positive, got {value}")))
+            }
+        };
+        if let Some(eps) = self.stabilisation.xsph_eps {
+            if !(eps.is_finite() && eps > 0.0 && eps <= 1.0) {
+                return Err(invalid("stabilisation.xsph_eps", format!("must be in (0, 1], got {eps}; omit it for no XSPH")));
+            }
+        }
+        if let Some(p) = self.stabilisation.background_pressure {
+            positive("stabilisation.background_pressure", p)?;
+        }
+        match self.scheme {
+            Scheme::ExplicitIsph { jacobi_sweeps } => {
+                if jacobi_sweeps == 0 {
+                    return Err(invalid("scheme.jacobi_sweeps", "must be at least 1"));
+                }
+            }
+        }
+        let t = &self.time;
+        positive("time.end", t.end)?;
+        positive("time.cfl", t.cfl)?;
+        positive("time.cfl_viscous", t.cfl_viscous)?;
+        positive("time.cfl_force", t.cfl_force)?;
+        if let Some(dt) = t.dt {
+            positive("time.dt", dt)?;
+        }
+        if let Some(v) = t.velocity_floor {
+            positive("time.velocity_floor", v)?;
+        }
+        Ok(())
+    }
+
+    fn validate_output(&self, vector: &dyn Fn(&str, &[f64]) -> Result<(), SceneError>) -> Result<(), SceneError> {
+        for (key, value) in
+            [("output.snapshot_interval", self.output.snapshot_interval), ("output.probe_interval", self.output.probe_interval)]
+        {
+            if let Some(v) = value {
+                if !(v.is_finite() && v > 0.0) {
+                    return Err(invalid(key, format!("must be positive, got {v}")));
+                }
+            }
+        }
+        let inside = |key: String, x: &[f64]| -> Result<(), SceneError> {
+            vector(&key, x)?;
+            for a in 0..self.dimension {
+                if x[a] < self.domain.min[a] || x[a] > self.domain.max[a] {
+                    return Err(invalid(
+                        format!("{key}[{a}]"),
+                        format!("{} is outside the domain [{}, {}]", x[a], self.domain.min[a], self.domain.max[a]),
+                    ));
+                }
+            }
+            Ok(())
+        };
+        let mut names = std::collections::HashSet::new();
+        for (k, probe) in self.output.probes.iter().enumerate() {
+            let key = format!("output.probes[{k}]");
+            let name = probe.name();
+            if name.is_empty() || !name.chars().all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-') {
+                return Err(invalid(format!("{key}.name"), format!("must be a non-empty file-name-safe word, got {name:?}")));
+            }
+            if !names.insert(name.to_string()) {
+                return Err(invalid(format!("{key}.name"), format!("{name:?} is used by another probe")));
+            }
+            match probe {
+                Probe::Point { position, .. } => inside(format!("{key}.position"), position)?,
+                Probe::Line { from, to, points, .. } => {
+                    inside(format!("{key}.from"), from)?;
+                    inside(format!("{key}.to"), to)?;
+                    if *points < 2 {
+                        return Err(invalid(format!("{key}.points"), format!("needs at least 2, got {points}")));
+                    }
+                }
+            }
+        }
         Ok(())
     }
 
@@ -297,11 +668,45 @@ impl Scene {
                 return Err(invalid(format!("fluid.blocks[{b}]"), format!("holds no particle at dx = {dx}")));
             }
             for position in points {
-                let init = ParticleInit { position, velocity: Vector::<D>::zeros(), mass, density: rho0, pressure: 0.0 };
+                let (velocity, pressure) = self.initial_state(&position, &to_vector);
+                let init = ParticleInit { position, velocity, mass, density: rho0, pressure };
                 particles.push(Kind::Fluid, init).map_err(|e| invalid(format!("fluid.blocks[{b}]"), e.to_string()))?;
             }
         }
         Ok(Setup { domain, kernel, particles })
+    }
+
+    /// Velocity [m/s] and pressure [Pa] at `x` at t = 0.
+    fn initial_state<const D: usize>(&self, x: &Vector<D>, to_vector: &dyn Fn(&[f64]) -> Vector<D>) -> (Vector<D>, f64) {
+        let rho0 = self.fluid.density;
+        let length = self.domain.max[0] - self.domain.min[0];
+        let k = 2.0 * std::f64::consts::PI / length;
+        let (xs, ys) = (x[0] - self.domain.min[0], x[1] - self.domain.min[1]);
+        let velocity = match &self.fluid.initial_velocity {
+            InitialVelocity::Rest => Vector::<D>::zeros(),
+            InitialVelocity::Uniform { velocity } => to_vector(velocity),
+            InitialVelocity::TaylorGreen { amplitude } => {
+                let mut u = Vector::<D>::zeros();
+                u[0] = -amplitude * (k * xs).cos() * (k * ys).sin();
+                u[1] = amplitude * (k * xs).sin() * (k * ys).cos();
+                u
+            }
+        };
+        let pressure = match &self.fluid.initial_pressure {
+            InitialPressure::Zero => 0.0,
+            InitialPressure::Hydrostatic { reference } => {
+                let force = to_vector(self.physics.body_force.as_deref().unwrap_or(&[]));
+                rho0 * force.dot(&(x - to_vector(reference)))
+            }
+            InitialPressure::TaylorGreen => {
+                let amplitude = match self.fluid.initial_velocity {
+                    InitialVelocity::TaylorGreen { amplitude } => amplitude,
+                    _ => 0.0,
+                };
+                -rho0 * amplitude * amplitude / 4.0 * ((2.0 * k * xs).cos() + (2.0 * k * ys).cos())
+            }
+        };
+        (velocity, pressure)
     }
 }
 

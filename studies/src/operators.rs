@@ -11,6 +11,7 @@ use exisph::verification::{evaluate, FieldCase, LatticeCase, MmsCase, OperatorCa
 use exisph::KernelKind;
 use exisph_analysis::convergence::{fit_order, pairwise_orders, OrderFit};
 use exisph_analysis::norms::{vector_error_norms_flat, ErrorNorms};
+use exisph_analysis::plot::{loglog_convergence, ConvergencePlotOptions, ConvergenceSeries};
 use exisph_analysis::table::{Cell, Table};
 use std::path::Path;
 use std::time::Instant;
@@ -49,7 +50,6 @@ pub struct Point {
     pub norms: ErrorNorms,
     /// L2 error over the RMS of the exact values, where those are not zero.
     pub relative_l2: Option<f64>,
-    pub singular: usize,
     pub seconds: f64,
 }
 
@@ -152,7 +152,6 @@ pub fn sweep(quick: bool) -> Result<Vec<Series>> {
                                 judged: r.judged,
                                 norms,
                                 relative_l2: (exact_rms > 0.0).then(|| norms.l2 / exact_rms),
-                                singular: r.singular,
                                 seconds,
                             });
                         }
@@ -234,13 +233,59 @@ fn tables(series: &[Series], dir: &Path) -> Result<()> {
     Ok(())
 }
 
+/// One log–log plot per dimension, `h/Δx` scaling and operator, with a series per field and
+/// lattice (series exact to round-off have nothing to plot on a log axis and are left out;
+/// the tables list them as "exact").
+fn plots(series: &[Series], dir: &Path) -> Result<usize> {
+    let dir = dir.join("plots");
+    let mut written = 0;
+    for dim in [2, 3] {
+        for scaling in [Scaling::Fixed, Scaling::Growing] {
+            for operator in OperatorCase::ALL {
+                let group: Vec<ConvergenceSeries> = series
+                    .iter()
+                    .filter(|s| s.dim == dim && s.scaling == scaling && s.operator == operator && !s.exact())
+                    .filter(|s| s.points.iter().all(|p| p.norms.l2 > 0.0))
+                    .map(|s| {
+                        let line = ConvergenceSeries::new(s.label(), s.dxs(), s.errors(|n| n.l2));
+                        match s.fit(|n| n.l2) {
+                            Some(fit) => line.with_fit(fit),
+                            None => line.without_fit(),
+                        }
+                    })
+                    .collect();
+                if group.is_empty() {
+                    continue;
+                }
+                let scaling_tag = match scaling {
+                    Scaling::Fixed => "fixed",
+                    Scaling::Growing => "growing",
+                };
+                let name = format!("{dim}d_{}_{scaling_tag}", operator.name());
+                let title = format!("{dim}D {}, {} (cubic spline)", operator.name().replace('_', " "), scaling.name());
+                let options = ConvergencePlotOptions::new(title)
+                    .labels("particle spacing Δx", "L2 error")
+                    .reference_slopes(&[1.0, 2.0]);
+                loglog_convergence(&dir, &name, &group, &options)?;
+                written += 1;
+            }
+        }
+    }
+    Ok(written)
+}
+
 pub fn run(args: &CommonArgs) -> Result<()> {
     let dir = args.results.join("operators");
     std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
     let start = Instant::now();
     let series = sweep(args.quick)?;
     tables(&series, &dir)?;
+    let plotted = plots(&series, &dir)?;
     let runs: usize = series.iter().map(|s| s.points.len()).sum();
-    println!("operators: {runs} evaluations in {:.1} s; wrote {}", start.elapsed().as_secs_f64(), dir.display());
+    println!(
+        "operators: {runs} evaluations in {:.1} s; wrote {} (tables and {plotted} plots)",
+        start.elapsed().as_secs_f64(),
+        dir.display()
+    );
     Ok(())
 }

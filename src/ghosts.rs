@@ -1,0 +1,323 @@
+//! Ghost particles for planar walls on the faces of the domain box (paper, section 6.1).
+//!
+//! A fluid particle closer than the ghost layer (kernel support plus the neighbour-list
+//! skin) to one or more walls is mirrored across each of them, and across every
+//! combination of them: at a corner of two walls a particle has three images (two single
+//! mirrors and the double mirror), at a corner of three walls in 3D seven. Ghost positions,
+//! velocities and pressures are refreshed from their source particle whenever the source
+//! moves, so the set of ghosts (and the neighbour list that refers to them) changes only
+//! when the neighbour list is rebuilt.
+//!
+//! Velocities: across a free-slip wall the normal component is reversed and the tangential
+//! ones kept (symmetric); across a no-slip wall `u_g = 2 u_w − u` (antisymmetric about the
+//! wall velocity `u_w`). Mirrors compose: a corner image applies each wall's rule in turn.
+//! With De Leffe's split ([`NoSlipTreatment::ViscousOnly`], the default) no-slip walls use
+//! the antisymmetric rule in the viscous term only and the symmetric rule for the PPE and the
+//! pressure gradient. Pressures are mirrored with the hydrostatic correction of the body
+//! force, `p_g = p_s + ρ0 F · (x_g − x_s)`, so that `∂p/∂n = ρ0 F · n` at a wall at rest.
+
+use crate::domain::Vector;
+use crate::particles::{Kind, ParticleError, ParticleInit, Particles};
+use crate::scene::{NoSlipTreatment, WallCondition};
+
+/// One planar wall: the face `x[axis] = position` of the domain.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PlanarWall<const D: usize> {
+    pub axis: usize,
+    /// Coordinate of the face [m].
+    pub position: f64,
+    /// Whether the fluid lies on the side of smaller coordinates (the wall is a max face).
+    pub is_max_face: bool,
+    pub condition: WallCondition,
+    /// Tangential velocity of the wall [m/s] (zero for a fixed wall).
+    pub velocity: Vector<D>,
+}
+
+impl<const D: usize> PlanarWall<D> {
+    /// Distance of `x` from the face, positive on the fluid side [m].
+    #[inline(always)]
+    pub fn distance(&self, x: &Vector<D>) -> f64 {
+        if self.is_max_face {
+            self.position - x[self.axis]
+        } else {
+            x[self.axis] - self.position
+        }
+    }
+
+    #[inline(always)]
+    fn mirror_position(&self, x: &mut Vector<D>) {
+        x[self.axis] = 2.0 * self.position - x[self.axis];
+    }
+
+    #[inline(always)]
+    fn mirror_velocity(&self, u: &mut Vector<D>, condition: WallCondition) {
+        match condition {
+            WallCondition::FreeSlip => u[self.axis] = 2.0 * self.velocity[self.axis] - u[self.axis],
+            WallCondition::NoSlip => *u = 2.0 * self.velocity - *u,
+        }
+    }
+}
+
+/// The ghost set of a group of planar walls.
+#[derive(Debug, Clone)]
+pub struct GhostWalls<const D: usize> {
+    walls: Vec<PlanarWall<D>>,
+    no_slip: NoSlipTreatment,
+    /// Body force per unit mass times ρ0, for the hydrostatic pressure mirror [Pa/m].
+    pressure_gradient: Option<Vector<D>>,
+    /// Source fluid particle of each ghost.
+    sources: Vec<u32>,
+    /// Bit `w` set: the ghost is mirrored across wall `w`.
+    masks: Vec<u8>,
+    /// Ghost velocities for the viscous term (no-slip walls antisymmetric).
+    viscous_velocity: Vec<Vector<D>>,
+}
+
+impl<const D: usize> GhostWalls<D> {
+    /// Ghost walls with the given treatment; `hydrostatic` is `ρ0 F` when a body force acts.
+    pub fn new(walls: Vec<PlanarWall<D>>, no_slip: NoSlipTreatment, hydrostatic: Option<Vector<D>>) -> Self {
+        assert!(walls.len() <= 8, "at most 8 walls");
+        Self {
+            walls,
+            no_slip,
+            pressure_gradient: hydrostatic,
+            sources: Vec::new(),
+            masks: Vec::new(),
+            viscous_velocity: Vec::new(),
+        }
+    }
+
+    pub fn walls(&self) -> &[PlanarWall<D>] {
+        &self.walls
+    }
+
+    /// Number of ghosts.
+    pub fn len(&self) -> usize {
+        self.sources.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.sources.is_empty()
+    }
+
+    /// Source fluid particle of each ghost.
+    pub fn sources(&self) -> &[u32] {
+        &self.sources
+    }
+
+    /// Ghost velocities to use in the viscous term (same order as the ghost range).
+    pub fn viscous_velocity(&self) -> &[Vector<D>] {
+        &self.viscous_velocity
+    }
+
+    /// The condition of wall `w` for the PPE and pressure gradient.
+    fn pressure_condition(&self, w: usize) -> WallCondition {
+        match self.no_slip {
+            NoSlipTreatment::ViscousOnly => WallCondition::FreeSlip,
+            NoSlipTreatment::Everywhere => self.walls[w].condition,
+        }
+    }
+
+    /// The fluid particle that has penetrated a wall, if any: `(particle, wall)`.
+    pub fn penetration(&self, position: &[Vector<D>]) -> Option<(usize, usize)> {
+        position.iter().enumerate().find_map(|(i, x)| {
+            self.walls.iter().position(|wall| wall.distance(x) < 0.0).map(|w| (i, w))
+        })
+    }
+
+    /// Rebuilds the ghost set: removes every ghost from `particles` and mirrors each fluid
+    /// particle closer than `layer` [m] to a wall across every combination of such walls
+    /// (one wall per axis). Positions, velocities and pressures are set from the sources.
+    pub fn generate(&mut self, particles: &mut Particles<D>, layer: f64) -> Result<(), ParticleError> {
+        particles.clear_ghosts();
+        self.sources.clear();
+        self.masks.clear();
+        for i in particles.range(Kind::Fluid) {
+            let x = particles.position[i];
+            let near: u8 = self
+                .walls
+                .iter()
+                .enumerate()
+                .filter(|(_, wall)| wall.distance(&x) < layer)
+                .fold(0, |mask, (w, _)| mask | (1 << w));
+            if near == 0 {
+                continue;
+            }
+            // Every non-empty subset of the nearby walls with at most one wall per axis.
+            let mut subset = near;
+            while subset != 0 {
+                if self.one_wall_per_axis(subset) {
+                    self.sources.push(i as u32);
+                    self.masks.push(subset);
+                }
+                subset = (subset - 1) & near;
+            }
+        }
+        for g in 0..self.sources.len() {
+            let s = self.sources[g] as usize;
+            let init = ParticleInit {
+                position: particles.position[s],
+                velocity: particles.velocity[s],
+                mass: particles.mass[s],
+                density: particles.density[s],
+                pressure: particles.pressure[s],
+            };
+            particles.push(Kind::Ghost, init)?;
+        }
+        self.viscous_velocity.resize(self.sources.len(), Vector::<D>::zeros());
+        let ghosts = particles.range(Kind::Ghost);
+        let (position, velocity, pressure) = (&mut particles.position, &mut particles.velocity, &mut particles.pressure);
+        self.update_positions(position, ghosts.start);
+        self.update_velocities(velocity, ghosts.start);
+        self.update_pressures(pressure, position, ghosts.start);
+        Ok(())
+    }
+
+    fn one_wall_per_axis(&self, mask: u8) -> bool {
+        let mut axes = 0u8;
+        for (w, wall) in self.walls.iter().enumerate() {
+            if mask & (1 << w) != 0 {
+                if axes & (1 << wall.axis) != 0 {
+                    return false;
+                }
+                axes |= 1 << wall.axis;
+            }
+        }
+        true
+    }
+
+    /// Sets the ghost positions `position[first..]` to the mirrors of their sources.
+    pub fn update_positions(&self, position: &mut [Vector<D>], first: usize) {
+        for (g, (&s, &mask)) in self.sources.iter().zip(&self.masks).enumerate() {
+            let mut x = position[s as usize];
+            for (w, wall) in self.walls.iter().enumerate() {
+                if mask & (1 << w) != 0 {
+                    wall.mirror_position(&mut x);
+                }
+            }
+            position[first + g] = x;
+        }
+    }
+
+    /// Sets the ghost velocities `velocity[first..]` (PPE and pressure-gradient version) and
+    /// the viscous-term version from the sources' velocities.
+    pub fn update_velocities(&mut self, velocity: &mut [Vector<D>], first: usize) {
+        for (g, (&s, &mask)) in self.sources.iter().zip(&self.masks).enumerate() {
+            let source = velocity[s as usize];
+            let (mut pressure_side, mut viscous_side) = (source, source);
+            for (w, wall) in self.walls.iter().enumerate() {
+                if mask & (1 << w) != 0 {
+                    wall.mirror_velocity(&mut pressure_side, self.pressure_condition(w));
+                    wall.mirror_velocity(&mut viscous_side, wall.condition);
+                }
+            }
+            velocity[first + g] = pressure_side;
+            self.viscous_velocity[g] = viscous_side;
+        }
+    }
+
+    /// Sets the ghost pressures `pressure[first..]` from the sources, with the hydrostatic
+    /// correction `ρ0 F · (x_g − x_s)` when a body force acts (positions must be current).
+    pub fn update_pressures(&self, pressure: &mut [f64], position: &[Vector<D>], first: usize) {
+        for (g, &s) in self.sources.iter().enumerate() {
+            let s = s as usize;
+            let correction = match &self.pressure_gradient {
+                Some(gradient) => gradient.dot(&(position[first + g] - position[s])),
+                None => 0.0,
+            };
+            pressure[first + g] = pressure[s] + correction;
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn wall(axis: usize, position: f64, is_max_face: bool, condition: WallCondition, velocity: [f64; 2]) -> PlanarWall<2> {
+        PlanarWall { axis, position, is_max_face, condition, velocity: Vector::<2>::from(velocity) }
+    }
+
+    fn fluid(points: &[([f64; 2], [f64; 2], f64)]) -> Particles<2> {
+        let mut p = Particles::new();
+        for (x, u, pressure) in points {
+            let init = ParticleInit {
+                position: Vector::<2>::from(*x),
+                velocity: Vector::<2>::from(*u),
+                mass: 1.0,
+                density: 1000.0,
+                pressure: *pressure,
+            };
+            p.push(Kind::Fluid, init).unwrap();
+        }
+        p
+    }
+
+    #[test]
+    fn single_mirror_positions_and_velocities() {
+        // Bottom no-slip wall at y = 0, lid at y = 1 moving at (1, 0).
+        let walls = vec![
+            wall(1, 0.0, false, WallCondition::NoSlip, [0.0, 0.0]),
+            wall(1, 1.0, true, WallCondition::NoSlip, [1.0, 0.0]),
+        ];
+        let mut ghosts = GhostWalls::new(walls, NoSlipTreatment::ViscousOnly, None);
+        let mut p = fluid(&[([0.5, 0.1], [0.3, 0.2], 5.0), ([0.5, 0.95], [0.4, -0.1], 7.0), ([0.5, 0.5], [0.0, 0.0], 0.0)]);
+        ghosts.generate(&mut p, 0.2).unwrap();
+        assert_eq!(p.count(Kind::Ghost), 2);
+        let g = p.range(Kind::Ghost).start;
+        // Bottom image.
+        assert!((p.position[g] - Vector::<2>::new(0.5, -0.1)).norm() < 1e-15);
+        assert!((p.velocity[g] - Vector::<2>::new(0.3, -0.2)).norm() < 1e-15, "free-slip for the PPE");
+        assert!((ghosts.viscous_velocity()[0] - Vector::<2>::new(-0.3, -0.2)).norm() < 1e-15, "no-slip viscous");
+        assert_eq!(p.pressure[g], 5.0);
+        // Lid image: 2 u_w − u in the viscous term, symmetric for the PPE.
+        assert!((p.position[g + 1] - Vector::<2>::new(0.5, 1.05)).norm() < 1e-15);
+        assert!((p.velocity[g + 1] - Vector::<2>::new(0.4, 0.1)).norm() < 1e-15);
+        assert!((ghosts.viscous_velocity()[1] - Vector::<2>::new(1.6, 0.1)).norm() < 1e-15);
+    }
+
+    #[test]
+    fn corner_has_three_images_and_double_mirror_composes() {
+        let walls = vec![
+            wall(0, 0.0, false, WallCondition::NoSlip, [0.0, 0.0]),
+            wall(1, 0.0, false, WallCondition::FreeSlip, [0.0, 0.0]),
+        ];
+        let mut ghosts = GhostWalls::new(walls, NoSlipTreatment::Everywhere, None);
+        let mut p = fluid(&[([0.05, 0.08], [0.3, 0.2], 1.0)]);
+        ghosts.generate(&mut p, 0.1).unwrap();
+        assert_eq!(p.count(Kind::Ghost), 3);
+        let images: Vec<(Vector<2>, Vector<2>)> = p.range(Kind::Ghost).map(|g| (p.position[g], p.velocity[g])).collect();
+        let expect = [
+            (Vector::<2>::new(-0.05, -0.08), Vector::<2>::new(-0.3, 0.2)), // no-slip then free-slip
+            (Vector::<2>::new(0.05, -0.08), Vector::<2>::new(0.3, -0.2)),
+            (Vector::<2>::new(-0.05, 0.08), Vector::<2>::new(-0.3, -0.2)),
+        ];
+        for (x, u) in expect {
+            assert!(
+                images.iter().any(|(gx, gu)| (gx - x).norm() < 1e-15 && (gu - u).norm() < 1e-15),
+                "missing image {x:?} {u:?} in {images:?}"
+            );
+        }
+    }
+
+    #[test]
+    fn hydrostatic_pressure_mirror() {
+        let walls = vec![wall(1, 0.0, false, WallCondition::FreeSlip, [0.0, 0.0])];
+        let rho_g = Vector::<2>::new(0.0, -1000.0 * 9.81);
+        let mut ghosts = GhostWalls::new(walls, NoSlipTreatment::ViscousOnly, Some(rho_g));
+        let mut p = fluid(&[([0.5, 0.02], [0.0, 0.0], 100.0)]);
+        ghosts.generate(&mut p, 0.1).unwrap();
+        let g = p.range(Kind::Ghost).start;
+        // The ghost is 0.04 m lower: 0.04 ρ g higher pressure.
+        assert!((p.pressure[g] - (100.0 + 0.04 * 9810.0)).abs() < 1e-9);
+    }
+
+    #[test]
+    fn penetration_is_reported() {
+        let walls = vec![wall(0, 1.0, true, WallCondition::FreeSlip, [0.0, 0.0])];
+        let ghosts = GhostWalls::new(walls, NoSlipTreatment::ViscousOnly, None);
+        let x = [Vector::<2>::new(0.5, 0.5), Vector::<2>::new(1.01, 0.5)];
+        assert_eq!(ghosts.penetration(&x), Some((1, 0)));
+        assert_eq!(ghosts.penetration(&x[..1]), None);
+    }
+}
