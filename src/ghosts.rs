@@ -120,29 +120,40 @@ impl<const D: usize> GhostWalls<D> {
 
     /// The fluid particle that has penetrated a wall, if any: `(particle, wall)`.
     pub fn penetration(&self, position: &[Vector<D>]) -> Option<(usize, usize)> {
-        position.iter().enumerate().find_map(|(i, x)| {
-            self.walls.iter().position(|wall| wall.distance(x) < 0.0).map(|w| (i, w))
-        })
+        position
+            .iter()
+            .enumerate()
+            .find_map(|(i, x)| self.walls.iter().position(|wall| wall.distance(x) < 0.0).map(|w| (i, w)))
     }
 
-    /// Rebuilds the ghost set: removes every ghost from `particles` and mirrors each fluid
-    /// particle closer than `layer` [m] to a wall across every combination of such walls
-    /// (one wall per axis). Positions, velocities and pressures are set from the sources.
+    /// Rebuilds the ghost set from the fluid positions in `particles`: removes every ghost
+    /// and mirrors each fluid particle closer than `layer` [m] to a wall across every
+    /// combination of such walls (one wall per axis). Positions, velocities and pressures
+    /// are set from the sources.
     pub fn generate(&mut self, particles: &mut Particles<D>, layer: f64) -> Result<(), ParticleError> {
-        particles.clear_ghosts();
+        let fluid = particles.range(Kind::Fluid);
+        self.select(&particles.position[fluid], layer);
+        self.attach(particles)?;
+        let ghosts = particles.range(Kind::Ghost);
+        let (position, velocity, pressure) =
+            (&mut particles.position, &mut particles.velocity, &mut particles.pressure);
+        self.update_positions(position, ghosts.start);
+        self.update_velocities(velocity, ghosts.start);
+        self.update_pressures(pressure, position, ghosts.start);
+        Ok(())
+    }
+
+    /// Chooses the ghosts (source and mirror set) for fluid particles at `fluid_positions`.
+    pub fn select(&mut self, fluid_positions: &[Vector<D>], layer: f64) {
         self.sources.clear();
         self.masks.clear();
-        for i in particles.range(Kind::Fluid) {
-            let x = particles.position[i];
+        for (i, x) in fluid_positions.iter().enumerate() {
             let near: u8 = self
                 .walls
                 .iter()
                 .enumerate()
-                .filter(|(_, wall)| wall.distance(&x) < layer)
+                .filter(|(_, wall)| wall.distance(x) < layer)
                 .fold(0, |mask, (w, _)| mask | (1 << w));
-            if near == 0 {
-                continue;
-            }
             // Every non-empty subset of the nearby walls with at most one wall per axis.
             let mut subset = near;
             while subset != 0 {
@@ -153,8 +164,15 @@ impl<const D: usize> GhostWalls<D> {
                 subset = (subset - 1) & near;
             }
         }
-        for g in 0..self.sources.len() {
-            let s = self.sources[g] as usize;
+        self.viscous_velocity.resize(self.sources.len(), Vector::<D>::zeros());
+    }
+
+    /// Replaces the ghost range of `particles` by the selected ghosts, each a copy of its
+    /// source (mirror them with the `update_*` methods).
+    pub fn attach(&self, particles: &mut Particles<D>) -> Result<(), ParticleError> {
+        particles.clear_ghosts();
+        for &s in &self.sources {
+            let s = s as usize;
             let init = ParticleInit {
                 position: particles.position[s],
                 velocity: particles.velocity[s],
@@ -164,12 +182,6 @@ impl<const D: usize> GhostWalls<D> {
             };
             particles.push(Kind::Ghost, init)?;
         }
-        self.viscous_velocity.resize(self.sources.len(), Vector::<D>::zeros());
-        let ghosts = particles.range(Kind::Ghost);
-        let (position, velocity, pressure) = (&mut particles.position, &mut particles.velocity, &mut particles.pressure);
-        self.update_positions(position, ghosts.start);
-        self.update_velocities(velocity, ghosts.start);
-        self.update_pressures(pressure, position, ghosts.start);
         Ok(())
     }
 
@@ -234,7 +246,13 @@ impl<const D: usize> GhostWalls<D> {
 mod tests {
     use super::*;
 
-    fn wall(axis: usize, position: f64, is_max_face: bool, condition: WallCondition, velocity: [f64; 2]) -> PlanarWall<2> {
+    fn wall(
+        axis: usize,
+        position: f64,
+        is_max_face: bool,
+        condition: WallCondition,
+        velocity: [f64; 2],
+    ) -> PlanarWall<2> {
         PlanarWall { axis, position, is_max_face, condition, velocity: Vector::<2>::from(velocity) }
     }
 
@@ -261,7 +279,8 @@ mod tests {
             wall(1, 1.0, true, WallCondition::NoSlip, [1.0, 0.0]),
         ];
         let mut ghosts = GhostWalls::new(walls, NoSlipTreatment::ViscousOnly, None);
-        let mut p = fluid(&[([0.5, 0.1], [0.3, 0.2], 5.0), ([0.5, 0.95], [0.4, -0.1], 7.0), ([0.5, 0.5], [0.0, 0.0], 0.0)]);
+        let mut p =
+            fluid(&[([0.5, 0.1], [0.3, 0.2], 5.0), ([0.5, 0.95], [0.4, -0.1], 7.0), ([0.5, 0.5], [0.0, 0.0], 0.0)]);
         ghosts.generate(&mut p, 0.2).unwrap();
         assert_eq!(p.count(Kind::Ghost), 2);
         let g = p.range(Kind::Ghost).start;
@@ -286,7 +305,8 @@ mod tests {
         let mut p = fluid(&[([0.05, 0.08], [0.3, 0.2], 1.0)]);
         ghosts.generate(&mut p, 0.1).unwrap();
         assert_eq!(p.count(Kind::Ghost), 3);
-        let images: Vec<(Vector<2>, Vector<2>)> = p.range(Kind::Ghost).map(|g| (p.position[g], p.velocity[g])).collect();
+        let images: Vec<(Vector<2>, Vector<2>)> =
+            p.range(Kind::Ghost).map(|g| (p.position[g], p.velocity[g])).collect();
         let expect = [
             (Vector::<2>::new(-0.05, -0.08), Vector::<2>::new(-0.3, 0.2)), // no-slip then free-slip
             (Vector::<2>::new(0.05, -0.08), Vector::<2>::new(0.3, -0.2)),

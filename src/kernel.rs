@@ -30,12 +30,8 @@ pub enum KernelKind {
 
 impl KernelKind {
     /// Every kernel, in a fixed order (for sweeps and tests).
-    pub const ALL: [KernelKind; 4] = [
-        KernelKind::CubicSpline,
-        KernelKind::WendlandC2,
-        KernelKind::QuinticSpline,
-        KernelKind::TruncatedGaussian,
-    ];
+    pub const ALL: [KernelKind; 4] =
+        [KernelKind::CubicSpline, KernelKind::WendlandC2, KernelKind::QuinticSpline, KernelKind::TruncatedGaussian];
 
     /// Support radius over smoothing length, `κ`.
     pub fn support_over_h(self) -> f64 {
@@ -174,13 +170,7 @@ impl<const D: usize> Kernel<D> {
         if !(h.is_finite() && h > 0.0) {
             return Err(KernelError::BadSmoothingLength(h));
         }
-        Ok(Self {
-            kind,
-            h,
-            inv_h: 1.0 / h,
-            support: kind.support_over_h() * h,
-            norm: kind.sigma(D) / h.powi(D as i32),
-        })
+        Ok(Self { kind, h, inv_h: 1.0 / h, support: kind.support_over_h() * h, norm: kind.sigma(D) / h.powi(D as i32) })
     }
 
     pub fn kind(&self) -> KernelKind {
@@ -254,7 +244,13 @@ mod tests {
             let mut sum = 0.0;
             for k in 0..=n {
                 let r = a + k as f64 * step;
-                let weight = if k == 0 || k == n { 1.0 } else if k % 2 == 1 { 4.0 } else { 2.0 };
+                let weight = if k == 0 || k == n {
+                    1.0
+                } else if k % 2 == 1 {
+                    4.0
+                } else {
+                    2.0
+                };
                 sum += weight * kernel.value(r) * surface(r);
             }
             total += sum * step / 3.0;
@@ -298,10 +294,7 @@ mod tests {
 
     #[test]
     fn rejects_bad_smoothing_length() {
-        assert_eq!(
-            Kernel::<2>::new(KernelKind::CubicSpline, 0.0),
-            Err(KernelError::BadSmoothingLength(0.0))
-        );
+        assert_eq!(Kernel::<2>::new(KernelKind::CubicSpline, 0.0), Err(KernelError::BadSmoothingLength(0.0)));
         assert!(Kernel::<3>::new(KernelKind::WendlandC2, f64::NAN).is_err());
         assert!(Kernel::<2>::new(KernelKind::WendlandC2, -1.0).is_err());
     }

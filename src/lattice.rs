@@ -7,8 +7,7 @@ use rand_chacha::ChaCha8Rng;
 /// Cell-centred lattice points `min + (k + ½) Δx` filling the box `[min, max)`, with
 /// `round((max − min)/Δx)` points per axis; the last axis varies fastest.
 pub fn regular<const D: usize>(min: &Vector<D>, max: &Vector<D>, dx: f64) -> Vec<Vector<D>> {
-    let counts: [usize; D] =
-        std::array::from_fn(|a| (((max[a] - min[a]) / dx).round().max(0.0)) as usize);
+    let counts: [usize; D] = std::array::from_fn(|a| (((max[a] - min[a]) / dx).round().max(0.0)) as usize);
     let total: usize = counts.iter().product();
     let mut points = Vec::with_capacity(total);
     for linear in 0..total {

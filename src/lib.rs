@@ -8,15 +8,20 @@
 //! (a const generic, with positions as [`nalgebra::SVector<f64, D>`]).
 
 pub mod domain;
+pub mod ghosts;
 pub mod kernel;
 pub mod lattice;
 pub mod neighbours;
 pub mod operators;
+pub mod output;
 pub mod particles;
 pub mod scene;
+pub mod schemes;
+pub mod simulation;
+pub mod stages;
 pub mod verification;
 
 pub use domain::{Domain, Vector};
 pub use kernel::{Kernel, KernelKind};
-pub use neighbours::NeighbourList;
+pub use neighbours::{NeighbourError, NeighbourList, NeighbourSearch};
 pub use particles::{Kind, Particles};

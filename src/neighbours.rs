@@ -6,6 +6,8 @@
 //! A particle is never its own neighbour; operators add the self term where it exists.
 
 use crate::domain::{Domain, Vector};
+use rayon::prelude::*;
+use thiserror::Error;
 
 /// Flat neighbour list of the query particles `0..len()`.
 #[derive(Debug, Clone, Default, PartialEq, Eq)]
@@ -77,4 +79,425 @@ pub fn brute_force<const D: usize>(
         list.offsets.push(list.indices.len());
     }
     list
+}
+
+// ---------------------------------------------------------------------------------------
+// Cell-linked list
+// ---------------------------------------------------------------------------------------
+
+/// Query rows handled by one parallel task of [`NeighbourSearch::build`].
+pub const ROWS_PER_TASK: usize = 1024;
+
+/// Upper bound on the total number of grid cells (the cell-start array holds one `u32`
+/// per cell). A grid that would be finer is coarsened, which is always correct since only
+/// cells at least as large as the support are required.
+pub const MAX_CELLS: usize = 1 << 24;
+
+/// Why a neighbour search could not be set up or built.
+#[derive(Debug, Clone, PartialEq, Error)]
+pub enum NeighbourError {
+    /// The support radius is zero, negative, NaN or infinite.
+    #[error("kernel support must be positive and finite, got {support}")]
+    BadSupport { support: f64 },
+    /// A periodic axis is shorter than three supports, so that the minimum image of a
+    /// neighbour would not be unique within the 3-cell stencil.
+    #[error(
+        "periodic axis {axis} has length {length}, shorter than 3 × support \
+         (support = {support}): the neighbour search needs at least 3 cells per periodic axis"
+    )]
+    PeriodicTooShort { axis: usize, length: f64, support: f64 },
+    /// A particle lies outside the half-open domain box `[min, max)`.
+    #[error("particle {index} at {position:?} lies outside the domain box")]
+    OutsideDomain { index: usize, position: Vec<f64> },
+    /// A particle position has a NaN or infinite coordinate.
+    #[error("particle {index} has a non-finite position {position:?}")]
+    NotFinite { index: usize, position: Vec<f64> },
+    /// More query particles were asked for than positions were given.
+    #[error("{n_query} query particles requested, but only {count} positions were given")]
+    QueryOutOfRange { n_query: usize, count: usize },
+    /// The particle indices would not fit the `u32` entries of the neighbour list.
+    #[error("{count} particles exceed the u32 index range of the neighbour list")]
+    TooManyParticles { count: usize },
+}
+
+/// A cell-linked-list neighbour search: a uniform grid over a [`Domain`] whose cells are at
+/// least as large as the kernel support, so that every neighbour of a particle lies in its
+/// own cell or in one of the `3^D − 1` cells around it.
+///
+/// The grid has `⌊L_a / s⌋` cells along axis `a` (at least one; a periodic axis needs at
+/// least three, i.e. `L_a ≥ 3 s`). Computing a cell index rounds, by a relative error of a
+/// few ulps of the number of cells, so when the cells would be within `32 ε (n + 1)` of the
+/// support itself one cell fewer is used: two neighbours are then never two cells apart. An
+/// axis whose stencil spans all its cells (three periodic cells, or one or two cells) needs
+/// no such margin. A grid of more than [`MAX_CELLS`] cells is coarsened. The pair test is
+/// the one of [`brute_force`], with the same floating-point expression, so the two find the
+/// same pairs bit for bit.
+///
+/// Each [`build`](Self::build) sorts the particles by cell (a stable counting sort, with a
+/// copy of the positions in cell order so that candidates are read contiguously), then fills
+/// the rows of the query particles in parallel: each rayon task scans a block of
+/// [`ROWS_PER_TASK`] rows into its own buffer, and the buffers are concatenated into the
+/// list (one scan per pair, measured 1.7× faster than a count pass followed by a fill pass,
+/// at the cost of a second copy of the indices). All buffers are kept, so once they have
+/// grown to the problem size, rebuilding allocates nothing.
+#[derive(Debug, Clone)]
+pub struct NeighbourSearch<const D: usize> {
+    domain: Domain<D>,
+    support: f64,
+    /// Cells per axis.
+    cells: [usize; D],
+    /// Linear-index stride of each axis (axis 0 varies fastest).
+    strides: [usize; D],
+    /// Cells per unit length, `cells[a] / L_a` \[1/m\].
+    inv_cell: [f64; D],
+    /// Whether every periodic axis has at least five cells. Two particles in cells that are
+    /// neighbours without wrapping are then less than two cells, i.e. at most 0.4 periods,
+    /// apart on every axis, so [`Domain::displacement`] leaves their difference `x_i − x_j`
+    /// unchanged, and the scan of those cells skips the minimum-image test.
+    plain_inside: bool,
+    /// Linear cell index of each particle, in input order.
+    cell_of: Vec<u32>,
+    /// Particles of cell `c` are `sorted_index[cell_start[c]..cell_start[c + 1]]`.
+    cell_start: Vec<u32>,
+    /// Particle indices sorted by cell (stable).
+    sorted_index: Vec<u32>,
+    /// Positions in the order of `sorted_index`, for contiguous candidate scans.
+    sorted_position: Vec<Vector<D>>,
+    /// Neighbour indices found by each parallel task, concatenated into the list.
+    task_rows: Vec<Vec<u32>>,
+    /// First entry of each task's rows in the list.
+    task_start: Vec<usize>,
+}
+
+impl<const D: usize> NeighbourSearch<D> {
+    /// A grid over `domain` for the kernel support `support` \[m\].
+    pub fn new(domain: &Domain<D>, support: f64) -> Result<Self, NeighbourError> {
+        if !(support.is_finite() && support > 0.0) {
+            return Err(NeighbourError::BadSupport { support });
+        }
+        let lengths = domain.lengths();
+        let periodic = *domain.periodic();
+        // Fewest cells along an axis: three on a periodic axis (so that the cells at
+        // offsets −1, 0, +1 are distinct), otherwise one.
+        let fewest = |a: usize| if periodic[a] { 3 } else { 1 };
+        let mut cells = [1usize; D];
+        for a in 0..D {
+            let length = lengths[a];
+            if periodic[a] && length < 3.0 * support {
+                return Err(NeighbourError::PeriodicTooShort { axis: a, length, support });
+            }
+            let n = (length / support).floor().min(MAX_CELLS as f64);
+            cells[a] = (n as usize).max(fewest(a));
+        }
+        // Coarsen a grid that is too fine, halving the finest axis first.
+        while cells.iter().try_fold(1usize, |p, &n| p.checked_mul(n)).is_none_or(|p| p > MAX_CELLS) {
+            let a = (0..D).max_by_key(|&a| cells[a]).expect("D > 0");
+            cells[a] = (cells[a] / 2).max(fewest(a));
+        }
+        // Keep a safety margin between the cell size and the support. Computing the cell
+        // index costs a relative error of a few ulps of `cells[a]`; a neighbour can then
+        // only land two cells away if the cell is within that margin of the support. An
+        // axis whose stencil already spans every cell (three periodic cells, or at most two
+        // cells) needs no margin.
+        for a in 0..D {
+            loop {
+                let n = cells[a];
+                let spans_all = if periodic[a] { n <= 3 } else { n <= 2 };
+                let margin = 32.0 * f64::EPSILON * (n as f64 + 1.0);
+                if spans_all || support * (n as f64 / lengths[a]) * (1.0 + margin) <= 1.0 {
+                    break;
+                }
+                cells[a] = n - 1;
+            }
+        }
+        let mut strides = [1usize; D];
+        for a in 1..D {
+            strides[a] = strides[a - 1] * cells[a - 1];
+        }
+        let inv_cell = std::array::from_fn(|a| cells[a] as f64 / lengths[a]);
+        Ok(Self {
+            domain: domain.clone(),
+            support,
+            cells,
+            strides,
+            inv_cell,
+            plain_inside: (0..D).all(|a| !periodic[a] || cells[a] >= 5),
+            cell_of: Vec::new(),
+            cell_start: Vec::new(),
+            sorted_index: Vec::new(),
+            sorted_position: Vec::new(),
+            task_rows: Vec::new(),
+            task_start: Vec::new(),
+        })
+    }
+
+    /// The domain the grid covers.
+    pub fn domain(&self) -> &Domain<D> {
+        &self.domain
+    }
+
+    /// The kernel support `s` \[m\]: pairs closer than `s` are neighbours.
+    pub fn support(&self) -> f64 {
+        self.support
+    }
+
+    /// Number of cells along each axis.
+    pub fn cells_per_axis(&self) -> [usize; D] {
+        self.cells
+    }
+
+    /// Total number of cells.
+    pub fn cell_count(&self) -> usize {
+        self.cells.iter().product()
+    }
+
+    /// Cell edge length along each axis \[m\]: at least the support, except by rounding on
+    /// an axis whose stencil spans all its cells.
+    pub fn cell_size(&self) -> Vector<D> {
+        let lengths = self.domain.lengths();
+        Vector::<D>::from_fn(|a, _| lengths[a] / self.cells[a] as f64)
+    }
+
+    /// The linear index of the cell holding `x` (axis 0 varies fastest), or `None` when `x`
+    /// is outside the domain box or not finite.
+    pub fn cell_index(&self, x: &Vector<D>) -> Option<usize> {
+        self.domain.contains(x).then(|| self.linear(&self.coords(x)))
+    }
+
+    /// The cell multi-index of a point inside the box.
+    #[inline(always)]
+    fn coords(&self, x: &Vector<D>) -> [usize; D] {
+        let min = self.domain.min();
+        // `as usize` floors the non-negative offset; the clamp catches a point within an
+        // ulp of `max` that rounds up to `cells[a]`.
+        std::array::from_fn(|a| (((x[a] - min[a]) * self.inv_cell[a]) as usize).min(self.cells[a] - 1))
+    }
+
+    #[inline(always)]
+    fn linear(&self, k: &[usize; D]) -> usize {
+        (0..D).map(|a| k[a] * self.strides[a]).sum()
+    }
+
+    /// The first particle that is not finite or not in the box, as an error.
+    fn check(&self, positions: &[Vector<D>]) -> Result<(), NeighbourError> {
+        if positions.len() > u32::MAX as usize {
+            return Err(NeighbourError::TooManyParticles { count: positions.len() });
+        }
+        let bad = positions.par_iter().with_min_len(4096).position_first(|x| !self.domain.contains(x));
+        match bad {
+            None => Ok(()),
+            Some(index) => {
+                let x = &positions[index];
+                let position = x.iter().copied().collect();
+                if x.iter().all(|c| c.is_finite()) {
+                    Err(NeighbourError::OutsideDomain { index, position })
+                } else {
+                    Err(NeighbourError::NotFinite { index, position })
+                }
+            }
+        }
+    }
+
+    /// Bins `positions` into the cells: a stable counting sort into `cell_start`,
+    /// `sorted_index` and `sorted_position`.
+    fn bin(&mut self, positions: &[Vector<D>]) -> Result<(), NeighbourError> {
+        self.check(positions)?;
+        let n = positions.len();
+        let n_cells = self.cell_count();
+        let mut cell_of = std::mem::take(&mut self.cell_of);
+        cell_of.clear();
+        cell_of.resize(n, 0);
+        cell_of
+            .par_iter_mut()
+            .zip(positions.par_iter())
+            .with_min_len(4096)
+            .for_each(|(c, x)| *c = self.linear(&self.coords(x)) as u32);
+        self.cell_of = cell_of;
+
+        // Counts, then inclusive prefix sums: cell_start[c] = end of cell c.
+        let start = &mut self.cell_start;
+        start.clear();
+        start.resize(n_cells + 1, 0);
+        for &c in &self.cell_of {
+            start[c as usize] += 1;
+        }
+        let mut running = 0u32;
+        for s in start.iter_mut() {
+            running += *s;
+            *s = running;
+        }
+        // Filling each cell from its end while walking the particles backwards keeps the
+        // sort stable and leaves cell_start[c] = start of cell c.
+        self.sorted_index.clear();
+        self.sorted_index.resize(n, 0);
+        self.sorted_position.clear();
+        self.sorted_position.resize(n, Vector::<D>::zeros());
+        for (i, &c) in self.cell_of.iter().enumerate().rev() {
+            let slot = &mut start[c as usize];
+            *slot -= 1;
+            self.sorted_index[*slot as usize] = i as u32;
+            self.sorted_position[*slot as usize] = positions[i];
+        }
+        Ok(())
+    }
+
+    /// The permutation that sorts `positions` by cell index, stably: entry `k` is the old
+    /// index of the particle that should come `k`-th, as [`crate::Particles::permute`]
+    /// expects ("new `k` holds old `perm[k]`"). Pass the positions of one kind's range.
+    ///
+    /// This rebins the grid on `positions`; a later [`build`](Self::build) bins again.
+    pub fn cell_order(&mut self, positions: &[Vector<D>]) -> Result<Vec<u32>, NeighbourError> {
+        self.bin(positions)?;
+        Ok(self.sorted_index.clone())
+    }
+
+    /// Bins all `positions` and fills `list` with the neighbours of the query particles
+    /// `0..n_query` among all of them (fluid particles first, then the walls and ghosts
+    /// that need no row of their own). The order within a row is unspecified.
+    ///
+    /// On error `list` is left unchanged.
+    pub fn build(
+        &mut self,
+        positions: &[Vector<D>],
+        n_query: usize,
+        list: &mut NeighbourList,
+    ) -> Result<(), NeighbourError> {
+        if n_query > positions.len() {
+            return Err(NeighbourError::QueryOutOfRange { n_query, count: positions.len() });
+        }
+        self.bin(positions)?;
+
+        let n_tasks = n_query.div_ceil(ROWS_PER_TASK);
+        if self.task_rows.len() < n_tasks {
+            self.task_rows.resize_with(n_tasks, Vec::new);
+        }
+        list.offsets.clear();
+        list.offsets.resize(n_query + 1, 0);
+
+        // Each task scans its rows into its own buffer, recording row ends relative to it.
+        let mut task_rows = std::mem::take(&mut self.task_rows);
+        let grid = &*self;
+        let rows = &mut task_rows[..n_tasks];
+        rows.par_iter_mut().zip(list.offsets[1..].par_chunks_mut(ROWS_PER_TASK)).enumerate().for_each(
+            |(task, (found, ends))| {
+                found.clear();
+                let first = task * ROWS_PER_TASK;
+                for (r, end) in ends.iter_mut().enumerate() {
+                    let i = first + r;
+                    grid.for_each_neighbour(i, &positions[i], |j| found.push(j));
+                    *end = found.len();
+                }
+            },
+        );
+
+        // Shift the row ends by the start of each task's block, then concatenate.
+        self.task_start.clear();
+        let mut total = 0;
+        for found in rows.iter() {
+            self.task_start.push(total);
+            total += found.len();
+        }
+        list.offsets[1..]
+            .par_chunks_mut(ROWS_PER_TASK)
+            .zip(self.task_start.par_iter())
+            .for_each(|(ends, &start)| ends.iter_mut().for_each(|e| *e += start));
+        list.indices.clear();
+        list.indices.resize(total, 0);
+        concatenate(rows, &mut list.indices);
+        self.task_rows = task_rows;
+        Ok(())
+    }
+
+    /// Calls `f(j)` for every neighbour `j` of particle `i` at `x_i`.
+    ///
+    /// Along axis 0 the cells `k−1, k, k+1` are consecutive in the sorted order, so they
+    /// are scanned as one or (when wrapping) two contiguous runs; the other axes step
+    /// through the offsets −1, 0, +1, wrapping on periodic axes and skipping cells past
+    /// the box on the others. At least three cells per periodic axis guarantee that no
+    /// cell is visited twice.
+    #[inline(always)]
+    fn for_each_neighbour(&self, i: usize, x_i: &Vector<D>, mut f: impl FnMut(u32)) {
+        // A local copy, which the compiler can keep in registers: through `&self` it would
+        // reload the bounds for every candidate, since `f` may write anywhere.
+        let domain = self.domain.clone();
+        let periodic = domain.periodic();
+        let cells = &self.cells;
+        let support_sq = self.support * self.support;
+        let k = self.coords(x_i);
+
+        // Runs of axis-0 cells (inclusive bounds), and whether a run is reached by wrapping.
+        let (k0, n0) = (k[0], cells[0]);
+        let mut runs = [(0usize, 0usize, false); 2];
+        let n_runs = if periodic[0] && k0 == 0 {
+            runs = [(0, 1, false), (n0 - 1, n0 - 1, true)];
+            2
+        } else if periodic[0] && k0 == n0 - 1 {
+            runs = [(n0 - 2, n0 - 1, false), (0, 0, true)];
+            2
+        } else {
+            runs[0] = (k0.saturating_sub(1), (k0 + 1).min(n0 - 1), false);
+            1
+        };
+
+        let i = i as u32;
+        'offsets: for combo in 0..3usize.pow(D as u32 - 1) {
+            let mut base = 0;
+            let mut wrapped = false;
+            let mut digits = combo;
+            for a in 1..D {
+                let step = digits % 3;
+                digits /= 3;
+                let ka = match (k[a] + step).checked_sub(1) {
+                    None if periodic[a] => {
+                        wrapped = true;
+                        cells[a] - 1
+                    }
+                    None => continue 'offsets,
+                    Some(ka) if ka >= cells[a] => {
+                        if !periodic[a] {
+                            continue 'offsets;
+                        }
+                        wrapped = true;
+                        0
+                    }
+                    Some(ka) => ka,
+                };
+                base += ka * self.strides[a];
+            }
+            for &(lo, hi, wrapped_0) in &runs[..n_runs] {
+                let begin = self.cell_start[base + lo] as usize;
+                let end = self.cell_start[base + hi + 1] as usize;
+                let candidates = self.sorted_index[begin..end].iter().zip(&self.sorted_position[begin..end]);
+                if self.plain_inside && !(wrapped || wrapped_0) {
+                    // Same expression as `Domain::displacement`, whose minimum-image
+                    // correction cannot apply here (see `plain_inside`).
+                    for (&j, x_j) in candidates {
+                        if j != i && (x_i - x_j).norm_squared() < support_sq {
+                            f(j);
+                        }
+                    }
+                } else {
+                    for (&j, x_j) in candidates {
+                        if j != i && domain.displacement(x_i, x_j).norm_squared() < support_sq {
+                            f(j);
+                        }
+                    }
+                }
+            }
+        }
+    }
+}
+
+/// Copies the blocks one after another into `out` (whose length is their total), in
+/// parallel by recursive halving.
+fn concatenate(blocks: &[Vec<u32>], out: &mut [u32]) {
+    match blocks {
+        [] => {}
+        [block] => out.copy_from_slice(block),
+        _ => {
+            let (left, right) = blocks.split_at(blocks.len() / 2);
+            let (out_left, out_right) = out.split_at_mut(left.iter().map(Vec::len).sum());
+            rayon::join(|| concatenate(left, out_left), || concatenate(right, out_right));
+        }
+    }
 }

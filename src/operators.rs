@@ -76,9 +76,7 @@ impl<'a, const D: usize> Sph<'a, D> {
     pub fn gradient_symmetric(&self, field: &[f64], out: &mut [Vector<D>]) {
         out[..self.rows()].par_iter_mut().enumerate().for_each(|(i, out_i)| {
             let f_i = field[i];
-            *out_i = self.sum(i, Vector::<D>::zeros(), |j, r_ij, _, f| {
-                r_ij * (self.volume[j] * (f_i + field[j]) * f)
-            });
+            *out_i = self.sum(i, Vector::<D>::zeros(), |j, r_ij, _, f| r_ij * (self.volume[j] * (f_i + field[j]) * f));
         });
     }
 
@@ -87,9 +85,7 @@ impl<'a, const D: usize> Sph<'a, D> {
     pub fn gradient_difference(&self, field: &[f64], out: &mut [Vector<D>]) {
         out[..self.rows()].par_iter_mut().enumerate().for_each(|(i, out_i)| {
             let f_i = field[i];
-            *out_i = self.sum(i, Vector::<D>::zeros(), |j, r_ij, _, f| {
-                r_ij * (self.volume[j] * (field[j] - f_i) * f)
-            });
+            *out_i = self.sum(i, Vector::<D>::zeros(), |j, r_ij, _, f| r_ij * (self.volume[j] * (field[j] - f_i) * f));
         });
     }
 
@@ -100,10 +96,7 @@ impl<'a, const D: usize> Sph<'a, D> {
     /// of a linear field `a · x` is `M_iᵀ a`, hence the transpose of `L_i = M_i⁻¹`.
     pub fn gradient_renormalised(&self, field: &[f64], correction: &[Matrix<D>], out: &mut [Vector<D>]) {
         self.gradient_difference(field, out);
-        out[..self.rows()]
-            .par_iter_mut()
-            .zip(correction.par_iter())
-            .for_each(|(g, l)| *g = l.transpose() * *g);
+        out[..self.rows()].par_iter_mut().zip(correction.par_iter()).for_each(|(g, l)| *g = l.transpose() * *g);
     }
 
     /// Velocity divergence: `∇·u_i = Σ_j V_j (u_j − u_i) · ∇W_ij` [1/s].

@@ -76,7 +76,9 @@ pub struct ParticleInit<const D: usize> {
 /// Why a particle could not be added.
 #[derive(Debug, Clone, PartialEq, Error)]
 pub enum ParticleError {
-    #[error("a {kind:?} particle cannot follow {last:?} particles: particles are stored as fluid, wall, buffer, ghost")]
+    #[error(
+        "a {kind:?} particle cannot follow {last:?} particles: particles are stored as fluid, wall, buffer, ghost"
+    )]
     OutOfOrder { kind: Kind, last: Kind },
     #[error("particle {index} ({kind:?}): {field} must be positive and finite, got {value}")]
     BadValue { index: usize, kind: Kind, field: &'static str, value: f64 },
@@ -138,12 +140,7 @@ impl<const D: usize> Particles<D> {
 
     /// The last kind that holds particles (`Fluid` when empty).
     fn last_kind(&self) -> Kind {
-        Kind::ALL
-            .iter()
-            .rev()
-            .copied()
-            .find(|&k| self.count(k) > 0)
-            .unwrap_or(Kind::Fluid)
+        Kind::ALL.iter().rev().copied().find(|&k| self.count(k) > 0).unwrap_or(Kind::Fluid)
     }
 
     /// Appends a particle; kinds must arrive in storage order (fluid, wall, buffer, ghost).

@@ -389,10 +389,21 @@ impl Scene {
     }
 
     fn parse(text: &str, path: Option<String>) -> Result<Self, SceneError> {
-        let scene: Scene =
-            toml::from_str(text).map_err(|e| SceneError::Parse { path, message: e.to_string() })?;
+        let scene: Scene = toml::from_str(text).map_err(|e| SceneError::Parse { path, message: e.to_string() })?;
         scene.validate()?;
         Ok(scene)
+    }
+
+    /// Checks that `values` has one finite component per dimension.
+    fn check_vector(&self, key: &str, values: &[f64]) -> Result<(), SceneError> {
+        let dim = self.dimension;
+        if values.len() != dim {
+            return Err(invalid(key, format!("needs {dim} components (dimension = {dim}), got {}", values.len())));
+        }
+        if let Some(a) = values.iter().position(|v| !v.is_finite()) {
+            return Err(invalid(format!("{key}[{a}]"), format!("must be finite, got {}", values[a])));
+        }
+        Ok(())
     }
 
     /// Checks every value and combination; the first problem found is returned.
@@ -401,22 +412,16 @@ impl Scene {
         if dim != 2 && dim != 3 {
             return Err(invalid("dimension", format!("must be 2 or 3, got {dim}")));
         }
-        let vector = |key: &str, values: &[f64]| -> Result<(), SceneError> {
-            if values.len() != dim {
-                return Err(invalid(key, format!("needs {dim} components (dimension = {dim}), got {}", values.len())));
-            }
-            if let Some(a) = values.iter().position(|v| !v.is_finite()) {
-                return Err(invalid(format!("{key}[{a}]"), format!("must be finite, got {}", values[a])));
-            }
-            Ok(())
-        };
-        vector("domain.min", &self.domain.min)?;
-        vector("domain.max", &self.domain.max)?;
+        self.check_vector("domain.min", &self.domain.min)?;
+        self.check_vector("domain.max", &self.domain.max)?;
         for a in 0..dim {
             if self.domain.max[a] <= self.domain.min[a] {
                 return Err(invalid(
                     format!("domain.max[{a}]"),
-                    format!("must be greater than domain.min[{a}] = {}, got {}", self.domain.min[a], self.domain.max[a]),
+                    format!(
+                        "must be greater than domain.min[{a}] = {}, got {}",
+                        self.domain.min[a], self.domain.max[a]
+                    ),
                 ));
             }
         }
@@ -447,7 +452,10 @@ impl Scene {
             if periodic && length < 3.0 * support {
                 return Err(invalid(
                     format!("domain.periodic[{a}]"),
-                    format!("a periodic axis must be at least 3 kernel supports long ({:.4} m), got {length}", 3.0 * support),
+                    format!(
+                        "a periodic axis must be at least 3 kernel supports long ({:.4} m), got {length}",
+                        3.0 * support
+                    ),
                 ));
             }
         }
@@ -461,11 +469,14 @@ impl Scene {
         for (b, block) in self.fluid.blocks.iter().enumerate() {
             let Block::Box { min, max } = block;
             let key = format!("fluid.blocks[{b}]");
-            vector(&format!("{key}.min"), min)?;
-            vector(&format!("{key}.max"), max)?;
+            self.check_vector(&format!("{key}.min"), min)?;
+            self.check_vector(&format!("{key}.max"), max)?;
             for a in 0..dim {
                 if max[a] <= min[a] {
-                    return Err(invalid(format!("{key}.max[{a}]"), format!("must be greater than min[{a}] = {}", min[a])));
+                    return Err(invalid(
+                        format!("{key}.max[{a}]"),
+                        format!("must be greater than min[{a}] = {}", min[a]),
+                    ));
                 }
                 let (lo, hi) = (self.domain.min[a], self.domain.max[a]);
                 for (end, value) in [("min", min[a]), ("max", max[a])] {
@@ -481,67 +492,82 @@ impl Scene {
 
         if let Some(nu) = self.physics.viscosity {
             if !(nu.is_finite() && nu > 0.0) {
-                return Err(invalid("physics.viscosity", format!("must be positive, got {nu}; omit the key for an inviscid fluid")));
+                return Err(invalid(
+                    "physics.viscosity",
+                    format!("must be positive, got {nu}; omit the key for an inviscid fluid"),
+                ));
             }
         }
         if let Some(force) = &self.physics.body_force {
-            vector("physics.body_force", force)?;
+            self.check_vector("physics.body_force", force)?;
             if force.iter().all(|&f| f == 0.0) {
                 return Err(invalid("physics.body_force", "is zero; omit the key for no body force"));
             }
         }
-        self.validate_initial_state(&vector)?;
-        self.validate_walls(&vector)?;
+        self.validate_initial_state()?;
+        self.validate_walls()?;
         self.validate_numerics()?;
-        self.validate_output(&vector)
+        self.validate_output()
     }
 
-    fn validate_initial_state(&self, vector: &dyn Fn(&str, &[f64]) -> Result<(), SceneError>) -> Result<(), SceneError> {
+    fn validate_initial_state(&self) -> Result<(), SceneError> {
         match &self.fluid.initial_velocity {
             InitialVelocity::Rest => {}
-            InitialVelocity::Uniform { velocity } => vector("fluid.initial_velocity.velocity", velocity)?,
+            InitialVelocity::Uniform { velocity } => self.check_vector("fluid.initial_velocity.velocity", velocity)?,
             InitialVelocity::TaylorGreen { amplitude } => {
                 if self.dimension != 2 {
                     return Err(invalid("fluid.initial_velocity", "taylor_green is a 2D field"));
                 }
                 if !(amplitude.is_finite() && *amplitude > 0.0) {
-                    return Err(invalid("fluid.initial_velocity.amplitude", format!("must be positive, got {amplitude}")));
+                    return Err(invalid(
+                        "fluid.initial_velocity.amplitude",
+                        format!("must be positive, got {amplitude}"),
+                    ));
                 }
             }
         }
         match &self.fluid.initial_pressure {
             InitialPressure::Zero => {}
             InitialPressure::Hydrostatic { reference } => {
-                vector("fluid.initial_pressure.reference", reference)?;
+                self.check_vector("fluid.initial_pressure.reference", reference)?;
                 if self.physics.body_force.is_none() {
                     return Err(invalid("fluid.initial_pressure", "hydrostatic needs physics.body_force"));
                 }
             }
             InitialPressure::TaylorGreen => {
                 if !matches!(self.fluid.initial_velocity, InitialVelocity::TaylorGreen { .. }) {
-                    return Err(invalid("fluid.initial_pressure", "taylor_green needs the taylor_green initial velocity"));
+                    return Err(invalid(
+                        "fluid.initial_pressure",
+                        "taylor_green needs the taylor_green initial velocity",
+                    ));
                 }
             }
         }
         Ok(())
     }
 
-    fn validate_walls(&self, vector: &dyn Fn(&str, &[f64]) -> Result<(), SceneError>) -> Result<(), SceneError> {
+    fn validate_walls(&self) -> Result<(), SceneError> {
         let periodic = self.periodic();
         for (axis, _, wall, key) in self.walls.faces() {
             if axis >= self.dimension {
                 return Err(invalid(key, format!("there is no axis {axis} in a {}D scene", self.dimension)));
             }
             if periodic[axis] {
-                return Err(invalid(key, format!("axis {axis} is periodic (domain.periodic[{axis}]): it cannot have a wall")));
+                return Err(invalid(
+                    key,
+                    format!("axis {axis} is periodic (domain.periodic[{axis}]): it cannot have a wall"),
+                ));
             }
             if let Some(velocity) = &wall.velocity {
                 let vkey = format!("{key}.velocity");
-                vector(&vkey, velocity)?;
+                self.check_vector(&vkey, velocity)?;
                 if velocity[axis] != 0.0 {
                     return Err(invalid(
                         format!("{vkey}[{axis}]"),
-                        format!("a moving wall slides along itself: the normal component must be 0, got {}", velocity[axis]),
+                        format!(
+                            "a moving wall slides along itself: the normal component must be 0, got {}",
+                            velocity[axis]
+                        ),
                     ));
                 }
             }
@@ -559,7 +585,10 @@ impl Scene {
         };
         if let Some(eps) = self.stabilisation.xsph_eps {
             if !(eps.is_finite() && eps > 0.0 && eps <= 1.0) {
-                return Err(invalid("stabilisation.xsph_eps", format!("must be in (0, 1], got {eps}; omit it for no XSPH")));
+                return Err(invalid(
+                    "stabilisation.xsph_eps",
+                    format!("must be in (0, 1], got {eps}; omit it for no XSPH"),
+                ));
             }
         }
         if let Some(p) = self.stabilisation.background_pressure {
@@ -586,10 +615,11 @@ impl Scene {
         Ok(())
     }
 
-    fn validate_output(&self, vector: &dyn Fn(&str, &[f64]) -> Result<(), SceneError>) -> Result<(), SceneError> {
-        for (key, value) in
-            [("output.snapshot_interval", self.output.snapshot_interval), ("output.probe_interval", self.output.probe_interval)]
-        {
+    fn validate_output(&self) -> Result<(), SceneError> {
+        for (key, value) in [
+            ("output.snapshot_interval", self.output.snapshot_interval),
+            ("output.probe_interval", self.output.probe_interval),
+        ] {
             if let Some(v) = value {
                 if !(v.is_finite() && v > 0.0) {
                     return Err(invalid(key, format!("must be positive, got {v}")));
@@ -597,13 +627,11 @@ impl Scene {
             }
         }
         let inside = |key: String, x: &[f64]| -> Result<(), SceneError> {
-            vector(&key, x)?;
-            for a in 0..self.dimension {
-                if x[a] < self.domain.min[a] || x[a] > self.domain.max[a] {
-                    return Err(invalid(
-                        format!("{key}[{a}]"),
-                        format!("{} is outside the domain [{}, {}]", x[a], self.domain.min[a], self.domain.max[a]),
-                    ));
+            self.check_vector(&key, x)?;
+            for (a, &value) in x.iter().enumerate() {
+                let (lo, hi) = (self.domain.min[a], self.domain.max[a]);
+                if value < lo || value > hi {
+                    return Err(invalid(format!("{key}[{a}]"), format!("{value} is outside the domain [{lo}, {hi}]")));
                 }
             }
             Ok(())
@@ -613,7 +641,10 @@ impl Scene {
             let key = format!("output.probes[{k}]");
             let name = probe.name();
             if name.is_empty() || !name.chars().all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-') {
-                return Err(invalid(format!("{key}.name"), format!("must be a non-empty file-name-safe word, got {name:?}")));
+                return Err(invalid(
+                    format!("{key}.name"),
+                    format!("must be a non-empty file-name-safe word, got {name:?}"),
+                ));
             }
             if !names.insert(name.to_string()) {
                 return Err(invalid(format!("{key}.name"), format!("{name:?} is used by another probe")));
@@ -650,12 +681,9 @@ impl Scene {
         }
         let to_vector = |v: &[f64]| Vector::<D>::from_iterator(v.iter().copied());
         let periodic = self.periodic();
-        let domain = Domain::new(
-            to_vector(&self.domain.min),
-            to_vector(&self.domain.max),
-            std::array::from_fn(|a| periodic[a]),
-        )
-        .map_err(|e| invalid("domain", e.to_string()))?;
+        let domain =
+            Domain::new(to_vector(&self.domain.min), to_vector(&self.domain.max), std::array::from_fn(|a| periodic[a]))
+                .map_err(|e| invalid("domain", e.to_string()))?;
         let kernel = Kernel::new(self.kernel, self.h()).map_err(|e| invalid("resolution", e.to_string()))?;
         let dx = self.resolution.dx;
         let rho0 = self.fluid.density;
@@ -677,7 +705,11 @@ impl Scene {
     }
 
     /// Velocity [m/s] and pressure [Pa] at `x` at t = 0.
-    fn initial_state<const D: usize>(&self, x: &Vector<D>, to_vector: &dyn Fn(&[f64]) -> Vector<D>) -> (Vector<D>, f64) {
+    fn initial_state<const D: usize>(
+        &self,
+        x: &Vector<D>,
+        to_vector: &dyn Fn(&[f64]) -> Vector<D>,
+    ) -> (Vector<D>, f64) {
         let rho0 = self.fluid.density;
         let length = self.domain.max[0] - self.domain.min[0];
         let k = 2.0 * std::f64::consts::PI / length;

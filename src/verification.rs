@@ -232,7 +232,10 @@ pub fn evaluate<const D: usize>(case: &MmsCase) -> Result<MmsResult, MmsError> {
 
     let mut singular = 0;
     let (components, computed, exact): (usize, Vec<f64>, Vec<f64>) = match case.operator {
-        OperatorCase::Interpolation | OperatorCase::DensitySummation | OperatorCase::Divergence | OperatorCase::Laplacian => {
+        OperatorCase::Interpolation
+        | OperatorCase::DensitySummation
+        | OperatorCase::Divergence
+        | OperatorCase::Laplacian => {
             let mut out = vec![0.0; n];
             let rho0 = 1000.0;
             let exact_of = |i: usize| match case.operator {
@@ -270,7 +273,8 @@ pub fn evaluate<const D: usize>(case: &MmsCase) -> Result<MmsResult, MmsError> {
                     sph.xsph_correction(&gradient, &mass, &density, 0.5, &mut out)
                 }
             }
-            let exact_of = |i: usize| if case.operator == OperatorCase::Xsph { Vector::<D>::zeros() } else { gradient[i] };
+            let exact_of =
+                |i: usize| if case.operator == OperatorCase::Xsph { Vector::<D>::zeros() } else { gradient[i] };
             (
                 D,
                 judged.iter().flat_map(|&i| out[i].iter().copied().collect::<Vec<_>>()).collect(),
@@ -288,5 +292,12 @@ pub fn evaluate<const D: usize>(case: &MmsCase) -> Result<MmsResult, MmsError> {
             )
         }
     };
-    Ok(MmsResult { computed, exact, components, judged: judged.len(), mean_neighbours: neighbours.mean_count(), singular })
+    Ok(MmsResult {
+        computed,
+        exact,
+        components,
+        judged: judged.len(),
+        mean_neighbours: neighbours.mean_count(),
+        singular,
+    })
 }

@@ -81,8 +81,10 @@ fn laplacian_is_exact_for_linear_fields_on_regular_lattices() {
 #[test]
 fn renormalised_gradient_is_exact_for_linear_fields_even_when_perturbed() {
     for lattice in [REGULAR, PERTURBED_01, PERTURBED_03] {
-        let m2 = measure::<2>(OperatorCase::GradientRenormalised, FieldCase::Linear, lattice, Scaling::Fixed, &LEVELS_2D);
-        let m3 = measure::<3>(OperatorCase::GradientRenormalised, FieldCase::Linear, lattice, Scaling::Fixed, &LEVELS_3D);
+        let m2 =
+            measure::<2>(OperatorCase::GradientRenormalised, FieldCase::Linear, lattice, Scaling::Fixed, &LEVELS_2D);
+        let m3 =
+            measure::<3>(OperatorCase::GradientRenormalised, FieldCase::Linear, lattice, Scaling::Fixed, &LEVELS_3D);
         assert!(m2.max_linf() < 1e-11, "2D {lattice:?}: {}", m2.max_linf());
         assert!(m3.max_linf() < 1e-11, "3D {lattice:?}: {}", m3.max_linf());
     }
@@ -125,10 +127,22 @@ fn perturbed_lattices_floor_is_bounded_and_renormalisation_removes_it() {
         }
         assert!(m.order().abs() < 0.2, "{lattice:?}: order {}", m.order());
         // The renormalised gradient of a smooth field converges instead (measured 1.81 and 1.39).
-        let c = measure::<2>(OperatorCase::GradientRenormalised, FieldCase::Trigonometric, lattice, Scaling::Fixed, &LEVELS_2D);
+        let c = measure::<2>(
+            OperatorCase::GradientRenormalised,
+            FieldCase::Trigonometric,
+            lattice,
+            Scaling::Fixed,
+            &LEVELS_2D,
+        );
         assert!(c.order() > 1.2, "{lattice:?}: renormalised order {}", c.order());
         // With h/Δx growing the uncorrected gradient converges too (measured ≈ 1.0).
-        let g = measure::<2>(OperatorCase::GradientDifference, FieldCase::Trigonometric, lattice, Scaling::Growing, &LEVELS_2D);
+        let g = measure::<2>(
+            OperatorCase::GradientDifference,
+            FieldCase::Trigonometric,
+            lattice,
+            Scaling::Growing,
+            &LEVELS_2D,
+        );
         assert!(g.order() > 0.8, "{lattice:?}: growing h/Δx order {}", g.order());
     }
 }
@@ -147,8 +161,10 @@ fn symmetric_gradient_and_laplacian_diverge_like_one_over_h_on_perturbed_lattice
 #[test]
 fn density_summation_on_a_regular_lattice_is_close_to_the_rest_density() {
     // Measured relative error 5.3e-5 (2D) at h/Δx = 1.3; 2.7e-3 in 3D.
-    let m2 = measure::<2>(OperatorCase::DensitySummation, FieldCase::Trigonometric, REGULAR, Scaling::Fixed, &LEVELS_2D);
-    let m3 = measure::<3>(OperatorCase::DensitySummation, FieldCase::Trigonometric, REGULAR, Scaling::Fixed, &LEVELS_3D);
+    let m2 =
+        measure::<2>(OperatorCase::DensitySummation, FieldCase::Trigonometric, REGULAR, Scaling::Fixed, &LEVELS_2D);
+    let m3 =
+        measure::<3>(OperatorCase::DensitySummation, FieldCase::Trigonometric, REGULAR, Scaling::Fixed, &LEVELS_3D);
     assert!(m2.relative.iter().all(|r| *r < 1e-4), "2D {:?}", m2.relative);
     assert!(m3.relative.iter().all(|r| *r < 5e-3), "3D {:?}", m3.relative);
 }

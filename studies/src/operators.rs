@@ -119,11 +119,8 @@ pub fn sweep(quick: bool) -> Result<Vec<Series>> {
         let coarsest = 1.0 / levels[0] as f64;
         for scaling in [Scaling::Fixed, Scaling::Growing] {
             for operator in OperatorCase::ALL {
-                let fields: Vec<Option<FieldCase>> = if operator.uses_field() {
-                    FieldCase::ALL.iter().copied().map(Some).collect()
-                } else {
-                    vec![None]
-                };
+                let fields: Vec<Option<FieldCase>> =
+                    if operator.uses_field() { FieldCase::ALL.iter().copied().map(Some).collect() } else { vec![None] };
                 for field in fields {
                     for lattice in lattices() {
                         let mut points = Vec::new();
@@ -177,12 +174,36 @@ fn fmt_stderr(fit: &Option<OrderFit>) -> Cell {
 
 fn tables(series: &[Series], dir: &Path) -> Result<()> {
     let mut runs = Table::new([
-        "dim", "operator", "field", "lattice", "h_scaling", "dx", "h/dx", "neighbours", "judged", "L2", "Linf",
-        "rel_L2", "local_order_L2", "order_L2", "order_L2_stderr", "order_Linf", "seconds",
+        "dim",
+        "operator",
+        "field",
+        "lattice",
+        "h_scaling",
+        "dx",
+        "h/dx",
+        "neighbours",
+        "judged",
+        "L2",
+        "Linf",
+        "rel_L2",
+        "local_order_L2",
+        "order_L2",
+        "order_L2_stderr",
+        "order_Linf",
+        "seconds",
     ]);
     let mut orders = Table::new([
-        "dim", "operator", "field", "lattice", "h_scaling", "L2 coarsest", "L2 finest", "order_L2", "stderr",
-        "order_Linf", "stderr_Linf",
+        "dim",
+        "operator",
+        "field",
+        "lattice",
+        "h_scaling",
+        "L2 coarsest",
+        "L2 finest",
+        "order_L2",
+        "stderr",
+        "order_Linf",
+        "stderr_Linf",
     ]);
     for s in series {
         let fit_l2 = s.fit(|n| n.l2);

@@ -1,0 +1,272 @@
+//! The fully-explicit divergence-free ISPH of section 5 (Barcarolo, Le Touzé & de Vuyst).
+//!
+//! One step from `(r^n, u^n, p^n)`:
+//! 1. prediction `u* = u^n + (ν ∇²u^n + F) Δt` (eq 10) with Morris' Laplacian (eq 7) at `r^n`,
+//!    and `r* = r^n + u* Δt` (eq 11);
+//! 2. `k` Jacobi sweeps of the PPE at `r*` (eq 19–22), starting from `p^n`:
+//!    `p_i ← (B_i + Σ_j A_ij p_j) / Σ_j A_ij` with `A_ij = −2 V_j F_ij ≥ 0` (Morris' Laplacian,
+//!    eq 9, written as `∇²p_i = Σ_j A_ij (p_j − p_i)`) and `B_i = −(ρ0/Δt) ∇·u*_i`; `k = 1` is
+//!    the paper's scheme. Each sweep is one fused pass over the neighbour list computing
+//!    `∇·u*_i`, `Σ_j A_ij` and `Σ_j A_ij p_j` together;
+//! 3. correction `u^{n+1} = u* − (Δt/ρ0) ∇p^{n+1}` (eq 12) with the symmetric gradient of eq 8
+//!    at `r*`, `Σ_j V_j (p_i + p_j + 2 p_b) ∇W_ij` when a background pressure `p_b` is declared;
+//! 4. if XSPH is declared, `Δu_i` of eq 23 from `u^{n+1}` at `r*`, added to the advection
+//!    velocity only (Monaghan's form; the velocity field itself is not smoothed);
+//! 5. `r^{n+1} = r^n + Δt ((u^{n+1} + u^n)/2 + Δu_i)` (eq 14).
+//!
+//! Units: SI; `ρ0` kg/m³, `p` Pa, `V` m³ (m² in 2D).
+
+use crate::domain::Vector;
+use crate::simulation::{SimulationError, World};
+use crate::stages::{Stage, StageTimer};
+use rayon::prelude::*;
+
+/// State and work arrays of the explicit ISPH scheme (no allocation once sized).
+#[derive(Debug, Clone)]
+pub struct ExplicitIsph<const D: usize> {
+    jacobi_sweeps: usize,
+    xsph_eps: Option<f64>,
+    background_pressure: Option<f64>,
+    /// In a closed or periodic domain the PPE fixes the pressure only up to a constant, and
+    /// the Jacobi sweeps let its mean drift; the volume-weighted mean is then held here [Pa].
+    mean_pressure: Option<f64>,
+    position_star: Vec<Vector<D>>,
+    velocity_star: Vec<Vector<D>>,
+    /// `ν ∇²u + F` of the fluid [m/s²].
+    acceleration: Vec<Vector<D>>,
+    pressure_new: Vec<f64>,
+    xsph: Vec<Vector<D>>,
+    velocity_old: Vec<Vector<D>>,
+    /// Velocities of all particles as one stage needs them (viscous or XSPH ghosts).
+    scratch: Vec<Vector<D>>,
+}
+
+impl<const D: usize> ExplicitIsph<D> {
+    /// The scheme with `jacobi_sweeps` sweeps per step; `mean_pressure` pins the mean pressure
+    /// of a closed or periodic domain (no Dirichlet boundary).
+    pub fn new(
+        jacobi_sweeps: usize,
+        xsph_eps: Option<f64>,
+        background_pressure: Option<f64>,
+        mean_pressure: Option<f64>,
+    ) -> Self {
+        Self {
+            jacobi_sweeps,
+            xsph_eps,
+            background_pressure,
+            mean_pressure,
+            position_star: Vec::new(),
+            velocity_star: Vec::new(),
+            acceleration: Vec::new(),
+            pressure_new: Vec::new(),
+            xsph: Vec::new(),
+            velocity_old: Vec::new(),
+            scratch: Vec::new(),
+        }
+    }
+
+    fn size_arrays(&mut self, n_fluid: usize, n_all: usize) {
+        let zero = Vector::<D>::zeros();
+        self.position_star.resize(n_all, zero);
+        self.velocity_star.resize(n_all, zero);
+        self.scratch.resize(n_all, zero);
+        self.acceleration.resize(n_fluid, zero);
+        self.pressure_new.resize(n_fluid, 0.0);
+        self.xsph.resize(n_fluid, zero);
+        self.velocity_old.resize(n_fluid, zero);
+    }
+
+    /// Advances `world` by `dt`; returns the number of passes over the neighbour list.
+    pub fn step(
+        &mut self,
+        world: &mut World<D>,
+        timer: &mut StageTimer,
+        dt: f64,
+        step: u64,
+        time: f64,
+    ) -> Result<u32, SimulationError> {
+        let n_fluid = world.fluid_count();
+        self.size_arrays(n_fluid, world.particles.len());
+        let mut passes = 0;
+        let support_sq = world.kernel.support() * world.kernel.support();
+
+        if world.ghosts.is_some() {
+            timer.time(Stage::Ghosts, || world.update_ghosts());
+        }
+
+        // Viscous term at r^n (eq 7), no-slip ghosts antisymmetric.
+        let mut accelerated = false;
+        if let Some(nu) = world.viscosity {
+            timer.time(Stage::Viscosity, || {
+                let n_all = world.particles.len();
+                self.scratch[..n_fluid].copy_from_slice(&world.particles.velocity[..n_fluid]);
+                if let Some(ghosts) = &world.ghosts {
+                    self.scratch[n_fluid..n_all].copy_from_slice(ghosts.viscous_velocity());
+                }
+                let (w, velocity) = (&*world, &self.scratch);
+                let position = &w.particles.position;
+                self.acceleration.par_iter_mut().enumerate().for_each(|(i, out)| {
+                    let (x_i, u_i) = (position[i], velocity[i]);
+                    let mut sum = Vector::<D>::zeros();
+                    for &j in w.neighbours.of(i) {
+                        let j = j as usize;
+                        let r_ij = w.domain.displacement(&x_i, &position[j]);
+                        let r_sq = r_ij.norm_squared();
+                        if r_sq < support_sq {
+                            let f = w.kernel.gradient_factor(r_sq.sqrt());
+                            sum += (u_i - velocity[j]) * (w.particles.volume[j] * f);
+                        }
+                    }
+                    *out = sum * (2.0 * nu);
+                });
+            });
+            passes += 1;
+            accelerated = true;
+        }
+        if let Some(force) = world.body_force {
+            timer.time(Stage::BodyForce, || {
+                if accelerated {
+                    self.acceleration.par_iter_mut().for_each(|a| *a += force);
+                } else {
+                    self.acceleration.par_iter_mut().for_each(|a| *a = force);
+                }
+            });
+            accelerated = true;
+        }
+
+        // Prediction (eq 10–11).
+        timer.time(Stage::Predict, || {
+            let particles = &world.particles;
+            self.velocity_old.copy_from_slice(&particles.velocity[..n_fluid]);
+            let acceleration = &self.acceleration;
+            self.velocity_star[..n_fluid].par_iter_mut().enumerate().for_each(|(i, u_star)| {
+                *u_star =
+                    if accelerated { particles.velocity[i] + acceleration[i] * dt } else { particles.velocity[i] };
+            });
+            let (domain, velocity_star) = (&world.domain, &self.velocity_star);
+            self.position_star[..n_fluid].par_iter_mut().enumerate().for_each(|(i, r_star)| {
+                *r_star = domain.wrap(&(particles.position[i] + velocity_star[i] * dt));
+            });
+        });
+        if !world.list_valid_for(&self.position_star[..n_fluid]) {
+            timer.time(Stage::NeighbourSearch, || world.rebuild_at(&mut self.position_star, step, time))?;
+            self.size_arrays(n_fluid, world.particles.len());
+        }
+        if let Some(ghosts) = &mut world.ghosts {
+            timer.time(Stage::Ghosts, || {
+                ghosts.update_positions(&mut self.position_star, n_fluid);
+                ghosts.update_velocities(&mut self.velocity_star, n_fluid);
+                ghosts.update_pressures(&mut world.particles.pressure, &self.position_star, n_fluid);
+            });
+        }
+
+        // PPE: k fused Jacobi sweeps at r* (eq 22).
+        let rho0 = world.rho0;
+        timer.time(Stage::PressurePoisson, || {
+            for _ in 0..self.jacobi_sweeps {
+                let w = &*world;
+                let (position, velocity, pressure) = (&self.position_star, &self.velocity_star, &w.particles.pressure);
+                self.pressure_new.par_iter_mut().enumerate().for_each(|(i, out)| {
+                    let (x_i, u_i) = (position[i], velocity[i]);
+                    let (mut divergence, mut sum_a, mut sum_ap) = (0.0, 0.0, 0.0);
+                    for &j in w.neighbours.of(i) {
+                        let j = j as usize;
+                        let r_ij = w.domain.displacement(&x_i, &position[j]);
+                        let r_sq = r_ij.norm_squared();
+                        if r_sq < support_sq {
+                            let vf = w.particles.volume[j] * w.kernel.gradient_factor(r_sq.sqrt());
+                            divergence += vf * (velocity[j] - u_i).dot(&r_ij);
+                            let a = -2.0 * vf;
+                            sum_a += a;
+                            sum_ap += a * pressure[j];
+                        }
+                    }
+                    // An isolated particle has no PPE row: it sits at zero pressure.
+                    *out = if sum_a > 0.0 { (sum_ap - rho0 / dt * divergence) / sum_a } else { 0.0 };
+                });
+                if let Some(target) = self.mean_pressure {
+                    let volume = &world.particles.volume[..n_fluid];
+                    let (weighted, total) = self
+                        .pressure_new
+                        .par_iter()
+                        .zip(volume.par_iter())
+                        .map(|(p, v)| (p * v, *v))
+                        .reduce(|| (0.0, 0.0), |a, b| (a.0 + b.0, a.1 + b.1));
+                    let shift = target - weighted / total;
+                    self.pressure_new.par_iter_mut().for_each(|p| *p += shift);
+                }
+                world.particles.pressure[..n_fluid].copy_from_slice(&self.pressure_new);
+                if let Some(ghosts) = &world.ghosts {
+                    ghosts.update_pressures(&mut world.particles.pressure, &self.position_star, n_fluid);
+                }
+            }
+        });
+        passes += self.jacobi_sweeps as u32;
+
+        // Pressure gradient (eq 8) and correction (eq 12) at r*.
+        let background = 2.0 * self.background_pressure.unwrap_or(0.0);
+        timer.time(Stage::PressureGradient, || {
+            let particles = &mut world.particles;
+            let (pressure, volume) = (&particles.pressure, &particles.volume);
+            let (domain, kernel, neighbours) = (&world.domain, &world.kernel, &world.neighbours);
+            let (position, velocity_star) = (&self.position_star, &self.velocity_star);
+            particles.velocity[..n_fluid].par_iter_mut().enumerate().for_each(|(i, u_new)| {
+                let (x_i, p_i) = (position[i], pressure[i] + background);
+                let mut gradient = Vector::<D>::zeros();
+                for &j in neighbours.of(i) {
+                    let j = j as usize;
+                    let r_ij = domain.displacement(&x_i, &position[j]);
+                    let r_sq = r_ij.norm_squared();
+                    if r_sq < support_sq {
+                        gradient += r_ij * (volume[j] * (p_i + pressure[j]) * kernel.gradient_factor(r_sq.sqrt()));
+                    }
+                }
+                *u_new = velocity_star[i] - gradient * (dt / rho0);
+            });
+        });
+        passes += 1;
+
+        // XSPH (eq 23) from u^{n+1}, ghosts mirrored as for the PPE.
+        if let Some(epsilon) = self.xsph_eps {
+            timer.time(Stage::Xsph, || {
+                let n_all = world.particles.len();
+                self.scratch[..n_all].copy_from_slice(&world.particles.velocity[..n_all]);
+                if let Some(ghosts) = &mut world.ghosts {
+                    ghosts.update_velocities(&mut self.scratch, n_fluid);
+                }
+                let w = &*world;
+                let (position, velocity) = (&self.position_star, &self.scratch);
+                let (mass, density) = (&w.particles.mass, &w.particles.density);
+                self.xsph.par_iter_mut().enumerate().for_each(|(i, out)| {
+                    let (x_i, u_i, rho_i) = (position[i], velocity[i], density[i]);
+                    let mut sum = Vector::<D>::zeros();
+                    for &j in w.neighbours.of(i) {
+                        let j = j as usize;
+                        let r_ij = w.domain.displacement(&x_i, &position[j]);
+                        let r_sq = r_ij.norm_squared();
+                        if r_sq < support_sq {
+                            sum += (velocity[j] - u_i) * (mass[j] / (rho_i + density[j]) * w.kernel.value(r_sq.sqrt()));
+                        }
+                    }
+                    *out = sum * epsilon;
+                });
+            });
+            passes += 1;
+        }
+
+        // Position update (eq 14).
+        timer.time(Stage::Integrate, || {
+            let particles = &mut world.particles;
+            let (velocity, old, xsph, domain) = (&particles.velocity, &self.velocity_old, &self.xsph, &world.domain);
+            let with_xsph = self.xsph_eps.is_some();
+            particles.position[..n_fluid].par_iter_mut().enumerate().for_each(|(i, x)| {
+                let mut advection = (velocity[i] + old[i]) * 0.5;
+                if with_xsph {
+                    advection += xsph[i];
+                }
+                *x = domain.wrap(&(*x + advection * dt));
+            });
+        });
+        Ok(passes)
+    }
+}

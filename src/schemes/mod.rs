@@ -1,0 +1,4 @@
+//! Time-stepping schemes. Each advances a [`crate::simulation::World`] by one step through
+//! the stages of [`crate::stages::Stage`] its scene calls for.
+
+pub mod explicit_isph;

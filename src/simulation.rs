@@ -1,0 +1,458 @@
+//! A simulation: the particles of a scene, their walls and neighbour list, a scheme, and the
+//! time loop around them.
+//!
+//! [`World`] holds what every scheme shares (particles, ghosts, neighbour list, kernel). The
+//! neighbour list is built with a skin (a search radius larger than the kernel support) and
+//! reused while every particle has moved less than half the skin since it was built; it is
+//! rebuilt — particles sorted by cell first, for memory locality — at the end of a step that
+//! used the skin up, and, without sorting, in the middle of a step whose predicted positions
+//! went beyond it. Pair loops skip pairs beyond the support, so results do not depend on the
+//! skin.
+
+use crate::domain::{Domain, Vector};
+use crate::ghosts::{GhostWalls, PlanarWall};
+use crate::kernel::Kernel;
+use crate::neighbours::{NeighbourError, NeighbourList, NeighbourSearch};
+use crate::particles::{Kind, ParticleError, Particles};
+use crate::scene::{Scene, SceneError, Scheme};
+use crate::schemes::explicit_isph::ExplicitIsph;
+use crate::stages::{Stage, StageTimer};
+use rayon::prelude::*;
+use thiserror::Error;
+
+/// The neighbour-list skin as a fraction of the kernel support.
+pub const SKIN_FRACTION: f64 = 0.15;
+
+/// Why a simulation could not be set up or stopped.
+#[derive(Debug, Error)]
+pub enum SimulationError {
+    #[error(transparent)]
+    Scene(#[from] SceneError),
+    #[error("step {step} (t = {time:.6} s): neighbour search failed: {source}")]
+    Neighbours { step: u64, time: f64, source: NeighbourError },
+    #[error("step {step}: {source}")]
+    Particles { step: u64, source: ParticleError },
+    #[error("step {step} (t = {time:.6} s): particle {particle} has a non-finite {field} ({value})")]
+    NonFinite { step: u64, time: f64, particle: usize, field: &'static str, value: f64 },
+    #[error("step {step} (t = {time:.6} s): particle {particle} went through wall `{wall}` (position {position:?})")]
+    WallPenetration { step: u64, time: f64, particle: usize, wall: String, position: Vec<f64> },
+    #[error("step {step} (t = {time:.6} s): particle {particle} left the domain (position {position:?})")]
+    LeftDomain { step: u64, time: f64, particle: usize, position: Vec<f64> },
+    #[error("step {step} (t = {time:.6} s): the time step collapsed to {dt:e} s")]
+    TimeStepCollapsed { step: u64, time: f64, dt: f64 },
+    #[error("`{key}`: {message}")]
+    Setup { key: &'static str, message: String },
+}
+
+/// What every scheme shares: particles, walls, neighbour list, kernel and the fluid's
+/// physical constants.
+#[derive(Debug)]
+pub struct World<const D: usize> {
+    /// The scene's box (walls lie on its faces).
+    pub domain: Domain<D>,
+    /// The box the neighbour search covers: the domain grown by the ghost layer at walls.
+    pub search_domain: Domain<D>,
+    pub kernel: Kernel<D>,
+    pub particles: Particles<D>,
+    pub ghosts: Option<GhostWalls<D>>,
+    pub neighbours: NeighbourList,
+    search: NeighbourSearch<D>,
+    /// Search radius minus kernel support [m].
+    skin: f64,
+    /// Fluid positions when the list was last built.
+    position_at_build: Vec<Vector<D>>,
+    /// Wall names by index in `ghosts.walls()`.
+    wall_names: Vec<&'static str>,
+    /// Rest density ρ0 [kg/m³].
+    pub rho0: f64,
+    /// Kinematic viscosity ν [m²/s], if the scene is viscous.
+    pub viscosity: Option<f64>,
+    /// Body force per unit mass F [m/s²], if any.
+    pub body_force: Option<Vector<D>>,
+    /// Number of list rebuilds so far.
+    pub rebuilds: u64,
+}
+
+impl<const D: usize> World<D> {
+    fn new(scene: &Scene) -> Result<Self, SimulationError> {
+        let setup = scene.build::<D>()?;
+        let to_vector = |v: &[f64]| Vector::<D>::from_iterator(v.iter().copied());
+        let support = setup.kernel.support();
+        let skin = SKIN_FRACTION * support;
+        let layer = support + skin;
+        let mut walls = Vec::new();
+        let mut wall_names = Vec::new();
+        let (mut lo, mut hi) = (*setup.domain.min(), *setup.domain.max());
+        for (axis, is_max_face, wall, key) in scene.walls.faces() {
+            let position = if is_max_face { setup.domain.max()[axis] } else { setup.domain.min()[axis] };
+            let velocity = wall.velocity.as_deref().map(to_vector).unwrap_or_else(Vector::<D>::zeros);
+            walls.push(PlanarWall { axis, position, is_max_face, condition: wall.condition, velocity });
+            wall_names.push(key);
+            if is_max_face {
+                hi[axis] += 1.01 * layer;
+            } else {
+                lo[axis] -= 1.01 * layer;
+            }
+        }
+        let rho0 = scene.fluid.density;
+        let body_force = scene.physics.body_force.as_deref().map(to_vector);
+        let ghosts =
+            (!walls.is_empty()).then(|| GhostWalls::new(walls, scene.walls.no_slip, body_force.map(|f| f * rho0)));
+        let search_domain = Domain::new(lo, hi, *setup.domain.periodic())
+            .map_err(|e| SimulationError::Setup { key: "domain", message: e.to_string() })?;
+        let search = NeighbourSearch::new(&search_domain, support + skin)
+            .map_err(|source| SimulationError::Neighbours { step: 0, time: 0.0, source })?;
+        let mut world = World {
+            domain: setup.domain,
+            search_domain,
+            kernel: setup.kernel,
+            particles: setup.particles,
+            ghosts,
+            neighbours: NeighbourList::new(),
+            search,
+            skin,
+            position_at_build: Vec::new(),
+            wall_names,
+            rho0,
+            viscosity: scene.physics.viscosity,
+            body_force,
+            rebuilds: 0,
+        };
+        if let Some(ghosts) = &world.ghosts {
+            if let Some((particle, wall)) = ghosts.penetration(&world.particles.position) {
+                return Err(SimulationError::Setup {
+                    key: "fluid.blocks",
+                    message: format!("particle {particle} starts outside wall {}", world.wall_names[wall]),
+                });
+            }
+        }
+        world.rebuild(0, 0.0)?;
+        Ok(world)
+    }
+
+    /// Whether every face of the domain is periodic or a wall: no free surface or open
+    /// boundary fixes the pressure level.
+    pub fn closed(&self) -> bool {
+        let walls = self.ghosts.as_ref().map(|g| g.walls()).unwrap_or(&[]);
+        (0..D).all(|axis| {
+            self.domain.periodic()[axis]
+                || [false, true].iter().all(|&max| walls.iter().any(|w| w.axis == axis && w.is_max_face == max))
+        })
+    }
+
+    /// Volume-weighted mean pressure of the fluid [Pa].
+    pub fn mean_fluid_pressure(&self) -> f64 {
+        let fluid = self.particles.range(Kind::Fluid);
+        let p = &self.particles;
+        let total: f64 = p.volume[fluid.clone()].iter().sum();
+        fluid.map(|i| p.pressure[i] * p.volume[i]).sum::<f64>() / total
+    }
+
+    /// Number of fluid particles.
+    pub fn fluid_count(&self) -> usize {
+        self.particles.count(Kind::Fluid)
+    }
+
+    /// Sorts the fluid by cell, regenerates the ghosts and rebuilds the neighbour list at the
+    /// current positions.
+    fn rebuild(&mut self, step: u64, time: f64) -> Result<(), SimulationError> {
+        let fluid = self.particles.range(Kind::Fluid);
+        let order = self
+            .search
+            .cell_order(&self.particles.position[fluid])
+            .map_err(|source| SimulationError::Neighbours { step, time, source })?;
+        self.particles.permute(Kind::Fluid, &order).map_err(|source| SimulationError::Particles { step, source })?;
+        if let Some(ghosts) = &mut self.ghosts {
+            ghosts
+                .generate(&mut self.particles, self.kernel.support() + self.skin)
+                .map_err(|source| SimulationError::Particles { step, source })?;
+        }
+        self.build_list(step, time, None)
+    }
+
+    /// Rebuilds the ghosts and list at `position_star` (fluid and ghost entries; ghost entries
+    /// and the arrays' length are updated) without reordering the fluid.
+    pub fn rebuild_at(
+        &mut self,
+        position_star: &mut Vec<Vector<D>>,
+        step: u64,
+        time: f64,
+    ) -> Result<(), SimulationError> {
+        let n_fluid = self.fluid_count();
+        if let Some(ghosts) = &mut self.ghosts {
+            ghosts.select(&position_star[..n_fluid], self.kernel.support() + self.skin);
+            ghosts.attach(&mut self.particles).map_err(|source| SimulationError::Particles { step, source })?;
+            position_star.resize(self.particles.len(), Vector::<D>::zeros());
+            ghosts.update_positions(position_star, n_fluid);
+        }
+        self.build_list(step, time, Some(position_star))
+    }
+
+    fn build_list(&mut self, step: u64, time: f64, at: Option<&[Vector<D>]>) -> Result<(), SimulationError> {
+        let positions = at.unwrap_or(&self.particles.position);
+        let n_fluid = self.particles.count(Kind::Fluid);
+        self.search.build(positions, n_fluid, &mut self.neighbours).map_err(|source| SimulationError::Neighbours {
+            step,
+            time,
+            source,
+        })?;
+        self.position_at_build.clear();
+        self.position_at_build.extend_from_slice(&positions[..n_fluid]);
+        self.rebuilds += 1;
+        Ok(())
+    }
+
+    /// Whether the list is still valid for fluid positions `positions`: every particle has
+    /// moved less than half the skin since the build.
+    pub fn list_valid_for(&self, positions: &[Vector<D>]) -> bool {
+        let limit = 0.25 * self.skin * self.skin;
+        positions
+            .par_iter()
+            .zip(self.position_at_build.par_iter())
+            .all(|(x, x0)| self.domain.displacement(x, x0).norm_squared() < limit)
+    }
+
+    /// Rebuilds (with sorting) when the current positions used the skin up.
+    pub fn refresh(&mut self, step: u64, time: f64) -> Result<bool, SimulationError> {
+        let n_fluid = self.fluid_count();
+        if self.list_valid_for(&self.particles.position[..n_fluid]) {
+            return Ok(false);
+        }
+        self.rebuild(step, time)?;
+        Ok(true)
+    }
+
+    /// Refreshes the ghost positions and velocities from the fluid (start of a step).
+    pub fn update_ghosts(&mut self) {
+        if let Some(ghosts) = &mut self.ghosts {
+            let first = self.particles.range(Kind::Ghost).start;
+            ghosts.update_positions(&mut self.particles.position, first);
+            ghosts.update_velocities(&mut self.particles.velocity, first);
+            ghosts.update_pressures(&mut self.particles.pressure, &self.particles.position, first);
+        }
+    }
+
+    /// Checks the fluid after a step: finite values, inside the domain, not through a wall.
+    pub fn check_health(&self, step: u64, time: f64) -> Result<(), SimulationError> {
+        let fluid = self.particles.range(Kind::Fluid);
+        let p = &self.particles;
+        let bad = fluid.clone().into_par_iter().find_first(|&i| {
+            !(p.position[i].iter().all(|v| v.is_finite())
+                && p.velocity[i].iter().all(|v| v.is_finite())
+                && p.pressure[i].is_finite())
+        });
+        if let Some(i) = bad {
+            let (field, value) = if let Some(v) = p.position[i].iter().find(|v| !v.is_finite()) {
+                ("position", *v)
+            } else if let Some(v) = p.velocity[i].iter().find(|v| !v.is_finite()) {
+                ("velocity", *v)
+            } else {
+                ("pressure", p.pressure[i])
+            };
+            return Err(SimulationError::NonFinite { step, time, particle: i, field, value });
+        }
+        if let Some(ghosts) = &self.ghosts {
+            if let Some((i, w)) = ghosts.penetration(&p.position[fluid.clone()]) {
+                return Err(SimulationError::WallPenetration {
+                    step,
+                    time,
+                    particle: i,
+                    wall: self.wall_names[w].to_string(),
+                    position: p.position[i].iter().copied().collect(),
+                });
+            }
+        }
+        if let Some(i) = fluid.into_par_iter().find_first(|&i| !self.search_domain.contains(&p.position[i])) {
+            return Err(SimulationError::LeftDomain {
+                step,
+                time,
+                particle: i,
+                position: p.position[i].iter().copied().collect(),
+            });
+        }
+        Ok(())
+    }
+}
+
+/// What one step did.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StepInfo {
+    pub step: u64,
+    /// Time at the end of the step [s].
+    pub time: f64,
+    pub dt: f64,
+    /// Largest fluid speed at the end of the step [m/s].
+    pub max_speed: f64,
+    /// Neighbour-list passes this step.
+    pub passes: u32,
+}
+
+/// A scheme advances a [`World`] by one step.
+#[derive(Debug)]
+pub enum SchemeState<const D: usize> {
+    ExplicitIsph(ExplicitIsph<D>),
+}
+
+/// A simulation of one scene.
+#[derive(Debug)]
+pub struct Simulation<const D: usize> {
+    pub scene: Scene,
+    pub world: World<D>,
+    scheme: SchemeState<D>,
+    stages: Vec<Stage>,
+    pub timer: StageTimer,
+    pub time: f64,
+    pub step: u64,
+    velocity_floor: Option<f64>,
+    /// Sum, min and max of Δt over the steps so far.
+    dt_sum: f64,
+    dt_min: f64,
+    dt_max: f64,
+    passes: u64,
+}
+
+impl<const D: usize> Simulation<D> {
+    /// Builds the particles, walls, neighbour list and scheme of a validated scene.
+    pub fn new(scene: &Scene) -> Result<Self, SimulationError> {
+        scene.validate()?;
+        let world = World::<D>::new(scene)?;
+        let mean_pressure = world.closed().then(|| world.mean_fluid_pressure());
+        let scheme = match scene.scheme {
+            Scheme::ExplicitIsph { jacobi_sweeps } => SchemeState::ExplicitIsph(ExplicitIsph::new(
+                jacobi_sweeps,
+                scene.stabilisation.xsph_eps,
+                scene.stabilisation.background_pressure,
+                mean_pressure,
+            )),
+        };
+        let mut stages = vec![Stage::TimeStep, Stage::NeighbourSearch];
+        if world.ghosts.is_some() {
+            stages.push(Stage::Ghosts);
+        }
+        if world.viscosity.is_some() {
+            stages.push(Stage::Viscosity);
+        }
+        if world.body_force.is_some() {
+            stages.push(Stage::BodyForce);
+        }
+        stages.extend([Stage::Predict, Stage::PressurePoisson, Stage::PressureGradient]);
+        if scene.stabilisation.xsph_eps.is_some() {
+            stages.push(Stage::Xsph);
+        }
+        stages.extend([Stage::Integrate, Stage::HealthCheck]);
+        let velocity_floor = scene.time.velocity_floor.or_else(|| {
+            let initial = world.particles.velocity[world.particles.range(Kind::Fluid)]
+                .iter()
+                .map(|u| u.norm())
+                .fold(0.0, f64::max);
+            let walls = scene
+                .walls
+                .faces()
+                .iter()
+                .filter_map(|(_, _, w, _)| w.velocity.as_ref())
+                .map(|v| v.iter().map(|c| c * c).sum::<f64>().sqrt())
+                .fold(0.0, f64::max);
+            let longest = world.domain.lengths().max();
+            let gravity = world.body_force.map(|f| (f.norm() * longest).sqrt()).unwrap_or(0.0);
+            let floor = initial.max(walls).max(gravity);
+            (floor > 0.0).then_some(floor)
+        });
+        if velocity_floor.is_none() && world.viscosity.is_none() && scene.time.dt.is_none() {
+            return Err(SimulationError::Setup {
+                key: "time.velocity_floor",
+                message: "the fluid starts at rest with no wall speed, body force or viscosity: give time.velocity_floor or time.dt".into(),
+            });
+        }
+        Ok(Self {
+            scene: scene.clone(),
+            world,
+            scheme,
+            stages,
+            timer: StageTimer::new(),
+            time: 0.0,
+            step: 0,
+            velocity_floor,
+            dt_sum: 0.0,
+            dt_min: f64::INFINITY,
+            dt_max: 0.0,
+            passes: 0,
+        })
+    }
+
+    /// The stages each step runs, in order (only those the scene's effects call for).
+    pub fn stages(&self) -> &[Stage] {
+        &self.stages
+    }
+
+    /// Largest fluid speed [m/s].
+    pub fn max_speed(&self) -> f64 {
+        let p = &self.world.particles;
+        p.velocity[p.range(Kind::Fluid)].par_iter().map(|u| u.norm_squared()).reduce(|| 0.0, f64::max).sqrt()
+    }
+
+    /// The time step of eq 24–25 and the body-force limit (or the scene's fixed Δt) [s].
+    pub fn time_step(&self) -> f64 {
+        let t = &self.scene.time;
+        if let Some(dt) = t.dt {
+            return dt;
+        }
+        let h = self.world.kernel.h();
+        let mut dt = f64::INFINITY;
+        let speed = self.max_speed().max(self.velocity_floor.unwrap_or(0.0));
+        if speed > 0.0 {
+            dt = dt.min(t.cfl * h / speed);
+        }
+        if let Some(nu) = self.world.viscosity {
+            dt = dt.min(t.cfl_viscous * h * h / nu);
+        }
+        if let Some(force) = self.world.body_force {
+            dt = dt.min(t.cfl_force * (h / force.norm()).sqrt());
+        }
+        dt
+    }
+
+    /// Advances one step (the last step is shortened to end exactly at `time.end`).
+    pub fn advance(&mut self) -> Result<StepInfo, SimulationError> {
+        let step = self.step + 1;
+        let start = std::time::Instant::now();
+        let mut dt = self.time_step();
+        self.timer.add(Stage::TimeStep, start.elapsed().as_secs_f64());
+        dt = dt.min(self.scene.time.end - self.time);
+        if !dt.is_finite() || dt <= 1e-14 * self.scene.time.end.max(1.0) {
+            return Err(SimulationError::TimeStepCollapsed { step, time: self.time, dt });
+        }
+        let passes = match &mut self.scheme {
+            SchemeState::ExplicitIsph(scheme) => scheme.step(&mut self.world, &mut self.timer, dt, step, self.time)?,
+        };
+        self.time += dt;
+        self.step = step;
+        self.dt_sum += dt;
+        self.dt_min = self.dt_min.min(dt);
+        self.dt_max = self.dt_max.max(dt);
+        self.passes += passes as u64;
+        let (world, time) = (&mut self.world, self.time);
+        self.timer.time(Stage::HealthCheck, || world.check_health(step, time))?;
+        self.timer.time(Stage::NeighbourSearch, || world.refresh(step, time))?;
+        Ok(StepInfo { step, time: self.time, dt, max_speed: self.max_speed(), passes })
+    }
+
+    /// Whether the run has reached `time.end`.
+    pub fn finished(&self) -> bool {
+        self.time >= self.scene.time.end * (1.0 - 1e-12)
+    }
+
+    /// Mean, smallest and largest Δt so far [s].
+    pub fn dt_stats(&self) -> (f64, f64, f64) {
+        let mean = if self.step > 0 { self.dt_sum / self.step as f64 } else { 0.0 };
+        (mean, self.dt_min, self.dt_max)
+    }
+
+    /// Mean neighbour-list passes per step.
+    pub fn passes_per_step(&self) -> f64 {
+        if self.step > 0 {
+            self.passes as f64 / self.step as f64
+        } else {
+            0.0
+        }
+    }
+}
