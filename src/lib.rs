@@ -15,6 +15,7 @@ pub mod neighbours;
 pub mod operators;
 pub mod output;
 pub mod particles;
+pub mod runner;
 pub mod scene;
 pub mod schemes;
 pub mod simulation;

@@ -242,6 +242,11 @@ pub struct Stabilisation {
     /// Background pressure added in the pressure gradient (eq 12) [Pa]; absent for none.
     #[serde(default)]
     pub background_pressure: Option<f64>,
+    /// Particle shifting (Lind et al. 2012): `δr_i = −A h |u_i| Δt ∇C_i` with the coefficient
+    /// `A` given here (Lind uses 1–6, typically 2); absent for no shifting. Not in the paper:
+    /// plain ISPH_DF loses its particle order on the Taylor–Green vortex without it.
+    #[serde(default)]
+    pub shifting: Option<f64>,
 }
 
 /// The time-stepping scheme.
@@ -593,6 +598,9 @@ impl Scene {
         }
         if let Some(p) = self.stabilisation.background_pressure {
             positive("stabilisation.background_pressure", p)?;
+        }
+        if let Some(a) = self.stabilisation.shifting {
+            positive("stabilisation.shifting", a)?;
         }
         match self.scheme {
             Scheme::ExplicitIsph { jacobi_sweeps } => {

@@ -15,7 +15,7 @@ use crate::kernel::Kernel;
 use crate::neighbours::{NeighbourError, NeighbourList, NeighbourSearch};
 use crate::particles::{Kind, ParticleError, Particles};
 use crate::scene::{Scene, SceneError, Scheme};
-use crate::schemes::explicit_isph::ExplicitIsph;
+use crate::schemes::explicit_isph::{ExplicitIsph, Shifting};
 use crate::stages::{Stage, StageTimer};
 use rayon::prelude::*;
 use thiserror::Error;
@@ -322,6 +322,7 @@ impl<const D: usize> Simulation<D> {
                 jacobi_sweeps,
                 scene.stabilisation.xsph_eps,
                 scene.stabilisation.background_pressure,
+                scene.stabilisation.shifting.map(|coefficient| Shifting { coefficient, dx: scene.resolution.dx }),
                 mean_pressure,
             )),
         };
@@ -338,6 +339,9 @@ impl<const D: usize> Simulation<D> {
         stages.extend([Stage::Predict, Stage::PressurePoisson, Stage::PressureGradient]);
         if scene.stabilisation.xsph_eps.is_some() {
             stages.push(Stage::Xsph);
+        }
+        if scene.stabilisation.shifting.is_some() {
+            stages.push(Stage::Shifting);
         }
         stages.extend([Stage::Integrate, Stage::HealthCheck]);
         let velocity_floor = scene.time.velocity_floor.or_else(|| {

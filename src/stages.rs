@@ -31,6 +31,9 @@ pub enum Stage {
     PressureGradient,
     /// The XSPH correction (eq 23).
     Xsph,
+    /// Particle shifting (Lind et al. 2012); its concentration gradient is summed in the
+    /// pressure-gradient pass, this stage applies the shift.
+    Shifting,
     /// The position update (eq 14).
     Integrate,
     /// Non-finite values, particles through walls or out of the domain.
@@ -40,7 +43,7 @@ pub enum Stage {
 }
 
 impl Stage {
-    pub const ALL: [Stage; 12] = [
+    pub const ALL: [Stage; 13] = [
         Stage::TimeStep,
         Stage::NeighbourSearch,
         Stage::Ghosts,
@@ -50,6 +53,7 @@ impl Stage {
         Stage::PressurePoisson,
         Stage::PressureGradient,
         Stage::Xsph,
+        Stage::Shifting,
         Stage::Integrate,
         Stage::HealthCheck,
         Stage::Output,
@@ -66,6 +70,7 @@ impl Stage {
             Stage::PressurePoisson => "pressure_poisson",
             Stage::PressureGradient => "pressure_gradient",
             Stage::Xsph => "xsph",
+            Stage::Shifting => "shifting",
             Stage::Integrate => "integrate",
             Stage::HealthCheck => "health_check",
             Stage::Output => "output",

@@ -12,7 +12,10 @@
 //!    at `r*`, `Σ_j V_j (p_i + p_j + 2 p_b) ∇W_ij` when a background pressure `p_b` is declared;
 //! 4. if XSPH is declared, `Δu_i` of eq 23 from `u^{n+1}` at `r*`, added to the advection
 //!    velocity only (Monaghan's form; the velocity field itself is not smoothed);
-//! 5. `r^{n+1} = r^n + Δt ((u^{n+1} + u^n)/2 + Δu_i)` (eq 14).
+//! 5. `r^{n+1} = r^n + Δt ((u^{n+1} + u^n)/2 + Δu_i)` (eq 14);
+//! 6. if shifting is declared (not in the paper), Lind et al.'s (2012) shift
+//!    `δr_i = −A h |u_i| Δt ∇C_i` with `∇C_i = Σ_j V_j ∇W_ij (1 + 0.2 (W_ij/W(Δx))⁴)`, summed at
+//!    `r*` in the pressure-gradient pass (no extra pass over the neighbour list).
 //!
 //! Units: SI; `ρ0` kg/m³, `p` Pa, `V` m³ (m² in 2D).
 
@@ -21,12 +24,24 @@ use crate::simulation::{SimulationError, World};
 use crate::stages::{Stage, StageTimer};
 use rayon::prelude::*;
 
+/// Lind et al.'s particle shifting.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Shifting {
+    /// The coefficient `A` of `δr = −A h |u| Δt ∇C`.
+    pub coefficient: f64,
+    /// Initial particle spacing Δx [m], for the tensile term `W_ij / W(Δx)`.
+    pub dx: f64,
+}
+
 /// State and work arrays of the explicit ISPH scheme (no allocation once sized).
 #[derive(Debug, Clone)]
 pub struct ExplicitIsph<const D: usize> {
     jacobi_sweeps: usize,
     xsph_eps: Option<f64>,
     background_pressure: Option<f64>,
+    shifting: Option<Shifting>,
+    /// Concentration gradient `∇C_i` for shifting [1/m].
+    concentration_gradient: Vec<Vector<D>>,
     /// In a closed or periodic domain the PPE fixes the pressure only up to a constant, and
     /// the Jacobi sweeps let its mean drift; the volume-weighted mean is then held here [Pa].
     mean_pressure: Option<f64>,
@@ -48,12 +63,15 @@ impl<const D: usize> ExplicitIsph<D> {
         jacobi_sweeps: usize,
         xsph_eps: Option<f64>,
         background_pressure: Option<f64>,
+        shifting: Option<Shifting>,
         mean_pressure: Option<f64>,
     ) -> Self {
         Self {
             jacobi_sweeps,
             xsph_eps,
             background_pressure,
+            shifting,
+            concentration_gradient: Vec::new(),
             mean_pressure,
             position_star: Vec::new(),
             velocity_star: Vec::new(),
@@ -74,6 +92,9 @@ impl<const D: usize> ExplicitIsph<D> {
         self.pressure_new.resize(n_fluid, 0.0);
         self.xsph.resize(n_fluid, zero);
         self.velocity_old.resize(n_fluid, zero);
+        if self.shifting.is_some() {
+            self.concentration_gradient.resize(n_fluid, zero);
+        }
     }
 
     /// Advances `world` by `dt`; returns the number of passes over the neighbour list.
@@ -205,24 +226,46 @@ impl<const D: usize> ExplicitIsph<D> {
 
         // Pressure gradient (eq 8) and correction (eq 12) at r*.
         let background = 2.0 * self.background_pressure.unwrap_or(0.0);
+        let inverse_w_dx = self.shifting.map(|s| 1.0 / world.kernel.value(s.dx)).unwrap_or(0.0);
         timer.time(Stage::PressureGradient, || {
             let particles = &mut world.particles;
             let (pressure, volume) = (&particles.pressure, &particles.volume);
             let (domain, kernel, neighbours) = (&world.domain, &world.kernel, &world.neighbours);
             let (position, velocity_star) = (&self.position_star, &self.velocity_star);
-            particles.velocity[..n_fluid].par_iter_mut().enumerate().for_each(|(i, u_new)| {
+            let gradient_of = |i: usize, with_concentration: bool| {
                 let (x_i, p_i) = (position[i], pressure[i] + background);
                 let mut gradient = Vector::<D>::zeros();
+                let mut concentration = Vector::<D>::zeros();
                 for &j in neighbours.of(i) {
                     let j = j as usize;
                     let r_ij = domain.displacement(&x_i, &position[j]);
                     let r_sq = r_ij.norm_squared();
                     if r_sq < support_sq {
-                        gradient += r_ij * (volume[j] * (p_i + pressure[j]) * kernel.gradient_factor(r_sq.sqrt()));
+                        let (w, f) = kernel.value_and_gradient_factor(r_sq.sqrt());
+                        let grad_w = r_ij * (volume[j] * f);
+                        gradient += grad_w * (p_i + pressure[j]);
+                        if with_concentration {
+                            let tensile = w * inverse_w_dx;
+                            concentration += grad_w * (1.0 + 0.2 * tensile * tensile * tensile * tensile);
+                        }
                     }
                 }
-                *u_new = velocity_star[i] - gradient * (dt / rho0);
-            });
+                (gradient, concentration)
+            };
+            match self.shifting {
+                None => particles.velocity[..n_fluid].par_iter_mut().enumerate().for_each(|(i, u_new)| {
+                    *u_new = velocity_star[i] - gradient_of(i, false).0 * (dt / rho0);
+                }),
+                Some(_) => particles.velocity[..n_fluid]
+                    .par_iter_mut()
+                    .zip(self.concentration_gradient.par_iter_mut())
+                    .enumerate()
+                    .for_each(|(i, (u_new, c))| {
+                        let (gradient, concentration) = gradient_of(i, true);
+                        *u_new = velocity_star[i] - gradient * (dt / rho0);
+                        *c = concentration;
+                    }),
+            }
         });
         passes += 1;
 
@@ -267,6 +310,16 @@ impl<const D: usize> ExplicitIsph<D> {
                 *x = domain.wrap(&(*x + advection * dt));
             });
         });
+        if let Some(shifting) = self.shifting {
+            timer.time(Stage::Shifting, || {
+                let scale = shifting.coefficient * world.kernel.h() * dt;
+                let particles = &mut world.particles;
+                let (velocity, gradient, domain) = (&particles.velocity, &self.concentration_gradient, &world.domain);
+                particles.position[..n_fluid].par_iter_mut().enumerate().for_each(|(i, x)| {
+                    *x = domain.wrap(&(*x - gradient[i] * (scale * velocity[i].norm())));
+                });
+            });
+        }
         Ok(passes)
     }
 }

@@ -1,0 +1,151 @@
+//! Running a scene end to end: the time loop with snapshots, probes, a run summary and
+//! observers (progress displays, study recorders).
+//!
+//! Everything a run writes goes under one directory: `scene.toml` (the resolved scene),
+//! `summary.json`, `stages.txt`, `snapshots/` (VTK, with a `.pvd` collection) and `probes/`
+//! (CSV). A run that fails writes a last snapshot and a summary marked `failed` naming the
+//! step, particle and field, so what it wrote stays readable.
+
+use crate::output::probes::ProbeSet;
+use crate::output::summary::{RunStatus, RunSummary, StageTiming};
+use crate::output::vtk::SnapshotWriter;
+use crate::output::OutputError;
+use crate::particles::Kind;
+use crate::scene::Scene;
+use crate::simulation::{Simulation, SimulationError, StepInfo};
+use crate::stages::Stage;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+use thiserror::Error;
+
+/// Why a run could not be carried out (a failing simulation is not one: see [`RunOutcome`]).
+#[derive(Debug, Error)]
+pub enum RunError {
+    #[error(transparent)]
+    Simulation(#[from] SimulationError),
+    #[error(transparent)]
+    Output(#[from] OutputError),
+    #[error("cannot write {path}: {source}")]
+    Io { path: PathBuf, source: std::io::Error },
+}
+
+/// Watches a run step by step (argmin-style observers).
+pub trait Observer<const D: usize> {
+    /// Called once before the first step.
+    fn start(&mut self, _simulation: &Simulation<D>) {}
+    /// Called after every step.
+    fn step(&mut self, _simulation: &Simulation<D>, _info: &StepInfo) {}
+    /// Called at every probe sample (t = 0 included) with the probes just sampled.
+    fn sample(&mut self, _simulation: &Simulation<D>, _probes: &ProbeSet<D>) {}
+}
+
+/// An observer that does nothing.
+pub struct Silent;
+impl<const D: usize> Observer<D> for Silent {}
+
+/// Options of one run.
+#[derive(Debug, Clone, Default)]
+pub struct RunOptions {
+    /// Where the run writes its files.
+    pub out_dir: PathBuf,
+    /// The git revision of the code, if known (the caller finds it).
+    pub git_revision: Option<String>,
+}
+
+/// The end state of a run: its summary, the simulation as it stopped, and the error that
+/// stopped it if it failed.
+pub struct RunOutcome<const D: usize> {
+    pub summary: RunSummary,
+    pub simulation: Simulation<D>,
+    pub failure: Option<SimulationError>,
+}
+
+impl<const D: usize> RunOutcome<D> {
+    pub fn completed(&self) -> bool {
+        self.failure.is_none()
+    }
+}
+
+fn write_text(path: &Path, text: &str) -> Result<(), RunError> {
+    std::fs::write(path, text).map_err(|source| RunError::Io { path: path.to_path_buf(), source })
+}
+
+/// Runs `scene` to `time.end` (or to its first failure), writing under `options.out_dir`.
+pub fn run<const D: usize>(
+    scene: &Scene,
+    options: &RunOptions,
+    observer: &mut dyn Observer<D>,
+) -> Result<RunOutcome<D>, RunError> {
+    let dir = &options.out_dir;
+    std::fs::create_dir_all(dir).map_err(|source| RunError::Io { path: dir.clone(), source })?;
+    let resolved = toml::to_string(scene).unwrap_or_else(|e| format!("# could not serialise the scene: {e}\n"));
+    write_text(&dir.join("scene.toml"), &resolved)?;
+
+    let start = Instant::now();
+    let mut simulation = Simulation::<D>::new(scene)?;
+    let mut snapshots = match scene.output.snapshot_interval {
+        Some(_) => Some(SnapshotWriter::new(&dir.join("snapshots"))?),
+        None => None,
+    };
+    let mut probes = ProbeSet::<D>::new(&scene.output.probes, &dir.join("probes"))?;
+    let probe_interval = scene.output.probe_interval.unwrap_or(scene.time.end / 100.0);
+    let (mut next_snapshot, mut next_probe) = (0.0, 0.0);
+    observer.start(&simulation);
+
+    let mut failure = None;
+    loop {
+        let time = simulation.time;
+        let due_snapshot = snapshots.is_some() && time >= next_snapshot * (1.0 - 1e-12);
+        let due_probe = !probes.is_empty() && time >= next_probe * (1.0 - 1e-12);
+        if due_snapshot || due_probe || simulation.finished() {
+            let output_start = Instant::now();
+            let world = &simulation.world;
+            if let (Some(writer), true) = (&mut snapshots, due_snapshot || simulation.finished()) {
+                writer.write(&world.particles, time)?;
+                next_snapshot += scene.output.snapshot_interval.unwrap_or(f64::INFINITY);
+            }
+            if due_probe || (simulation.finished() && !probes.is_empty()) {
+                probes.sample(time, &world.particles, &world.domain, &world.kernel)?;
+                next_probe += probe_interval;
+                observer.sample(&simulation, &probes);
+            }
+            simulation.timer.add(Stage::Output, output_start.elapsed().as_secs_f64());
+        }
+        if simulation.finished() {
+            break;
+        }
+        match simulation.advance() {
+            Ok(info) => observer.step(&simulation, &info),
+            Err(error) => {
+                if let Some(writer) = &mut snapshots {
+                    writer.write(&simulation.world.particles, simulation.time)?;
+                }
+                failure = Some(error);
+                break;
+            }
+        }
+    }
+
+    let wall_seconds = start.elapsed().as_secs_f64();
+    let mut summary = RunSummary::new(scene.clone());
+    summary.git_revision = options.git_revision.clone();
+    summary.status = RunStatus::Completed;
+    if let Some(error) = &failure {
+        summary.fail(error.to_string());
+    }
+    summary.wall_seconds = wall_seconds;
+    summary.steps = simulation.step;
+    summary.simulated_time = simulation.time;
+    (summary.mean_dt, summary.min_dt, summary.max_dt) = simulation.dt_stats();
+    summary.particles = simulation.world.fluid_count();
+    summary.ghosts = simulation.world.particles.count(Kind::Ghost) as f64;
+    summary.mean_neighbours = simulation.world.neighbours.mean_count();
+    summary.threads = rayon::current_num_threads();
+    summary.set_throughput();
+    summary.stages =
+        StageTiming::from_totals(simulation.timer.report().iter().map(|t| (t.stage.name(), t.seconds, t.calls)));
+    summary.neighbour_passes_per_step = simulation.passes_per_step();
+    summary.write_json(&dir.join("summary.json"))?;
+    write_text(&dir.join("stages.txt"), &simulation.timer.table())?;
+    Ok(RunOutcome { summary, simulation, failure })
+}
