@@ -139,7 +139,7 @@ pub fn run<const D: usize>(
     (summary.mean_dt, summary.min_dt, summary.max_dt) = simulation.dt_stats();
     summary.particles = simulation.world.fluid_count();
     summary.ghosts = simulation.world.particles.count(Kind::Ghost) as f64;
-    summary.mean_neighbours = simulation.world.neighbours.mean_count();
+    summary.mean_neighbours = simulation.world.mean_neighbours_within_support();
     summary.threads = rayon::current_num_threads();
     summary.set_throughput();
     summary.stages =

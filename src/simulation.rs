@@ -148,6 +148,28 @@ impl<const D: usize> World<D> {
         fluid.map(|i| p.pressure[i] * p.volume[i]).sum::<f64>() / total
     }
 
+    /// Mean number of neighbours within the kernel support (the list also holds the skin).
+    pub fn mean_neighbours_within_support(&self) -> f64 {
+        let support_sq = self.kernel.support() * self.kernel.support();
+        let n = self.neighbours.len();
+        let p = &self.particles.position;
+        let pairs: usize = (0..n)
+            .into_par_iter()
+            .map(|i| {
+                let neighbours = self.neighbours.of(i);
+                neighbours
+                    .iter()
+                    .filter(|&&j| self.domain.displacement(&p[i], &p[j as usize]).norm_squared() < support_sq)
+                    .count()
+            })
+            .sum();
+        if n > 0 {
+            pairs as f64 / n as f64
+        } else {
+            0.0
+        }
+    }
+
     /// Number of fluid particles.
     pub fn fluid_count(&self) -> usize {
         self.particles.count(Kind::Fluid)

@@ -2,7 +2,10 @@
 //! results to `exisph-analysis`, and writes `results/<study>/` (tables as CSV and Markdown,
 //! plots as PNG and SVG).
 
+mod cavity;
+mod common;
 mod operators;
+mod taylor_green;
 
 use anyhow::Result;
 use clap::{Args, Parser, Subcommand};
@@ -22,6 +25,22 @@ enum Study {
     List,
     /// Manufactured solutions for every SPH operator: errors and observed orders.
     Operators(CommonArgs),
+    /// Run one scene file and write its output under `results/run/<scene name>/`.
+    Run(RunArgs),
+    /// Taylor–Green vortex, Re = 100: decay and L2 error against the exact solution.
+    TaylorGreen(CommonArgs),
+    /// Lid-driven cavity at Re = 100 and 1000 against Ghia et al. (1982).
+    Cavity(CommonArgs),
+}
+
+/// Options of `study run`.
+#[derive(Args, Debug, Clone)]
+pub struct RunArgs {
+    /// The scene file (TOML).
+    pub scene: PathBuf,
+    /// Directory under which `run/<scene name>/` is written.
+    #[arg(long, default_value = "results")]
+    pub results: PathBuf,
 }
 
 /// Options every study takes.
@@ -35,8 +54,28 @@ pub struct CommonArgs {
     pub results: PathBuf,
 }
 
-const STUDIES: [(&str, &str); 1] =
-    [("operators", "manufactured solutions: error and observed order of each SPH operator, 2D and 3D")];
+const STUDIES: [(&str, &str); 4] = [
+    ("operators", "manufactured solutions: error and observed order of each SPH operator, 2D and 3D"),
+    ("run", "run one scene file: snapshots, probes, run summary and stage timings"),
+    ("taylor-green", "Taylor–Green vortex Re = 100: decay and L2 error against the exact solution, by resolution"),
+    ("cavity", "lid-driven cavity Re = 100 and 1000: centre-line profiles against Ghia et al. (1982)"),
+];
+
+/// `study run <scene>`: dispatches on the scene's dimension.
+fn run_scene_file(args: &RunArgs) -> Result<()> {
+    let scene = exisph::scene::Scene::from_file(&args.scene)?;
+    let name = scene.name.clone().unwrap_or_else(|| {
+        args.scene.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "scene".into())
+    });
+    let dir = args.results.join("run").join(&name);
+    let mut silent = exisph::runner::Silent;
+    let outcome = match scene.dimension {
+        2 => common::run_scene::<2>(&scene, &dir, &name, &mut silent).map(|o| o.simulation.timer.table()),
+        _ => common::run_scene::<3>(&scene, &dir, &name, &mut silent).map(|o| o.simulation.timer.table()),
+    }?;
+    println!("{outcome}wrote {}", dir.display());
+    Ok(())
+}
 
 fn main() -> Result<()> {
     let cli = Cli::parse();
@@ -49,6 +88,9 @@ fn main() -> Result<()> {
             return Ok(());
         }
         Study::Operators(args) => operators::run(&args)?,
+        Study::Run(args) => run_scene_file(&args)?,
+        Study::TaylorGreen(args) => taylor_green::run(&args)?,
+        Study::Cavity(args) => cavity::run(&args)?,
     }
     println!("study finished in {:.1} s", start.elapsed().as_secs_f64());
     Ok(())

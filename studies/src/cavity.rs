@@ -1,0 +1,169 @@
+//! `study cavity`: the lid-driven cavity (paper section 7.1) at Re = 100 and Re = 1000
+//! against Ghia, Ghia & Shin (1982): u on the vertical centre line, v on the horizontal one,
+//! and the pressure on y = 0.5 (no reference: the paper compares it with a FVM code).
+//!
+//! The RMS deviation is taken over Ghia's points strictly inside the cavity (the two wall
+//! points, where both solutions hold the boundary value exactly, are left out), with the SPH
+//! profile linearly interpolated from the 101-point line probe at the end of the run.
+
+use crate::common::{interpolate_linear, read_reference, run_scene, scene};
+use crate::CommonArgs;
+use anyhow::{Context, Result};
+use exisph::runner::Silent;
+use exisph_analysis::plot::{line_plot, LinePlotOptions, XySeries};
+use exisph_analysis::table::{Cell, Table};
+
+struct Case {
+    reynolds: u32,
+    dx: f64,
+    end: f64,
+    /// The RMS target for the u profile, if the issue sets one at this resolution.
+    target: Option<f64>,
+}
+
+/// RMS over the interior reference points of `sph(x) − reference(x)`.
+fn rms_deviation(sph_x: &[f64], sph_y: &[f64], ref_x: &[f64], ref_y: &[f64]) -> (f64, f64) {
+    let interior: Vec<(f64, f64)> =
+        ref_x.iter().zip(ref_y).filter(|(x, _)| **x > 1e-9 && **x < 1.0 - 1e-9).map(|(x, y)| (*x, *y)).collect();
+    let deviations: Vec<f64> = interior.iter().map(|(x, y)| interpolate_linear(sph_x, sph_y, *x) - y).collect();
+    let rms = (deviations.iter().map(|d| d * d).sum::<f64>() / deviations.len() as f64).sqrt();
+    (rms, deviations.iter().fold(0.0, |m, d| f64::max(m, d.abs())))
+}
+
+pub fn run(args: &CommonArgs) -> Result<()> {
+    let dir = args.results.join("cavity");
+    let cases = if args.quick {
+        vec![Case { reynolds: 100, dx: 0.02, end: 10.0, target: None }]
+    } else {
+        vec![
+            Case { reynolds: 100, dx: 0.005, end: 30.0, target: Some(0.01) },
+            Case { reynolds: 1000, dx: 0.005, end: 50.0, target: Some(0.02) },
+        ]
+    };
+    let mut table = Table::new([
+        "Re",
+        "dx",
+        "particles",
+        "t_end",
+        "steps",
+        "wall_s",
+        "Mparticle_steps_per_s",
+        "rms_u_vs_ghia",
+        "max_u_dev",
+        "rms_v_vs_ghia",
+        "max_v_dev",
+        "target_rms_u",
+        "meets_target",
+    ]);
+    for case in &cases {
+        let mut s = scene(&format!("cavity_re{}.toml", case.reynolds))?;
+        s.resolution.dx = case.dx;
+        s.time.end = case.end;
+        let label = format!("re{}_dx{}", case.reynolds, case.dx);
+        let outcome = run_scene::<2>(&s, &dir.join(&label), &label, &mut Silent)?;
+        let u_line = read_line(&dir.join(&label).join("probes/u_vertical_centreline.csv"), 1, 0)?;
+        let v_line = read_line(&dir.join(&label).join("probes/v_horizontal_centreline.csv"), 0, 1)?;
+        let column = format!("u_Re{}", case.reynolds);
+        let ghia_u = read_reference("ghia1982_u_centerline.csv", &["y", &column])?;
+        let column = format!("v_Re{}", case.reynolds);
+        let ghia_v = read_reference("ghia1982_v_centerline.csv", &["x", &column])?;
+        let (rms_u, max_u) = rms_deviation(&u_line.coordinate, &u_line.value, &ghia_u[0], &ghia_u[1]);
+        let (rms_v, max_v) = rms_deviation(&v_line.coordinate, &v_line.value, &ghia_v[0], &ghia_v[1]);
+        table.push_row(vec![
+            Cell::Int(case.reynolds as i64),
+            Cell::sig(case.dx, 3),
+            Cell::Int(outcome.summary.particles as i64),
+            Cell::fixed(outcome.summary.simulated_time, 2),
+            Cell::Int(outcome.summary.steps as i64),
+            Cell::fixed(outcome.summary.wall_seconds, 1),
+            Cell::fixed(outcome.summary.particle_steps_per_second / 1e6, 2),
+            Cell::fixed(rms_u, 4),
+            Cell::fixed(max_u, 4),
+            Cell::fixed(rms_v, 4),
+            Cell::fixed(max_v, 4),
+            Cell::opt(case.target, |t| Cell::fixed(t, 3)),
+            Cell::text(match case.target {
+                Some(t) if rms_u <= t => "yes",
+                Some(_) => "no",
+                None => "-",
+            }),
+        ])?;
+        let plots = dir.join("plots");
+        let name = format!("re{}", case.reynolds);
+        line_plot(
+            &plots,
+            &format!("{name}_u_vertical_centreline"),
+            &[XySeries::new(
+                format!("explicit ISPH, Δx = {}", case.dx),
+                u_line.coordinate.clone(),
+                u_line.value.clone(),
+            )],
+            &[XySeries::new("Ghia et al. 1982", ghia_u[0].clone(), ghia_u[1].clone())],
+            &LinePlotOptions::new(
+                format!("Cavity Re = {}: u on x = 0.5 (t = {})", case.reynolds, case.end),
+                "y",
+                "u / U",
+            ),
+        )?;
+        line_plot(
+            &plots,
+            &format!("{name}_v_horizontal_centreline"),
+            &[XySeries::new(
+                format!("explicit ISPH, Δx = {}", case.dx),
+                v_line.coordinate.clone(),
+                v_line.value.clone(),
+            )],
+            &[XySeries::new("Ghia et al. 1982", ghia_v[0].clone(), ghia_v[1].clone())],
+            &LinePlotOptions::new(
+                format!("Cavity Re = {}: v on y = 0.5 (t = {})", case.reynolds, case.end),
+                "x",
+                "v / U",
+            ),
+        )?;
+        line_plot(
+            &plots,
+            &format!("{name}_pressure_horizontal_centreline"),
+            &[XySeries::new(
+                format!("explicit ISPH, Δx = {}", case.dx),
+                v_line.coordinate.clone(),
+                v_line.pressure.clone(),
+            )],
+            &[],
+            &LinePlotOptions::new(
+                format!("Cavity Re = {}: p on y = 0.5 (t = {})", case.reynolds, case.end),
+                "x",
+                "p / (ρ U²)",
+            ),
+        )?;
+        println!("{label}: RMS deviation from Ghia: u {rms_u:.4}, v {rms_v:.4}");
+    }
+    table.write_csv(dir.join("table.csv"))?;
+    table.write_markdown(dir.join("table.md"))?;
+    println!("wrote {}", dir.display());
+    Ok(())
+}
+
+/// The last sample of a line-probe CSV: the coordinate along `axis`, velocity component
+/// `component` and the pressure.
+struct Line {
+    coordinate: Vec<f64>,
+    value: Vec<f64>,
+    pressure: Vec<f64>,
+}
+
+fn read_line(path: &std::path::Path, axis: usize, component: usize) -> Result<Line> {
+    let text = std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().context("empty probe file")?.split(',').collect();
+    let col = |name: &str| header.iter().position(|h| *h == name).with_context(|| format!("no column {name}"));
+    let (time, x, u, p) = (col("time")?, col(["x", "y"][axis])?, col(["u", "v"][component])?, col("p")?);
+    let rows: Vec<Vec<f64>> =
+        lines.map(|l| l.split(',').map(|c| c.parse().unwrap_or(f64::NAN)).collect()).collect::<Vec<_>>();
+    let last = rows.last().context("probe file has no sample")?[time];
+    let sample: Vec<&Vec<f64>> = rows.iter().filter(|r| r[time] == last).collect();
+    Ok(Line {
+        coordinate: sample.iter().map(|r| r[x]).collect(),
+        value: sample.iter().map(|r| r[u]).collect(),
+        pressure: sample.iter().map(|r| r[p]).collect(),
+    })
+}

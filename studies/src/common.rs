@@ -1,0 +1,160 @@
+//! What every study shares: scene loading, the git revision, a progress display and
+//! reference-data reading.
+
+use anyhow::{bail, Context, Result};
+use exisph::runner::{self, Observer, RunOptions, RunOutcome};
+use exisph::scene::Scene;
+use exisph::simulation::{Simulation, StepInfo};
+use indicatif::{ProgressBar, ProgressStyle};
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+/// The repository root (where `studies/` and `../shared/` are found from).
+pub fn repository_root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).parent().map(Path::to_path_buf).unwrap_or_else(|| PathBuf::from("."))
+}
+
+/// A scene from `studies/scenes/<name>`.
+pub fn scene(name: &str) -> Result<Scene> {
+    let path = repository_root().join("studies/scenes").join(name);
+    Scene::from_file(&path).with_context(|| format!("loading scene {}", path.display()))
+}
+
+/// `git rev-parse HEAD` (with `-dirty` when the tree has changes), if git is available.
+pub fn git_revision() -> Option<String> {
+    let root = repository_root();
+    let output = std::process::Command::new("git").arg("-C").arg(&root).args(["rev-parse", "HEAD"]).output().ok()?;
+    if !output.status.success() {
+        return None;
+    }
+    let mut revision = String::from_utf8_lossy(&output.stdout).trim().to_string();
+    let dirty = std::process::Command::new("git")
+        .arg("-C")
+        .arg(&root)
+        .args(["status", "--porcelain", "--untracked-files=no"])
+        .output()
+        .map(|o| !o.stdout.is_empty())
+        .unwrap_or(false);
+    if dirty {
+        revision.push_str("-dirty");
+    }
+    Some(revision)
+}
+
+/// A progress bar over simulated time: steps, particle-steps per second and ETA.
+pub struct Progress {
+    bar: ProgressBar,
+    started: Instant,
+    end: f64,
+}
+
+impl Progress {
+    pub fn new(label: &str, end: f64) -> Self {
+        let bar = ProgressBar::new(1000);
+        bar.set_style(
+            ProgressStyle::with_template("{prefix:>28} [{bar:30}] {msg} (ETA {eta})")
+                .unwrap_or_else(|_| ProgressStyle::default_bar())
+                .progress_chars("=> "),
+        );
+        bar.set_prefix(label.to_string());
+        Self { bar, started: Instant::now(), end }
+    }
+}
+
+impl<const D: usize> Observer<D> for Progress {
+    fn step(&mut self, simulation: &Simulation<D>, info: &StepInfo) {
+        if info.step % 20 != 0 {
+            return;
+        }
+        let elapsed = self.started.elapsed().as_secs_f64().max(1e-9);
+        let rate = simulation.world.fluid_count() as f64 * info.step as f64 / elapsed;
+        self.bar.set_position((1000.0 * info.time / self.end) as u64);
+        self.bar.set_message(format!(
+            "t = {:.3} s, {} steps, {:.2} M particle-steps/s",
+            info.time,
+            info.step,
+            rate / 1e6
+        ));
+    }
+}
+
+impl Drop for Progress {
+    fn drop(&mut self) {
+        self.bar.finish_and_clear();
+    }
+}
+
+/// Runs a scene in `D` dimensions under `dir` with a progress bar and any other observer;
+/// prints the stage list and the stage table; a failed run is an error that names the
+/// step, particle and field (its output stays on disk).
+pub fn run_scene<const D: usize>(
+    scene: &Scene,
+    dir: &Path,
+    label: &str,
+    recorder: &mut dyn Observer<D>,
+) -> Result<RunOutcome<D>> {
+    struct Both<'a, const D: usize>(Progress, &'a mut dyn Observer<D>);
+    impl<const D: usize> Observer<D> for Both<'_, D> {
+        fn start(&mut self, s: &Simulation<D>) {
+            self.1.start(s);
+        }
+        fn step(&mut self, s: &Simulation<D>, i: &StepInfo) {
+            self.0.step(s, i);
+            self.1.step(s, i);
+        }
+        fn sample(&mut self, s: &Simulation<D>, p: &exisph::output::probes::ProbeSet<D>) {
+            self.1.sample(s, p);
+        }
+    }
+    let options = RunOptions { out_dir: dir.to_path_buf(), git_revision: git_revision() };
+    let mut observer = Both(Progress::new(label, scene.time.end), recorder);
+    let outcome = runner::run::<D>(scene, &options, &mut observer)?;
+    drop(observer);
+    let stages: Vec<&str> = outcome.simulation.stages().iter().map(|s| s.name()).collect();
+    println!(
+        "{label}: {} fluid particles, {} steps, {:.1} s wall, {:.2} M particle-steps/s; stages: {}",
+        outcome.summary.particles,
+        outcome.summary.steps,
+        outcome.summary.wall_seconds,
+        outcome.summary.particle_steps_per_second / 1e6,
+        stages.join(", ")
+    );
+    if let Some(failure) = &outcome.failure {
+        bail!("{label} failed: {failure} (output kept in {})", dir.display());
+    }
+    Ok(outcome)
+}
+
+/// Reads a reference CSV (lines starting with `#` are comments, then a header): the named
+/// columns as numbers.
+pub fn read_reference(name: &str, columns: &[&str]) -> Result<Vec<Vec<f64>>> {
+    let path = repository_root().join("../shared/reference").join(name);
+    let text = std::fs::read_to_string(&path).with_context(|| format!("reading {}", path.display()))?;
+    let mut lines = text.lines().filter(|l| !l.starts_with('#') && !l.trim().is_empty());
+    let header: Vec<&str> = lines.next().context("reference file has no header")?.split(',').map(str::trim).collect();
+    let index: Vec<usize> = columns
+        .iter()
+        .map(|c| header.iter().position(|h| h == c).with_context(|| format!("{}: no column {c}", path.display())))
+        .collect::<Result<_>>()?;
+    let mut out = vec![Vec::new(); columns.len()];
+    for (n, line) in lines.enumerate() {
+        let cells: Vec<&str> = line.split(',').map(str::trim).collect();
+        for (k, &i) in index.iter().enumerate() {
+            let cell = cells.get(i).with_context(|| format!("{}: row {n} is short", path.display()))?;
+            out[k].push(cell.parse().with_context(|| format!("{}: row {n}: {cell:?}", path.display()))?);
+        }
+    }
+    Ok(out)
+}
+
+/// Linear interpolation of `(x, y)` samples (x ascending) at `at`.
+pub fn interpolate_linear(x: &[f64], y: &[f64], at: f64) -> f64 {
+    match x.iter().position(|&v| v >= at) {
+        Some(0) => y[0],
+        Some(k) => {
+            let t = (at - x[k - 1]) / (x[k] - x[k - 1]);
+            y[k - 1] + t * (y[k] - y[k - 1])
+        }
+        None => *y.last().unwrap_or(&f64::NAN),
+    }
+}
