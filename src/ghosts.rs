@@ -214,16 +214,25 @@ impl<const D: usize> GhostWalls<D> {
     /// Sets the ghost velocities `velocity[first..]` (PPE and pressure-gradient version) and
     /// the viscous-term version from the sources' velocities.
     pub fn update_velocities(&mut self, velocity: &mut [Vector<D>], first: usize) {
+        self.update_velocities_with_offset(velocity, first, &Vector::<D>::zeros());
+    }
+
+    /// As [`GhostWalls::update_velocities`], mirroring `u − offset` and adding `offset` back
+    /// to the PPE version. The predicted velocity `u* = u + F Δt + …` is mirrored with
+    /// `offset = F Δt`: the body force's share is then uniform across the wall instead of
+    /// reversed, because the hydrostatic pressure mirror already carries `∂p/∂n = ρ0 F · n`,
+    /// and reversing it too would count the wall's reaction to `F` twice.
+    pub fn update_velocities_with_offset(&mut self, velocity: &mut [Vector<D>], first: usize, offset: &Vector<D>) {
         for (g, (&s, &mask)) in self.sources.iter().zip(&self.masks).enumerate() {
             let source = velocity[s as usize];
-            let (mut pressure_side, mut viscous_side) = (source, source);
+            let (mut pressure_side, mut viscous_side) = (source - offset, source);
             for (w, wall) in self.walls.iter().enumerate() {
                 if mask & (1 << w) != 0 {
                     wall.mirror_velocity(&mut pressure_side, self.pressure_condition(w));
                     wall.mirror_velocity(&mut viscous_side, wall.condition);
                 }
             }
-            velocity[first + g] = pressure_side;
+            velocity[first + g] = pressure_side + offset;
             self.viscous_velocity[g] = viscous_side;
         }
     }

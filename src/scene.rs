@@ -232,13 +232,29 @@ impl Walls {
     }
 }
 
+/// Where the XSPH correction of eq 23 goes.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum XsphTarget {
+    /// Added to the velocity `u^{n+1}`: the paper's "correction that acts smoothing the
+    /// particle velocities" (section 5.1). Dissipative: it damps particle-scale noise.
+    #[default]
+    Velocity,
+    /// Added to the advection velocity only (Monaghan 1989): particles move with the smoothed
+    /// velocity, the velocity field itself is untouched.
+    Advection,
+}
+
 /// Optional stabilisation terms.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Stabilisation {
-    /// XSPH ε (eq 23), applied to the advection velocity; absent for no XSPH.
+    /// XSPH ε (eq 23); absent for no XSPH.
     #[serde(default)]
     pub xsph_eps: Option<f64>,
+    /// What the XSPH correction is added to (default: the velocity, as the paper describes it).
+    #[serde(default)]
+    pub xsph_applies_to: XsphTarget,
     /// Background pressure added in the pressure gradient (eq 12) [Pa]; absent for none.
     #[serde(default)]
     pub background_pressure: Option<f64>,
@@ -451,15 +467,18 @@ impl Scene {
                 format!("must be at least {min_ratio:.4} for the {} kernel, got {h_over_dx}", self.kernel.name()),
             ));
         }
-        let support = self.kernel.support_over_h() * h_over_dx * dx;
+        // The neighbour search covers the support plus its skin, in at least 3 cells per
+        // periodic axis.
+        let search_radius = (1.0 + crate::simulation::SKIN_FRACTION) * self.kernel.support_over_h() * h_over_dx * dx;
         for (a, &periodic) in self.periodic().iter().enumerate() {
             let length = self.domain.max[a] - self.domain.min[a];
-            if periodic && length < 3.0 * support {
+            if periodic && length < 3.0 * search_radius {
                 return Err(invalid(
                     format!("domain.periodic[{a}]"),
                     format!(
-                        "a periodic axis must be at least 3 kernel supports long ({:.4} m), got {length}",
-                        3.0 * support
+                        "a periodic axis must be at least 3 neighbour-search radii (kernel support + skin) long \
+                         ({:.4e} m), got {length}",
+                        3.0 * search_radius
                     ),
                 ));
             }

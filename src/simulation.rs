@@ -342,7 +342,7 @@ impl<const D: usize> Simulation<D> {
         let scheme = match scene.scheme {
             Scheme::ExplicitIsph { jacobi_sweeps } => SchemeState::ExplicitIsph(ExplicitIsph::new(
                 jacobi_sweeps,
-                scene.stabilisation.xsph_eps,
+                scene.stabilisation.xsph_eps.map(|eps| (eps, scene.stabilisation.xsph_applies_to)),
                 scene.stabilisation.background_pressure,
                 scene.stabilisation.shifting.map(|coefficient| Shifting { coefficient, dx: scene.resolution.dx }),
                 mean_pressure,

@@ -10,9 +10,10 @@
 //!    `∇·u*_i`, `Σ_j A_ij` and `Σ_j A_ij p_j` together;
 //! 3. correction `u^{n+1} = u* − (Δt/ρ0) ∇p^{n+1}` (eq 12) with the symmetric gradient of eq 8
 //!    at `r*`, `Σ_j V_j (p_i + p_j + 2 p_b) ∇W_ij` when a background pressure `p_b` is declared;
-//! 4. if XSPH is declared, `Δu_i` of eq 23 from `u^{n+1}` at `r*`, added to the advection
-//!    velocity only (Monaghan's form; the velocity field itself is not smoothed);
-//! 5. `r^{n+1} = r^n + Δt ((u^{n+1} + u^n)/2 + Δu_i)` (eq 14);
+//! 4. if XSPH is declared, `Δu_i` of eq 23 from `u^{n+1}` at `r*`, added either to the
+//!    velocity, `u^{n+1} ← u^{n+1} + Δu_i` (the paper's smoothing of the velocities, the
+//!    default), or to the advection velocity only (Monaghan's form);
+//! 5. `r^{n+1} = r^n + Δt ((u^{n+1} + u^n)/2)` (eq 14), plus `Δt Δu_i` for advection XSPH;
 //! 6. if shifting is declared (not in the paper), Lind et al.'s (2012) shift
 //!    `δr_i = −A h |u_i| Δt ∇C_i` with `∇C_i = Σ_j V_j ∇W_ij (1 + 0.2 (W_ij/W(Δx))⁴)`, summed at
 //!    `r*` in the pressure-gradient pass (no extra pass over the neighbour list).
@@ -20,9 +21,44 @@
 //! Units: SI; `ρ0` kg/m³, `p` Pa, `V` m³ (m² in 2D).
 
 use crate::domain::Vector;
+use crate::operators::Sph;
+use crate::scene::XsphTarget;
 use crate::simulation::{SimulationError, World};
 use crate::stages::{Stage, StageTimer};
 use rayon::prelude::*;
+
+/// One Jacobi sweep of the PPE (eq 22) for the rows of `sph.neighbours`, fused in one pass:
+/// `p_i ← (Σ_j A_ij p_j − (ρ0/Δt) ∇·u_i) / Σ_j A_ij` with `A_ij = −2 V_j F_ij` and
+/// `∇·u_i = Σ_j V_j F_ij (u_j − u_i) · r_ij`. A particle with no neighbour (no PPE row) gets
+/// zero pressure. Pairs beyond the kernel support (the list's skin) are skipped.
+pub fn jacobi_sweep<const D: usize>(
+    sph: &Sph<'_, D>,
+    velocity: &[Vector<D>],
+    pressure: &[f64],
+    rho0: f64,
+    dt: f64,
+    out: &mut [f64],
+) {
+    let support_sq = sph.kernel.support() * sph.kernel.support();
+    let (position, volume) = (sph.position, sph.volume);
+    out[..sph.neighbours.len()].par_iter_mut().enumerate().for_each(|(i, out)| {
+        let (x_i, u_i) = (position[i], velocity[i]);
+        let (mut divergence, mut sum_a, mut sum_ap) = (0.0, 0.0, 0.0);
+        for &j in sph.neighbours.of(i) {
+            let j = j as usize;
+            let r_ij = sph.domain.displacement(&x_i, &position[j]);
+            let r_sq = r_ij.norm_squared();
+            if r_sq < support_sq {
+                let vf = volume[j] * sph.kernel.gradient_factor(r_sq.sqrt());
+                divergence += vf * (velocity[j] - u_i).dot(&r_ij);
+                let a = -2.0 * vf;
+                sum_a += a;
+                sum_ap += a * pressure[j];
+            }
+        }
+        *out = if sum_a > 0.0 { (sum_ap - rho0 / dt * divergence) / sum_a } else { 0.0 };
+    });
+}
 
 /// Lind et al.'s particle shifting.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -37,7 +73,7 @@ pub struct Shifting {
 #[derive(Debug, Clone)]
 pub struct ExplicitIsph<const D: usize> {
     jacobi_sweeps: usize,
-    xsph_eps: Option<f64>,
+    xsph: Option<(f64, XsphTarget)>,
     background_pressure: Option<f64>,
     shifting: Option<Shifting>,
     /// Concentration gradient `∇C_i` for shifting [1/m].
@@ -50,7 +86,7 @@ pub struct ExplicitIsph<const D: usize> {
     /// `ν ∇²u + F` of the fluid [m/s²].
     acceleration: Vec<Vector<D>>,
     pressure_new: Vec<f64>,
-    xsph: Vec<Vector<D>>,
+    xsph_correction: Vec<Vector<D>>,
     velocity_old: Vec<Vector<D>>,
     /// Velocities of all particles as one stage needs them (viscous or XSPH ghosts).
     scratch: Vec<Vector<D>>,
@@ -61,14 +97,14 @@ impl<const D: usize> ExplicitIsph<D> {
     /// of a closed or periodic domain (no Dirichlet boundary).
     pub fn new(
         jacobi_sweeps: usize,
-        xsph_eps: Option<f64>,
+        xsph: Option<(f64, XsphTarget)>,
         background_pressure: Option<f64>,
         shifting: Option<Shifting>,
         mean_pressure: Option<f64>,
     ) -> Self {
         Self {
             jacobi_sweeps,
-            xsph_eps,
+            xsph,
             background_pressure,
             shifting,
             concentration_gradient: Vec::new(),
@@ -77,7 +113,7 @@ impl<const D: usize> ExplicitIsph<D> {
             velocity_star: Vec::new(),
             acceleration: Vec::new(),
             pressure_new: Vec::new(),
-            xsph: Vec::new(),
+            xsph_correction: Vec::new(),
             velocity_old: Vec::new(),
             scratch: Vec::new(),
         }
@@ -90,7 +126,7 @@ impl<const D: usize> ExplicitIsph<D> {
         self.scratch.resize(n_all, zero);
         self.acceleration.resize(n_fluid, zero);
         self.pressure_new.resize(n_fluid, 0.0);
-        self.xsph.resize(n_fluid, zero);
+        self.xsph_correction.resize(n_fluid, zero);
         self.velocity_old.resize(n_fluid, zero);
         if self.shifting.is_some() {
             self.concentration_gradient.resize(n_fluid, zero);
@@ -176,7 +212,8 @@ impl<const D: usize> ExplicitIsph<D> {
         if let Some(ghosts) = &mut world.ghosts {
             timer.time(Stage::Ghosts, || {
                 ghosts.update_positions(&mut self.position_star, n_fluid);
-                ghosts.update_velocities(&mut self.velocity_star, n_fluid);
+                let offset = world.body_force.map(|force| force * dt).unwrap_or_else(Vector::<D>::zeros);
+                ghosts.update_velocities_with_offset(&mut self.velocity_star, n_fluid, &offset);
                 ghosts.update_pressures(&mut world.particles.pressure, &self.position_star, n_fluid);
             });
         }
@@ -186,25 +223,14 @@ impl<const D: usize> ExplicitIsph<D> {
         timer.time(Stage::PressurePoisson, || {
             for _ in 0..self.jacobi_sweeps {
                 let w = &*world;
-                let (position, velocity, pressure) = (&self.position_star, &self.velocity_star, &w.particles.pressure);
-                self.pressure_new.par_iter_mut().enumerate().for_each(|(i, out)| {
-                    let (x_i, u_i) = (position[i], velocity[i]);
-                    let (mut divergence, mut sum_a, mut sum_ap) = (0.0, 0.0, 0.0);
-                    for &j in w.neighbours.of(i) {
-                        let j = j as usize;
-                        let r_ij = w.domain.displacement(&x_i, &position[j]);
-                        let r_sq = r_ij.norm_squared();
-                        if r_sq < support_sq {
-                            let vf = w.particles.volume[j] * w.kernel.gradient_factor(r_sq.sqrt());
-                            divergence += vf * (velocity[j] - u_i).dot(&r_ij);
-                            let a = -2.0 * vf;
-                            sum_a += a;
-                            sum_ap += a * pressure[j];
-                        }
-                    }
-                    // An isolated particle has no PPE row: it sits at zero pressure.
-                    *out = if sum_a > 0.0 { (sum_ap - rho0 / dt * divergence) / sum_a } else { 0.0 };
-                });
+                let sph = Sph {
+                    domain: &w.domain,
+                    kernel: &w.kernel,
+                    neighbours: &w.neighbours,
+                    position: &self.position_star,
+                    volume: &w.particles.volume,
+                };
+                jacobi_sweep(&sph, &self.velocity_star, &w.particles.pressure, rho0, dt, &mut self.pressure_new);
                 if let Some(target) = self.mean_pressure {
                     let volume = &world.particles.volume[..n_fluid];
                     let (weighted, total) = self
@@ -270,7 +296,7 @@ impl<const D: usize> ExplicitIsph<D> {
         passes += 1;
 
         // XSPH (eq 23) from u^{n+1}, ghosts mirrored as for the PPE.
-        if let Some(epsilon) = self.xsph_eps {
+        if let Some((epsilon, target)) = self.xsph {
             timer.time(Stage::Xsph, || {
                 let n_all = world.particles.len();
                 self.scratch[..n_all].copy_from_slice(&world.particles.velocity[..n_all]);
@@ -280,7 +306,7 @@ impl<const D: usize> ExplicitIsph<D> {
                 let w = &*world;
                 let (position, velocity) = (&self.position_star, &self.scratch);
                 let (mass, density) = (&w.particles.mass, &w.particles.density);
-                self.xsph.par_iter_mut().enumerate().for_each(|(i, out)| {
+                self.xsph_correction.par_iter_mut().enumerate().for_each(|(i, out)| {
                     let (x_i, u_i, rho_i) = (position[i], velocity[i], density[i]);
                     let mut sum = Vector::<D>::zeros();
                     for &j in w.neighbours.of(i) {
@@ -293,6 +319,13 @@ impl<const D: usize> ExplicitIsph<D> {
                     }
                     *out = sum * epsilon;
                 });
+                if target == XsphTarget::Velocity {
+                    let correction = &self.xsph_correction;
+                    world.particles.velocity[..n_fluid]
+                        .par_iter_mut()
+                        .zip(correction.par_iter())
+                        .for_each(|(u, du)| *u += du);
+                }
             });
             passes += 1;
         }
@@ -300,8 +333,9 @@ impl<const D: usize> ExplicitIsph<D> {
         // Position update (eq 14).
         timer.time(Stage::Integrate, || {
             let particles = &mut world.particles;
-            let (velocity, old, xsph, domain) = (&particles.velocity, &self.velocity_old, &self.xsph, &world.domain);
-            let with_xsph = self.xsph_eps.is_some();
+            let (velocity, old, xsph, domain) =
+                (&particles.velocity, &self.velocity_old, &self.xsph_correction, &world.domain);
+            let with_xsph = matches!(self.xsph, Some((_, XsphTarget::Advection)));
             particles.position[..n_fluid].par_iter_mut().enumerate().for_each(|(i, x)| {
                 let mut advection = (velocity[i] + old[i]) * 0.5;
                 if with_xsph {

@@ -1,0 +1,154 @@
+//! The explicit ISPH solver at small sizes: the Jacobi update against a hand-computed
+//! system, the stage list a scene assembles, and short runs that must stay bounded.
+
+use exisph::neighbours::brute_force;
+use exisph::operators::Sph;
+use exisph::scene::Scene;
+use exisph::schemes::explicit_isph::jacobi_sweep;
+use exisph::simulation::Simulation;
+use exisph::stages::Stage;
+use exisph::{Domain, Kernel, KernelKind, Vector};
+
+fn repository_scene(name: &str) -> Scene {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("studies/scenes").join(name);
+    Scene::from_file(&path).unwrap()
+}
+
+#[test]
+fn jacobi_update_matches_a_hand_computed_three_particle_system() {
+    // Three particles on a line, spacing Δ: the middle one sees both others at r = Δ, each
+    // end one sees the middle at Δ and the other end at 2Δ (within the 2.6Δ support).
+    let delta = 0.1;
+    let kernel = Kernel::<2>::new(KernelKind::CubicSpline, 1.3 * delta).unwrap();
+    let domain = Domain::<2>::new(Vector::<2>::new(-1.0, -1.0), Vector::<2>::new(1.0, 1.0), [false; 2]).unwrap();
+    let position: Vec<Vector<2>> = (0..3).map(|k| Vector::<2>::new(k as f64 * delta, 0.0)).collect();
+    let volume = vec![0.01; 3];
+    let velocity = vec![Vector::<2>::new(0.3, 0.0), Vector::<2>::new(-0.1, 0.2), Vector::<2>::new(0.5, -0.4)];
+    let pressure = [2.0, 5.0, -1.0];
+    let (rho0, dt) = (1000.0, 1e-3);
+    let neighbours = brute_force(&domain, &position, 3, kernel.support());
+    let sph = Sph { domain: &domain, kernel: &kernel, neighbours: &neighbours, position: &position, volume: &volume };
+    let mut out = vec![0.0; 3];
+    jacobi_sweep(&sph, &velocity, &pressure, rho0, dt, &mut out);
+
+    // By hand: F(r) = (dW/dr)/r, A = −2 V F, ∇·u_i = Σ_j V F (u_j − u_i) · (x_i − x_j).
+    let (f1, f2) = (kernel.derivative(delta) / delta, kernel.derivative(2.0 * delta) / (2.0 * delta));
+    let (a1, a2) = (-2.0 * 0.01 * f1, -2.0 * 0.01 * f2);
+    let u = |k: usize| velocity[k][0];
+    let div0 = 0.01 * f1 * (u(1) - u(0)) * (-delta) + 0.01 * f2 * (u(2) - u(0)) * (-2.0 * delta);
+    let div1 = 0.01 * f1 * (u(0) - u(1)) * delta + 0.01 * f1 * (u(2) - u(1)) * (-delta);
+    let div2 = 0.01 * f1 * (u(1) - u(2)) * delta + 0.01 * f2 * (u(0) - u(2)) * (2.0 * delta);
+    let expect = [
+        (a1 * pressure[1] + a2 * pressure[2] - rho0 / dt * div0) / (a1 + a2),
+        (a1 * pressure[0] + a1 * pressure[2] - rho0 / dt * div1) / (2.0 * a1),
+        (a1 * pressure[1] + a2 * pressure[0] - rho0 / dt * div2) / (a1 + a2),
+    ];
+    for k in 0..3 {
+        assert!(
+            (out[k] - expect[k]).abs() < 1e-9 * expect[k].abs().max(1.0),
+            "particle {k}: {} vs {}",
+            out[k],
+            expect[k]
+        );
+    }
+    // The y velocities are normal to every r_ij and do not enter the divergence: the sum
+    // above used only u_x, and it matched.
+}
+
+#[test]
+fn the_step_holds_only_the_stages_the_scene_calls_for() {
+    let tgv = repository_scene("taylor_green.toml");
+    let sim = Simulation::<2>::new(&tgv).unwrap();
+    let stages = sim.stages();
+    assert!(stages.contains(&Stage::Viscosity));
+    assert!(stages.contains(&Stage::Shifting));
+    for absent in [Stage::BodyForce, Stage::Ghosts, Stage::Xsph] {
+        assert!(!stages.contains(&absent), "{absent:?} in a periodic viscous scene without gravity: {stages:?}");
+    }
+
+    let mut inviscid = tgv.clone();
+    inviscid.physics.viscosity = None;
+    inviscid.stabilisation.shifting = None;
+    inviscid.resolution.dx = 0.05;
+    let sim = Simulation::<2>::new(&inviscid).unwrap();
+    assert!(!sim.stages().contains(&Stage::Viscosity));
+    assert!(!sim.stages().contains(&Stage::Shifting));
+
+    let mut boxed = repository_scene("box_at_rest.toml");
+    boxed.resolution.dx = 0.05;
+    let sim = Simulation::<2>::new(&boxed).unwrap();
+    for present in [Stage::Ghosts, Stage::BodyForce, Stage::Xsph] {
+        assert!(sim.stages().contains(&present), "{present:?} missing: {:?}", sim.stages());
+    }
+    assert!(!sim.stages().contains(&Stage::Viscosity));
+}
+
+#[test]
+fn a_short_cavity_run_stays_bounded() {
+    let mut cavity = repository_scene("cavity_re100.toml");
+    cavity.resolution.dx = 0.04;
+    cavity.time.end = 2.0;
+    let mut sim = Simulation::<2>::new(&cavity).unwrap();
+    while !sim.finished() {
+        let info = sim.advance().unwrap();
+        assert!(info.max_speed < 1.5, "step {}: max speed {} above 1.5 × lid speed", info.step, info.max_speed);
+    }
+    let p = &sim.world.particles;
+    for i in 0..sim.world.fluid_count() {
+        let x = p.position[i];
+        assert!(x.iter().all(|c| (0.0..=1.0).contains(c)), "particle {i} at {x:?} outside the cavity");
+    }
+}
+
+#[test]
+fn a_box_at_rest_stays_at_rest_with_a_hydrostatic_pressure() {
+    let mut boxed = repository_scene("box_at_rest.toml");
+    boxed.resolution.dx = 0.05;
+    boxed.time.end = 2.0;
+    let mut sim = Simulation::<2>::new(&boxed).unwrap();
+    let bound = 0.01 * (9.81f64 * 1.0).sqrt();
+    while !sim.finished() {
+        let info = sim.advance().unwrap();
+        assert!(info.max_speed < bound, "step {}: spurious speed {} above 1% of √(gH)", info.step, info.max_speed);
+    }
+    let p = &sim.world.particles;
+    let n = sim.world.fluid_count();
+    let deviation: Vec<f64> = (0..n).map(|i| p.pressure[i] - 1000.0 * 9.81 * (1.0 - p.position[i][1])).collect();
+    let mean = deviation.iter().sum::<f64>() / n as f64;
+    let worst = deviation.iter().map(|d| (d - mean).abs()).fold(0.0, f64::max);
+    assert!(worst < 0.02 * 1000.0 * 9.81, "pressure off ρg(H − y) by {worst} Pa (more than 2% of ρgH)");
+}
+
+#[test]
+fn couette_start_up_reaches_half_the_plate_speed() {
+    let mut couette = repository_scene("couette.toml");
+    couette.resolution.dx = 5e-5;
+    couette.domain.max[0] = 0.6e-3;
+    couette.fluid.blocks = vec![exisph::scene::Block::Box { min: vec![0.0, 0.0], max: vec![0.6e-3, 1.0e-3] }];
+    couette.output.probes.clear();
+    couette.time.end = 0.6;
+    let mut sim = Simulation::<2>::new(&couette).unwrap();
+    while !sim.finished() {
+        sim.advance().unwrap();
+    }
+    // Mean x velocity of the particles within 0.05 L of the centre line.
+    let p = &sim.world.particles;
+    let centre: Vec<f64> = (0..sim.world.fluid_count())
+        .filter(|&i| (p.position[i][1] - 0.5e-3).abs() < 0.5e-4)
+        .map(|i| p.velocity[i][0])
+        .collect();
+    let u = centre.iter().sum::<f64>() / centre.len() as f64;
+    // The series at t = 0.6 s is within 0.3% of the steady 1.25e-5 m/s.
+    assert!((u - 1.25e-5).abs() < 0.02 * 1.25e-5, "centre-line speed {u}");
+}
+
+#[test]
+fn particles_that_start_outside_a_wall_are_an_error() {
+    let mut cavity = repository_scene("cavity_re100.toml");
+    cavity.resolution.dx = 0.05;
+    cavity.domain.max[0] = 0.9;
+    match Simulation::<2>::new(&cavity) {
+        Err(e) => assert!(e.to_string().contains("fluid.blocks") || e.to_string().contains("outside"), "{e}"),
+        Ok(_) => panic!("a block reaching beyond the domain must be rejected"),
+    }
+}
