@@ -6,7 +6,7 @@
 //! points, where both solutions hold the boundary value exactly, are left out), with the SPH
 //! profile linearly interpolated from the 101-point line probe at the end of the run.
 
-use crate::common::{interpolate_linear, read_reference, run_scene, scene};
+use crate::common::{interpolate_linear, read_line_samples, read_reference, run_scene, scene};
 use crate::CommonArgs;
 use anyhow::{Context, Result};
 use exisph::runner::Silent;
@@ -61,8 +61,11 @@ pub fn run(args: &CommonArgs) -> Result<()> {
         s.time.end = case.end;
         let label = format!("re{}_dx{}", case.reynolds, case.dx);
         let outcome = run_scene::<2>(&s, &dir.join(&label), &label, &mut Silent)?;
-        let u_line = read_line(&dir.join(&label).join("probes/u_vertical_centreline.csv"), 1, 0)?;
-        let v_line = read_line(&dir.join(&label).join("probes/v_horizontal_centreline.csv"), 0, 1)?;
+        let last = |samples: Vec<(f64, crate::common::Line)>| samples.into_iter().last().map(|s| s.1);
+        let u_line = last(read_line_samples(&dir.join(&label).join("probes/u_vertical_centreline.csv"), 1, 0)?)
+            .context("no u profile sample")?;
+        let v_line = last(read_line_samples(&dir.join(&label).join("probes/v_horizontal_centreline.csv"), 0, 1)?)
+            .context("no v profile sample")?;
         let column = format!("u_Re{}", case.reynolds);
         let ghia_u = read_reference("ghia1982_u_centerline.csv", &["y", &column])?;
         let column = format!("v_Re{}", case.reynolds);
@@ -141,29 +144,4 @@ pub fn run(args: &CommonArgs) -> Result<()> {
     table.write_markdown(dir.join("table.md"))?;
     println!("wrote {}", dir.display());
     Ok(())
-}
-
-/// The last sample of a line-probe CSV: the coordinate along `axis`, velocity component
-/// `component` and the pressure.
-struct Line {
-    coordinate: Vec<f64>,
-    value: Vec<f64>,
-    pressure: Vec<f64>,
-}
-
-fn read_line(path: &std::path::Path, axis: usize, component: usize) -> Result<Line> {
-    let text = std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
-    let mut lines = text.lines();
-    let header: Vec<&str> = lines.next().context("empty probe file")?.split(',').collect();
-    let col = |name: &str| header.iter().position(|h| *h == name).with_context(|| format!("no column {name}"));
-    let (time, x, u, p) = (col("time")?, col(["x", "y"][axis])?, col(["u", "v"][component])?, col("p")?);
-    let rows: Vec<Vec<f64>> =
-        lines.map(|l| l.split(',').map(|c| c.parse().unwrap_or(f64::NAN)).collect()).collect::<Vec<_>>();
-    let last = rows.last().context("probe file has no sample")?[time];
-    let sample: Vec<&Vec<f64>> = rows.iter().filter(|r| r[time] == last).collect();
-    Ok(Line {
-        coordinate: sample.iter().map(|r| r[x]).collect(),
-        value: sample.iter().map(|r| r[u]).collect(),
-        pressure: sample.iter().map(|r| r[p]).collect(),
-    })
 }

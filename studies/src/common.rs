@@ -158,3 +158,35 @@ pub fn interpolate_linear(x: &[f64], y: &[f64], at: f64) -> f64 {
         None => *y.last().unwrap_or(&f64::NAN),
     }
 }
+
+/// One sample of a line probe: the coordinate along one axis, one velocity component and
+/// the pressure at each point.
+pub struct Line {
+    pub coordinate: Vec<f64>,
+    pub value: Vec<f64>,
+    pub pressure: Vec<f64>,
+}
+
+/// Every sample of a line-probe CSV, in time order: coordinate along `axis`, velocity
+/// component `component` and pressure.
+pub fn read_line_samples(path: &Path, axis: usize, component: usize) -> Result<Vec<(f64, Line)>> {
+    let text = std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().context("empty probe file")?.split(',').collect();
+    let col = |name: &str| {
+        header.iter().position(|h| *h == name).with_context(|| format!("{}: no column {name}", path.display()))
+    };
+    let (time, x, u, p) = (col("time")?, col(["x", "y", "z"][axis])?, col(["u", "v", "w"][component])?, col("p")?);
+    let mut samples: Vec<(f64, Line)> = Vec::new();
+    for row in lines {
+        let cells: Vec<f64> = row.split(',').map(|c| c.parse().unwrap_or(f64::NAN)).collect();
+        if samples.last().map(|s| s.0) != Some(cells[time]) {
+            samples.push((cells[time], Line { coordinate: vec![], value: vec![], pressure: vec![] }));
+        }
+        let line = &mut samples.last_mut().expect("pushed above").1;
+        line.coordinate.push(cells[x]);
+        line.value.push(cells[u]);
+        line.pressure.push(cells[p]);
+    }
+    Ok(samples)
+}

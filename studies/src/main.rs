@@ -2,7 +2,9 @@
 //! results to `exisph-analysis`, and writes `results/<study>/` (tables as CSV and Markdown,
 //! plots as PNG and SVG).
 
+mod box_at_rest;
 mod cavity;
+mod channel_flows;
 mod common;
 mod operators;
 mod taylor_green;
@@ -31,6 +33,10 @@ enum Study {
     TaylorGreen(CommonArgs),
     /// Lid-driven cavity at Re = 100 and 1000 against Ghia et al. (1982).
     Cavity(CommonArgs),
+    /// Start-up Poiseuille and Couette flow against their series solutions.
+    ChannelFlows(CommonArgs),
+    /// A closed box full of water at rest under gravity for 20 s: it must stay at rest.
+    BoxAtRest(CommonArgs),
 }
 
 /// Options of `study run`.
@@ -54,11 +60,13 @@ pub struct CommonArgs {
     pub results: PathBuf,
 }
 
-const STUDIES: [(&str, &str); 4] = [
+const STUDIES: [(&str, &str); 6] = [
     ("operators", "manufactured solutions: error and observed order of each SPH operator, 2D and 3D"),
     ("run", "run one scene file: snapshots, probes, run summary and stage timings"),
     ("taylor-green", "Taylor–Green vortex Re = 100: decay and L2 error against the exact solution, by resolution"),
     ("cavity", "lid-driven cavity Re = 100 and 1000: centre-line profiles against Ghia et al. (1982)"),
+    ("channel-flows", "start-up Poiseuille and Couette flow (Morris 1997) against their series solutions"),
+    ("box-at-rest", "closed box of water at rest under gravity, 20 s: spurious speed and hydrostatic pressure"),
 ];
 
 /// `study run <scene>`: dispatches on the scene's dimension.
@@ -91,6 +99,8 @@ fn main() -> Result<()> {
         Study::Run(args) => run_scene_file(&args)?,
         Study::TaylorGreen(args) => taylor_green::run(&args)?,
         Study::Cavity(args) => cavity::run(&args)?,
+        Study::ChannelFlows(args) => channel_flows::run(&args)?,
+        Study::BoxAtRest(args) => box_at_rest::run(&args)?,
     }
     println!("study finished in {:.1} s", start.elapsed().as_secs_f64());
     Ok(())
