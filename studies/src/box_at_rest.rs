@@ -72,7 +72,7 @@ pub fn run(args: &CommonArgs) -> Result<()> {
     let time: Vec<f64> = recorder.time.iter().step_by(stride).copied().collect();
     let speed: Vec<f64> = recorder.max_speed.iter().step_by(stride).map(|v| (v / scale).max(1e-12)).collect();
     line_plot(
-        &dir.join("plots"),
+        dir.join("plots"),
         "max_speed",
         &[XySeries::new("max |u| / √(gH)", time, speed)],
         &[],
@@ -84,7 +84,7 @@ pub fn run(args: &CommonArgs) -> Result<()> {
     let sph: Vec<f64> = order.iter().map(|&i| (p.pressure[i] - mean) / (rho * g * height)).collect();
     let exact: Vec<f64> = y.iter().map(|y| (height - y) / height).collect();
     line_plot(
-        &dir.join("plots"),
+        dir.join("plots"),
         "pressure",
         &[XySeries::new("ρ g (H − y)", y.clone(), exact)],
         &[XySeries::new("SPH particles (mean offset removed)", y, sph)],

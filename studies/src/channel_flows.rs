@@ -117,7 +117,7 @@ pub fn run(args: &CommonArgs) -> Result<()> {
             ));
         }
         line_plot(
-            &dir.join("plots"),
+            dir.join("plots"),
             &format!("{name}_profiles"),
             &series_lines,
             &sph_lines,
