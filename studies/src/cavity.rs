@@ -8,6 +8,7 @@
 
 use crate::common::{interpolate_linear, read_line_samples, read_reference, run_scene, scene};
 use crate::CommonArgs;
+
 use anyhow::{Context, Result};
 use exisph::runner::Silent;
 use exisph_analysis::plot::{line_plot, LinePlotOptions, XySeries};
@@ -30,15 +31,36 @@ fn rms_deviation(sph_x: &[f64], sph_y: &[f64], ref_x: &[f64], ref_y: &[f64]) -> 
     (rms, deviations.iter().fold(0.0, |m, d| f64::max(m, d.abs())))
 }
 
-pub fn run(args: &CommonArgs) -> Result<()> {
-    let dir = args.results.join("cavity");
-    let cases = if args.quick {
+/// Options of `study cavity`.
+#[derive(clap::Args, Debug, Clone)]
+pub struct CavityArgs {
+    #[command(flatten)]
+    pub common: CommonArgs,
+    /// Particle spacing of the full study (the paper's is 0.005: 40,000 particles); the
+    /// RMS targets are judged only at 0.005.
+    #[arg(long, default_value_t = 0.005)]
+    pub dx: f64,
+    /// Only this Reynolds number (100 or 1000).
+    #[arg(long)]
+    pub re: Option<u32>,
+}
+
+pub fn run(args: &CavityArgs) -> Result<()> {
+    let dir = args.common.results.join("cavity");
+    let at_paper_resolution = (args.dx - 0.005).abs() < 1e-12;
+    let cases: Vec<Case> = if args.common.quick {
         vec![Case { reynolds: 100, dx: 0.02, end: 10.0, target: None }]
     } else {
-        vec![
-            Case { reynolds: 100, dx: 0.005, end: 30.0, target: Some(0.01) },
-            Case { reynolds: 1000, dx: 0.005, end: 50.0, target: Some(0.02) },
-        ]
+        [(100, 30.0, 0.01), (1000, 50.0, 0.02)]
+            .into_iter()
+            .filter(|(re, _, _)| args.re.is_none_or(|only| only == *re))
+            .map(|(reynolds, end, target)| Case {
+                reynolds,
+                dx: args.dx,
+                end,
+                target: at_paper_resolution.then_some(target),
+            })
+            .collect()
     };
     let mut table = Table::new([
         "Re",
@@ -140,8 +162,13 @@ pub fn run(args: &CommonArgs) -> Result<()> {
         )?;
         println!("{label}: RMS deviation from Ghia: u {rms_u:.4}, v {rms_v:.4}");
     }
-    table.write_csv(dir.join("table.csv"))?;
-    table.write_markdown(dir.join("table.md"))?;
+    // `table.*` holds this invocation; a copy tagged by resolution keeps the paper's Δx
+    // table when another Δx is run later.
+    let tag = if args.common.quick { "quick".to_string() } else { format!("dx{}", args.dx) };
+    for name in ["table".to_string(), format!("table_{tag}")] {
+        table.write_csv(dir.join(format!("{name}.csv")))?;
+        table.write_markdown(dir.join(format!("{name}.md")))?;
+    }
     println!("wrote {}", dir.display());
     Ok(())
 }

@@ -32,7 +32,7 @@ enum Study {
     /// Taylor–Green vortex, Re = 100: decay and L2 error against the exact solution.
     TaylorGreen(CommonArgs),
     /// Lid-driven cavity at Re = 100 and 1000 against Ghia et al. (1982).
-    Cavity(CommonArgs),
+    Cavity(cavity::CavityArgs),
     /// Start-up Poiseuille and Couette flow against their series solutions.
     ChannelFlows(CommonArgs),
     /// A closed box full of water at rest under gravity for 20 s: it must stay at rest.
@@ -91,7 +91,7 @@ fn main() -> Result<()> {
     match cli.study {
         Study::List => {
             for (name, about) in STUDIES {
-                println!("{name:<12} {about}");
+                println!("{name:<14} {about}");
             }
             return Ok(());
         }
