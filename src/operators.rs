@@ -29,21 +29,32 @@ pub struct Sph<'a, const D: usize> {
 }
 
 impl<'a, const D: usize> Sph<'a, D> {
+    /// Calls `visit(j, r_ij, W_ij, F_ij)` for every neighbour `j` of `i` within the kernel
+    /// support (a list built with a skin holds farther pairs too; they are skipped).
+    #[inline(always)]
+    pub fn for_each_neighbour(&self, i: usize, mut visit: impl FnMut(usize, Vector<D>, f64, f64)) {
+        let x_i = self.position[i];
+        let support_sq = self.kernel.support() * self.kernel.support();
+        for &j in self.neighbours.of(i) {
+            let j = j as usize;
+            let r_ij = self.domain.displacement(&x_i, &self.position[j]);
+            let r_sq = r_ij.norm_squared();
+            if r_sq < support_sq {
+                let (w, f) = self.kernel.value_and_gradient_factor(r_sq.sqrt());
+                visit(j, r_ij, w, f);
+            }
+        }
+    }
+
     /// Σ_j over the neighbours of `i` of `term(j, r_ij, W_ij, F_ij)`.
     #[inline(always)]
-    fn sum<T, F>(&self, i: usize, zero: T, mut term: F) -> T
+    pub fn sum<T, F>(&self, i: usize, zero: T, mut term: F) -> T
     where
         T: std::ops::AddAssign,
         F: FnMut(usize, Vector<D>, f64, f64) -> T,
     {
-        let x_i = self.position[i];
         let mut total = zero;
-        for &j in self.neighbours.of(i) {
-            let j = j as usize;
-            let r_ij = self.domain.displacement(&x_i, &self.position[j]);
-            let (w, f) = self.kernel.value_and_gradient_factor(r_ij.norm());
-            total += term(j, r_ij, w, f);
-        }
+        self.for_each_neighbour(i, |j, r_ij, w, f| total += term(j, r_ij, w, f));
         total
     }
 

@@ -25,6 +25,7 @@ use crate::operators::Sph;
 use crate::scene::XsphTarget;
 use crate::simulation::{SimulationError, World};
 use crate::stages::{Stage, StageTimer};
+use nalgebra::Vector3;
 use rayon::prelude::*;
 
 /// One Jacobi sweep of the PPE (eq 22) for the rows of `sph.neighbours`, fused in one pass:
@@ -39,23 +40,15 @@ pub fn jacobi_sweep<const D: usize>(
     dt: f64,
     out: &mut [f64],
 ) {
-    let support_sq = sph.kernel.support() * sph.kernel.support();
-    let (position, volume) = (sph.position, sph.volume);
+    let volume = sph.volume;
     out[..sph.neighbours.len()].par_iter_mut().enumerate().for_each(|(i, out)| {
-        let (x_i, u_i) = (position[i], velocity[i]);
-        let (mut divergence, mut sum_a, mut sum_ap) = (0.0, 0.0, 0.0);
-        for &j in sph.neighbours.of(i) {
-            let j = j as usize;
-            let r_ij = sph.domain.displacement(&x_i, &position[j]);
-            let r_sq = r_ij.norm_squared();
-            if r_sq < support_sq {
-                let vf = volume[j] * sph.kernel.gradient_factor(r_sq.sqrt());
-                divergence += vf * (velocity[j] - u_i).dot(&r_ij);
-                let a = -2.0 * vf;
-                sum_a += a;
-                sum_ap += a * pressure[j];
-            }
-        }
+        let u_i = velocity[i];
+        // (∇·u_i, Σ_j A_ij, Σ_j A_ij p_j) in one pass.
+        let sums = sph.sum(i, Vector3::zeros(), |j, r_ij, _, f| {
+            let vf = volume[j] * f;
+            Vector3::new(vf * (velocity[j] - u_i).dot(&r_ij), -2.0 * vf, -2.0 * vf * pressure[j])
+        });
+        let (divergence, sum_a, sum_ap) = (sums[0], sums[1], sums[2]);
         *out = if sum_a > 0.0 { (sum_ap - rho0 / dt * divergence) / sum_a } else { 0.0 };
     });
 }
@@ -145,7 +138,6 @@ impl<const D: usize> ExplicitIsph<D> {
         let n_fluid = world.fluid_count();
         self.size_arrays(n_fluid, world.particles.len());
         let mut passes = 0;
-        let support_sq = world.kernel.support() * world.kernel.support();
 
         if world.ghosts.is_some() {
             timer.time(Stage::Ghosts, || world.update_ghosts());
@@ -160,22 +152,16 @@ impl<const D: usize> ExplicitIsph<D> {
                 if let Some(ghosts) = &world.ghosts {
                     self.scratch[n_fluid..n_all].copy_from_slice(ghosts.viscous_velocity());
                 }
-                let (w, velocity) = (&*world, &self.scratch);
-                let position = &w.particles.position;
-                self.acceleration.par_iter_mut().enumerate().for_each(|(i, out)| {
-                    let (x_i, u_i) = (position[i], velocity[i]);
-                    let mut sum = Vector::<D>::zeros();
-                    for &j in w.neighbours.of(i) {
-                        let j = j as usize;
-                        let r_ij = w.domain.displacement(&x_i, &position[j]);
-                        let r_sq = r_ij.norm_squared();
-                        if r_sq < support_sq {
-                            let f = w.kernel.gradient_factor(r_sq.sqrt());
-                            sum += (u_i - velocity[j]) * (w.particles.volume[j] * f);
-                        }
-                    }
-                    *out = sum * (2.0 * nu);
-                });
+                let w = &*world;
+                let at_rn = Sph {
+                    domain: &w.domain,
+                    kernel: &w.kernel,
+                    neighbours: &w.neighbours,
+                    position: &w.particles.position,
+                    volume: &w.particles.volume,
+                };
+                at_rn.laplacian_vector(&self.scratch, &mut self.acceleration);
+                self.acceleration.par_iter_mut().for_each(|a| *a *= nu);
             });
             passes += 1;
             accelerated = true;
@@ -258,24 +244,19 @@ impl<const D: usize> ExplicitIsph<D> {
             let (pressure, volume) = (&particles.pressure, &particles.volume);
             let (domain, kernel, neighbours) = (&world.domain, &world.kernel, &world.neighbours);
             let (position, velocity_star) = (&self.position_star, &self.velocity_star);
+            let at_star = Sph { domain, kernel, neighbours, position, volume };
             let gradient_of = |i: usize, with_concentration: bool| {
-                let (x_i, p_i) = (position[i], pressure[i] + background);
+                let p_i = pressure[i] + background;
                 let mut gradient = Vector::<D>::zeros();
                 let mut concentration = Vector::<D>::zeros();
-                for &j in neighbours.of(i) {
-                    let j = j as usize;
-                    let r_ij = domain.displacement(&x_i, &position[j]);
-                    let r_sq = r_ij.norm_squared();
-                    if r_sq < support_sq {
-                        let (w, f) = kernel.value_and_gradient_factor(r_sq.sqrt());
-                        let grad_w = r_ij * (volume[j] * f);
-                        gradient += grad_w * (p_i + pressure[j]);
-                        if with_concentration {
-                            let tensile = w * inverse_w_dx;
-                            concentration += grad_w * (1.0 + 0.2 * tensile * tensile * tensile * tensile);
-                        }
+                at_star.for_each_neighbour(i, |j, r_ij, w, f| {
+                    let grad_w = r_ij * (volume[j] * f);
+                    gradient += grad_w * (p_i + pressure[j]);
+                    if with_concentration {
+                        let tensile = w * inverse_w_dx;
+                        concentration += grad_w * (1.0 + 0.2 * tensile * tensile * tensile * tensile);
                     }
-                }
+                });
                 (gradient, concentration)
             };
             match self.shifting {
@@ -304,21 +285,15 @@ impl<const D: usize> ExplicitIsph<D> {
                     ghosts.update_velocities(&mut self.scratch, n_fluid);
                 }
                 let w = &*world;
-                let (position, velocity) = (&self.position_star, &self.scratch);
+                let at_star = Sph {
+                    domain: &w.domain,
+                    kernel: &w.kernel,
+                    neighbours: &w.neighbours,
+                    position: &self.position_star,
+                    volume: &w.particles.volume,
+                };
                 let (mass, density) = (&w.particles.mass, &w.particles.density);
-                self.xsph_correction.par_iter_mut().enumerate().for_each(|(i, out)| {
-                    let (x_i, u_i, rho_i) = (position[i], velocity[i], density[i]);
-                    let mut sum = Vector::<D>::zeros();
-                    for &j in w.neighbours.of(i) {
-                        let j = j as usize;
-                        let r_ij = w.domain.displacement(&x_i, &position[j]);
-                        let r_sq = r_ij.norm_squared();
-                        if r_sq < support_sq {
-                            sum += (velocity[j] - u_i) * (mass[j] / (rho_i + density[j]) * w.kernel.value(r_sq.sqrt()));
-                        }
-                    }
-                    *out = sum * epsilon;
-                });
+                at_star.xsph_correction(&self.scratch, mass, density, epsilon, &mut self.xsph_correction);
                 if target == XsphTarget::Velocity {
                     let correction = &self.xsph_correction;
                     world.particles.velocity[..n_fluid]
