@@ -66,6 +66,12 @@ impl<const D: usize> RunOutcome<D> {
     }
 }
 
+/// The first multiple of `interval` after `time` (an output falls due once per interval even
+/// when a step is longer than the interval).
+fn next_output(time: f64, interval: f64) -> f64 {
+    ((time / interval * (1.0 + 1e-12)).floor() + 1.0) * interval
+}
+
 fn write_text(path: &Path, text: &str) -> Result<(), RunError> {
     std::fs::write(path, text).map_err(|source| RunError::Io { path: path.to_path_buf(), source })
 }
@@ -102,11 +108,11 @@ pub fn run<const D: usize>(
             let world = &simulation.world;
             if let (Some(writer), true) = (&mut snapshots, due_snapshot || simulation.finished()) {
                 writer.write(&world.particles, time)?;
-                next_snapshot += scene.output.snapshot_interval.unwrap_or(f64::INFINITY);
+                next_snapshot = next_output(time, scene.output.snapshot_interval.unwrap_or(f64::INFINITY));
             }
             if due_probe || (simulation.finished() && !probes.is_empty()) {
                 probes.sample(time, &world.particles, &world.domain, &world.kernel)?;
-                next_probe += probe_interval;
+                next_probe = next_output(time, probe_interval);
                 observer.sample(&simulation, &probes);
             }
             simulation.timer.add(Stage::Output, output_start.elapsed().as_secs_f64());
@@ -148,4 +154,20 @@ pub fn run<const D: usize>(
     summary.write_json(&dir.join("summary.json"))?;
     write_text(&dir.join("stages.txt"), &simulation.timer.table())?;
     Ok(RunOutcome { summary, simulation, failure })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::next_output;
+
+    #[test]
+    fn outputs_fall_due_once_per_interval() {
+        assert_eq!(next_output(0.0, 0.5), 0.5);
+        assert_eq!(next_output(0.49, 0.5), 0.5);
+        assert_eq!(next_output(0.5, 0.5), 1.0);
+        // A step that jumps over several intervals schedules the next one after it.
+        assert_eq!(next_output(2.3, 0.5), 2.5);
+        // A sample taken a rounding error before the multiple counts as that multiple.
+        assert_eq!(next_output(3.0 * 0.1 - 1e-16, 0.1), 0.4);
+    }
 }
