@@ -105,6 +105,7 @@ pub struct Particles<const D: usize> {
     pub flags: Vec<Flags>,
     /// End (exclusive) of each kind's range, in storage order.
     ends: [usize; 4],
+    scratch: Scratch<D>,
 }
 
 impl<const D: usize> Particles<D> {
@@ -182,28 +183,39 @@ impl<const D: usize> Particles<D> {
     }
 
     /// Reorders the particles of `kind` so that new position `k` holds old particle
-    /// `range.start + permutation[k]` (e.g. the cell order of the neighbour search).
+    /// `range.start + permutation[k]` (e.g. the cell order of the neighbour search). Uses
+    /// scratch buffers kept in the store, so repeated reorderings do not allocate.
     pub fn permute(&mut self, kind: Kind, permutation: &[u32]) -> Result<(), ParticleError> {
         let range = self.range(kind);
         if permutation.len() != range.len() {
             return Err(ParticleError::BadPermutation { kind, got: permutation.len(), expected: range.len() });
         }
-        fn apply<T: Copy>(field: &mut [T], permutation: &[u32]) {
-            let old: Vec<T> = field.to_vec();
+        fn apply<T: Copy>(field: &mut [T], permutation: &[u32], scratch: &mut Vec<T>) {
+            scratch.clear();
+            scratch.extend_from_slice(field);
             for (new, &from) in field.iter_mut().zip(permutation) {
-                *new = old[from as usize];
+                *new = scratch[from as usize];
             }
         }
+        let Scratch { vectors, scalars, flags } = &mut self.scratch;
         let r = range;
-        apply(&mut self.position[r.clone()], permutation);
-        apply(&mut self.velocity[r.clone()], permutation);
-        apply(&mut self.mass[r.clone()], permutation);
-        apply(&mut self.density[r.clone()], permutation);
-        apply(&mut self.volume[r.clone()], permutation);
-        apply(&mut self.pressure[r.clone()], permutation);
-        apply(&mut self.flags[r], permutation);
+        apply(&mut self.position[r.clone()], permutation, vectors);
+        apply(&mut self.velocity[r.clone()], permutation, vectors);
+        apply(&mut self.mass[r.clone()], permutation, scalars);
+        apply(&mut self.density[r.clone()], permutation, scalars);
+        apply(&mut self.volume[r.clone()], permutation, scalars);
+        apply(&mut self.pressure[r.clone()], permutation, scalars);
+        apply(&mut self.flags[r], permutation, flags);
         Ok(())
     }
+}
+
+/// Reusable buffers for [`Particles::permute`].
+#[derive(Debug, Clone, Default)]
+struct Scratch<const D: usize> {
+    vectors: Vec<Vector<D>>,
+    scalars: Vec<f64>,
+    flags: Vec<Flags>,
 }
 
 #[cfg(test)]
