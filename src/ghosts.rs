@@ -330,6 +330,36 @@ mod tests {
     }
 
     #[test]
+    fn a_3d_corner_has_seven_images() {
+        let walls = (0..3)
+            .map(|axis| PlanarWall {
+                axis,
+                position: 0.0,
+                is_max_face: false,
+                condition: WallCondition::FreeSlip,
+                velocity: Vector::<3>::zeros(),
+            })
+            .collect();
+        let mut ghosts = GhostWalls::new(walls, NoSlipTreatment::ViscousOnly, None);
+        let mut p = Particles::<3>::new();
+        let init = ParticleInit {
+            position: Vector::<3>::new(0.01, 0.02, 0.03),
+            velocity: Vector::<3>::new(1.0, 2.0, 3.0),
+            mass: 1.0,
+            density: 1000.0,
+            pressure: 0.0,
+        };
+        p.push(Kind::Fluid, init).unwrap();
+        ghosts.generate(&mut p, 0.1).unwrap();
+        assert_eq!(p.count(Kind::Ghost), 7);
+        // The triple image sits at −x with every velocity component reversed (free slip on
+        // all three walls).
+        let triple = p.range(Kind::Ghost).find(|&g| p.position[g].iter().all(|c| *c < 0.0)).unwrap();
+        assert!((p.position[triple] + init.position).norm() < 1e-15);
+        assert!((p.velocity[triple] + init.velocity).norm() < 1e-15);
+    }
+
+    #[test]
     fn hydrostatic_pressure_mirror() {
         let walls = vec![wall(1, 0.0, false, WallCondition::FreeSlip, [0.0, 0.0])];
         let rho_g = Vector::<2>::new(0.0, -1000.0 * 9.81);

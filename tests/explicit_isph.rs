@@ -152,3 +152,46 @@ fn particles_that_start_outside_a_wall_are_an_error() {
         Ok(_) => panic!("a block reaching beyond the domain must be rejected"),
     }
 }
+
+#[test]
+fn a_3d_box_at_rest_stays_at_rest() {
+    // The same code path in 3D: six free-slip walls, corners by triple mirrors.
+    let scene = Scene::from_toml(
+        r#"
+        dimension = 3
+        [domain]
+        min = [0.0, 0.0, 0.0]
+        max = [0.6, 0.6, 0.6]
+        [resolution]
+        dx = 0.05
+        [fluid]
+        density = 1000.0
+        blocks = [{ shape = "box", min = [0.0, 0.0, 0.0], max = [0.6, 0.6, 0.6] }]
+        initial_pressure = { kind = "hydrostatic", reference = [0.0, 0.0, 0.6] }
+        [physics]
+        body_force = [0.0, 0.0, -9.81]
+        [walls]
+        x_min = { condition = "free_slip" }
+        x_max = { condition = "free_slip" }
+        y_min = { condition = "free_slip" }
+        y_max = { condition = "free_slip" }
+        z_min = { condition = "free_slip" }
+        z_max = { condition = "free_slip" }
+        [stabilisation]
+        background_pressure = 600.0
+        xsph_eps = 0.5
+        [time]
+        end = 0.5
+        "#,
+    )
+    .unwrap();
+    let mut sim = Simulation::<3>::new(&scene).unwrap();
+    // A corner particle has 7 images; every fluid particle here is within the ghost layer of
+    // at least one wall.
+    assert!(sim.world.particles.count(exisph::Kind::Ghost) > sim.world.fluid_count());
+    let bound = 0.01 * (9.81f64 * 0.6).sqrt();
+    while !sim.finished() {
+        let info = sim.advance().unwrap();
+        assert!(info.max_speed < bound, "step {}: spurious speed {}", info.step, info.max_speed);
+    }
+}
