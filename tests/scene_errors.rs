@@ -1,0 +1,101 @@
+//! Every impossible scene is one clear error naming its key, before anything runs.
+
+use exisph::scene::Scene;
+use exisph::simulation::Simulation;
+
+const CAVITY: &str = r#"
+    dimension = 2
+    [domain]
+    min = [0.0, 0.0]
+    max = [1.0, 1.0]
+    [resolution]
+    dx = 0.05
+    [fluid]
+    density = 1.0
+    blocks = [{ shape = "box", min = [0.0, 0.0], max = [1.0, 1.0] }]
+    [physics]
+    viscosity = 0.01
+    [walls]
+    x_min = { condition = "no_slip" }
+    x_max = { condition = "no_slip" }
+    y_min = { condition = "no_slip" }
+    y_max = { condition = "no_slip", velocity = [1.0, 0.0] }
+    [time]
+    cfl = 0.1
+    [output]
+    probes = [{ kind = "point", name = "centre", position = [0.5, 0.5] }]
+"#;
+
+fn error_naming(text: &str, key: &str) {
+    match Scene::from_toml(text) {
+        Err(e) => assert!(e.to_string().contains(&format!("`{key}`")), "expected `{key}` in: {e}"),
+        Ok(_) => panic!("accepted a scene that should fail on `{key}`"),
+    }
+}
+
+#[test]
+fn the_cavity_itself_is_valid() {
+    Scene::from_toml(CAVITY).unwrap();
+}
+
+#[test]
+fn impossible_combinations_name_their_keys() {
+    error_naming(&CAVITY.replace("max = [1.0, 1.0]\n", "max = [1.0, 1.0]\nperiodic = [true, false]\n"), "walls.x_min");
+    error_naming(&CAVITY.replace("velocity = [1.0, 0.0]", "velocity = [1.0, 0.2]"), "walls.y_max.velocity[1]");
+    error_naming(&CAVITY.replace("velocity = [1.0, 0.0]", "velocity = [1.0]"), "walls.y_max.velocity");
+    error_naming(&CAVITY.replace("cfl = 0.1", "cfl = 0.0"), "time.cfl");
+    error_naming(&CAVITY.replace("cfl = 0.1", "cfl = 0.1\ndt = -1e-3"), "time.dt");
+    error_naming(&CAVITY.replace("position = [0.5, 0.5]", "position = [1.5, 0.5]"), "output.probes[0].position[0]");
+    error_naming(
+        &CAVITY.replace(
+            "probes = [",
+            "probes = [{ kind = \"line\", name = \"centre\", from = [0.0, 0.5], to = [1.0, 0.5], points = 11 }, ",
+        ),
+        "output.probes[1].name",
+    );
+    error_naming(&CAVITY.replace("[time]", "[stabilisation]\nxsph_eps = 1.5\n[time]"), "stabilisation.xsph_eps");
+    error_naming(&CAVITY.replace("[time]", "[stabilisation]\nshifting = -2.0\n[time]"), "stabilisation.shifting");
+    error_naming(
+        &CAVITY.replace("[time]", "[stabilisation]\nbackground_pressure = 0.0\n[time]"),
+        "stabilisation.background_pressure",
+    );
+    error_naming(
+        &CAVITY.replace("[physics]", "[scheme]\nkind = \"explicit_isph\"\njacobi_sweeps = 0\n[physics]"),
+        "scheme.jacobi_sweeps",
+    );
+    error_naming(
+        &CAVITY.replace(
+            "density = 1.0\n",
+            "density = 1.0\ninitial_pressure = { kind = \"hydrostatic\", reference = [0.0, 1.0] }\n",
+        ),
+        "fluid.initial_pressure",
+    );
+    error_naming(
+        &CAVITY.replace("density = 1.0\n", "density = 1.0\ninitial_pressure = { kind = \"taylor_green\" }\n"),
+        "fluid.initial_pressure",
+    );
+    error_naming(&CAVITY.replace("[walls]", "[walls]\nz_min = { condition = \"free_slip\" }"), "walls.z_min");
+}
+
+#[test]
+fn unknown_keys_are_rejected_where_they_stand() {
+    for (from, to, word) in [
+        ("[time]", "[time]\ncfl_number = 0.2", "cfl_number"),
+        ("x_min = { condition = \"no_slip\" }", "x_min = { condition = \"no_slip\", slip = 0 }", "slip"),
+        ("[output]", "[output]\nevery = 3", "every"),
+        ("[physics]", "[physic]", "physic"),
+    ] {
+        assert!(CAVITY.contains(from), "test pattern {from:?} not in the scene");
+        let text = CAVITY.replacen(from, to, 1);
+        let e = Scene::from_toml(&text).unwrap_err().to_string();
+        assert!(e.contains(word), "expected {word} in: {e}");
+    }
+}
+
+#[test]
+fn a_fluid_that_nothing_sets_moving_needs_a_time_scale() {
+    let text = CAVITY.replace("viscosity = 0.01", "").replace("[physics]", "").replace(", velocity = [1.0, 0.0]", "");
+    let scene = Scene::from_toml(&text).unwrap();
+    let e = Simulation::<2>::new(&scene).unwrap_err().to_string();
+    assert!(e.contains("time.velocity_floor"), "{e}");
+}
