@@ -105,6 +105,12 @@ impl<const D: usize> GhostWalls<D> {
         &self.sources
     }
 
+    /// `ρ0 F` [Pa/m] when a body force acts: a ghost's pressure is its source's plus
+    /// `ρ0 F · (x_g − x_s)` (see [`GhostWalls::update_pressures`]).
+    pub fn hydrostatic_gradient(&self) -> Option<Vector<D>> {
+        self.pressure_gradient
+    }
+
     /// Ghost velocities to use in the viscous term (same order as the ghost range).
     pub fn viscous_velocity(&self) -> &[Vector<D>] {
         &self.viscous_velocity

@@ -275,10 +275,69 @@ pub enum Scheme {
         #[serde(default = "one")]
         jacobi_sweeps: usize,
     },
+    /// The semi-implicit ISPH of section 4, the reference the explicit scheme is measured
+    /// against: the same step with the PPE solved to a tolerance (or exactly) every step.
+    SemiImplicitIsph {
+        /// Which PPE (default: divergence-free, eq 13).
+        #[serde(default)]
+        variant: PpeVariant,
+        /// How the PPE is solved (default: Jacobi-preconditioned conjugate gradient).
+        #[serde(default)]
+        solver: PpeSolver,
+    },
 }
 
 fn one() -> usize {
     1
+}
+
+/// The pressure Poisson equation of the semi-implicit scheme (section 4).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum PpeVariant {
+    /// ISPH_DF, eq 13: the source is the divergence of the predicted velocity.
+    #[default]
+    DivergenceFree,
+    /// ISPH_DI, eq 16: the source is the density deviation `ρ0 − ρ*` at the predicted positions.
+    DensityInvariant,
+}
+
+/// The linear solver of the semi-implicit PPE.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
+pub enum PpeSolver {
+    /// Jacobi-preconditioned conjugate gradient on the symmetric (volume-scaled) form, started
+    /// from `p^n`; stops when `‖b − Ap‖/‖b‖ ≤ tolerance`.
+    ConjugateGradient {
+        #[serde(default = "default_tolerance")]
+        tolerance: f64,
+        #[serde(default = "default_max_iterations")]
+        max_iterations: usize,
+    },
+    /// Jacobi-preconditioned BiCGStab on the non-symmetric (row) form, started from `p^n`.
+    #[serde(rename = "bicgstab")]
+    BiCgStab {
+        #[serde(default = "default_tolerance")]
+        tolerance: f64,
+        #[serde(default = "default_max_iterations")]
+        max_iterations: usize,
+    },
+    /// Sparse Cholesky factorisation: the exact reference.
+    Direct,
+}
+
+fn default_tolerance() -> f64 {
+    1e-8
+}
+
+fn default_max_iterations() -> usize {
+    5000
+}
+
+impl Default for PpeSolver {
+    fn default() -> Self {
+        PpeSolver::ConjugateGradient { tolerance: default_tolerance(), max_iterations: default_max_iterations() }
+    }
 }
 
 impl Default for Scheme {
@@ -621,12 +680,27 @@ impl Scene {
         if let Some(a) = self.stabilisation.shifting {
             positive("stabilisation.shifting", a)?;
         }
-        match self.scheme {
+        match &self.scheme {
             Scheme::ExplicitIsph { jacobi_sweeps } => {
-                if jacobi_sweeps == 0 {
+                if *jacobi_sweeps == 0 {
                     return Err(invalid("scheme.jacobi_sweeps", "must be at least 1"));
                 }
             }
+            Scheme::SemiImplicitIsph { solver, .. } => match *solver {
+                PpeSolver::ConjugateGradient { tolerance, max_iterations }
+                | PpeSolver::BiCgStab { tolerance, max_iterations } => {
+                    if !(tolerance > 0.0 && tolerance < 1.0) {
+                        return Err(invalid(
+                            "scheme.solver.tolerance",
+                            format!("must be in (0, 1) (a relative residual), got {tolerance}"),
+                        ));
+                    }
+                    if max_iterations == 0 {
+                        return Err(invalid("scheme.solver.max_iterations", "must be at least 1"));
+                    }
+                }
+                PpeSolver::Direct => {}
+            },
         }
         let t = &self.time;
         positive("time.end", t.end)?;

@@ -16,6 +16,7 @@ use crate::neighbours::{NeighbourError, NeighbourList, NeighbourSearch};
 use crate::particles::{Kind, ParticleError, Particles};
 use crate::scene::{Scene, SceneError, Scheme};
 use crate::schemes::explicit_isph::{ExplicitIsph, Shifting};
+use crate::schemes::semi_implicit_isph::{PressureSolveError, SemiImplicitIsph, SolveInfo};
 use crate::stages::{Stage, StageTimer};
 use rayon::prelude::*;
 use thiserror::Error;
@@ -42,6 +43,8 @@ pub enum SimulationError {
     TimeStepCollapsed { step: u64, time: f64, dt: f64 },
     #[error("`{key}`: {message}")]
     Setup { key: &'static str, message: String },
+    #[error("step {step} (t = {time:.6} s): pressure Poisson solve failed: {source}")]
+    PressureSolve { step: u64, time: f64, source: PressureSolveError },
 }
 
 /// What every scheme shares: particles, walls, neighbour list, kernel and the fluid's
@@ -313,6 +316,17 @@ pub struct StepInfo {
 #[derive(Debug)]
 pub enum SchemeState<const D: usize> {
     ExplicitIsph(ExplicitIsph<D>),
+    SemiImplicitIsph(SemiImplicitIsph<D>),
+}
+
+impl<const D: usize> SchemeState<D> {
+    /// What the last step's PPE solve did (semi-implicit scheme only).
+    pub fn last_solve(&self) -> Option<&SolveInfo> {
+        match self {
+            SchemeState::ExplicitIsph(_) => None,
+            SchemeState::SemiImplicitIsph(scheme) => scheme.last_solve(),
+        }
+    }
 }
 
 /// A simulation of one scene.
@@ -339,14 +353,35 @@ impl<const D: usize> Simulation<D> {
         scene.validate()?;
         let world = World::<D>::new(scene)?;
         let mean_pressure = world.closed().then(|| world.mean_fluid_pressure());
+        let xsph = scene.stabilisation.xsph_eps.map(|eps| (eps, scene.stabilisation.xsph_applies_to));
+        let shifting =
+            scene.stabilisation.shifting.map(|coefficient| Shifting { coefficient, dx: scene.resolution.dx });
         let scheme = match scene.scheme {
             Scheme::ExplicitIsph { jacobi_sweeps } => SchemeState::ExplicitIsph(ExplicitIsph::new(
                 jacobi_sweeps,
-                scene.stabilisation.xsph_eps.map(|eps| (eps, scene.stabilisation.xsph_applies_to)),
+                xsph,
                 scene.stabilisation.background_pressure,
-                scene.stabilisation.shifting.map(|coefficient| Shifting { coefficient, dx: scene.resolution.dx }),
+                shifting,
                 mean_pressure,
             )),
+            Scheme::SemiImplicitIsph { variant, solver } => {
+                let Some(mean_pressure) = mean_pressure else {
+                    return Err(SimulationError::Setup {
+                        key: "scheme.kind",
+                        message: "semi_implicit_isph needs a closed or periodic domain: with no free-surface \
+                                  (Dirichlet) condition its PPE fixes the pressure only up to a constant"
+                            .into(),
+                    });
+                };
+                SchemeState::SemiImplicitIsph(SemiImplicitIsph::new(
+                    variant,
+                    solver,
+                    xsph,
+                    scene.stabilisation.background_pressure,
+                    shifting,
+                    mean_pressure,
+                ))
+            }
         };
         let mut stages = vec![Stage::TimeStep, Stage::NeighbourSearch];
         if world.ghosts.is_some() {
@@ -405,6 +440,11 @@ impl<const D: usize> Simulation<D> {
         })
     }
 
+    /// The scheme and its state.
+    pub fn scheme(&self) -> &SchemeState<D> {
+        &self.scheme
+    }
+
     /// The stages each step runs, in order (only those the scene's effects call for).
     pub fn stages(&self) -> &[Stage] {
         &self.stages
@@ -449,6 +489,9 @@ impl<const D: usize> Simulation<D> {
         }
         let passes = match &mut self.scheme {
             SchemeState::ExplicitIsph(scheme) => scheme.step(&mut self.world, &mut self.timer, dt, step, self.time)?,
+            SchemeState::SemiImplicitIsph(scheme) => {
+                scheme.step(&mut self.world, &mut self.timer, dt, step, self.time)?
+            }
         };
         self.time += dt;
         self.step = step;

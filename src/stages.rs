@@ -24,7 +24,8 @@ pub enum Stage {
     BodyForce,
     /// The prediction `u*`, `r*` (eq 10–11).
     Predict,
-    /// The Jacobi sweep(s) of the PPE at `r*` (eq 19–22).
+    /// The PPE at `r*`: the explicit scheme's Jacobi sweep(s) (eq 19–22), or the semi-implicit
+    /// scheme's assembly and solve (eq 13 or 16).
     PressurePoisson,
     /// The pressure gradient (eq 8, with the background pressure if declared) and the
     /// correction of eq 12.

@@ -18,6 +18,10 @@
 //!    `δr_i = −A h |u_i| Δt ∇C_i` with `∇C_i = Σ_j V_j ∇W_ij (1 + 0.2 (W_ij/W(Δx))⁴)`, summed at
 //!    `r*` in the pressure-gradient pass (no extra pass over the neighbour list).
 //!
+//! Steps 1 and 3–6 are [`Projection::predict`] and [`Projection::correct`], shared with the
+//! semi-implicit reference scheme ([`crate::schemes::semi_implicit_isph`]), which differs only in
+//! step 2.
+//!
 //! Units: SI; `ρ0` kg/m³, `p` Pa, `V` m³ (m² in 2D).
 
 use crate::domain::Vector;
@@ -62,50 +66,51 @@ pub struct Shifting {
     pub dx: f64,
 }
 
-/// State and work arrays of the explicit ISPH scheme (no allocation once sized).
+/// Shifts `pressure` so that its volume-weighted mean is `target` (the pressure level of a
+/// closed or periodic domain, which the PPE leaves free).
+pub fn pin_mean_pressure(pressure: &mut [f64], volume: &[f64], target: f64) {
+    let (weighted, total) = pressure
+        .par_iter()
+        .zip(volume.par_iter())
+        .map(|(p, v)| (p * v, *v))
+        .reduce(|| (0.0, 0.0), |a, b| (a.0 + b.0, a.1 + b.1));
+    let shift = target - weighted / total;
+    pressure.par_iter_mut().for_each(|p| *p += shift);
+}
+
+/// The parts of a projection step every ISPH scheme here shares: the prediction (step 1, eq
+/// 10–11, with the ghosts at `r*`) and the correction (steps 3–6: eq 12 with eq 8, XSPH, eq 14,
+/// shifting), with their options and work arrays (no allocation once sized). A scheme calls
+/// [`Projection::predict`], sets the fluid pressures `p^{n+1}` (and the ghosts') at `r*`, then
+/// calls [`Projection::correct`].
 #[derive(Debug, Clone)]
-pub struct ExplicitIsph<const D: usize> {
-    jacobi_sweeps: usize,
+pub struct Projection<const D: usize> {
     xsph: Option<(f64, XsphTarget)>,
     background_pressure: Option<f64>,
     shifting: Option<Shifting>,
     /// Concentration gradient `∇C_i` for shifting [1/m].
     concentration_gradient: Vec<Vector<D>>,
-    /// In a closed or periodic domain the PPE fixes the pressure only up to a constant, and
-    /// the Jacobi sweeps let its mean drift; the volume-weighted mean is then held here [Pa].
-    mean_pressure: Option<f64>,
     position_star: Vec<Vector<D>>,
     velocity_star: Vec<Vector<D>>,
     /// `ν ∇²u + F` of the fluid [m/s²].
     acceleration: Vec<Vector<D>>,
-    pressure_new: Vec<f64>,
     xsph_correction: Vec<Vector<D>>,
     velocity_old: Vec<Vector<D>>,
     /// Velocities of all particles as one stage needs them (viscous or XSPH ghosts).
     scratch: Vec<Vector<D>>,
 }
 
-impl<const D: usize> ExplicitIsph<D> {
-    /// The scheme with `jacobi_sweeps` sweeps per step; `mean_pressure` pins the mean pressure
-    /// of a closed or periodic domain (no Dirichlet boundary).
-    pub fn new(
-        jacobi_sweeps: usize,
-        xsph: Option<(f64, XsphTarget)>,
-        background_pressure: Option<f64>,
-        shifting: Option<Shifting>,
-        mean_pressure: Option<f64>,
-    ) -> Self {
+impl<const D: usize> Projection<D> {
+    /// The shared steps with the scene's stabilisation options.
+    pub fn new(xsph: Option<(f64, XsphTarget)>, background_pressure: Option<f64>, shifting: Option<Shifting>) -> Self {
         Self {
-            jacobi_sweeps,
             xsph,
             background_pressure,
             shifting,
             concentration_gradient: Vec::new(),
-            mean_pressure,
             position_star: Vec::new(),
             velocity_star: Vec::new(),
             acceleration: Vec::new(),
-            pressure_new: Vec::new(),
             xsph_correction: Vec::new(),
             velocity_old: Vec::new(),
             scratch: Vec::new(),
@@ -118,7 +123,6 @@ impl<const D: usize> ExplicitIsph<D> {
         self.velocity_star.resize(n_all, zero);
         self.scratch.resize(n_all, zero);
         self.acceleration.resize(n_fluid, zero);
-        self.pressure_new.resize(n_fluid, 0.0);
         self.xsph_correction.resize(n_fluid, zero);
         self.velocity_old.resize(n_fluid, zero);
         if self.shifting.is_some() {
@@ -126,8 +130,32 @@ impl<const D: usize> ExplicitIsph<D> {
         }
     }
 
-    /// Advances `world` by `dt`; returns the number of passes over the neighbour list.
-    pub fn step(
+    /// Predicted positions `r*` of all particles (fluid, then ghosts mirrored at `r*`) [m],
+    /// valid from [`Projection::predict`] to the next step.
+    pub fn position_star(&self) -> &[Vector<D>] {
+        &self.position_star
+    }
+
+    /// Predicted velocities `u*` of all particles (ghosts mirrored for the PPE) [m/s].
+    pub fn velocity_star(&self) -> &[Vector<D>] {
+        &self.velocity_star
+    }
+
+    /// The operator context at `r*`.
+    pub fn at_star<'a>(&'a self, world: &'a World<D>) -> Sph<'a, D> {
+        Sph {
+            domain: &world.domain,
+            kernel: &world.kernel,
+            neighbours: &world.neighbours,
+            position: &self.position_star,
+            volume: &world.particles.volume,
+        }
+    }
+
+    /// Step 1: ghosts refreshed at `r^n`, the viscous term and body force, `u*` and `r*` (eq
+    /// 10–11), the list rebuilt at `r*` if `r*` used the skin up, and the ghost positions,
+    /// velocities and pressures mirrored at `r*`. Returns the passes over the neighbour list.
+    pub fn predict(
         &mut self,
         world: &mut World<D>,
         timer: &mut StageTimer,
@@ -138,7 +166,6 @@ impl<const D: usize> ExplicitIsph<D> {
         let n_fluid = world.fluid_count();
         self.size_arrays(n_fluid, world.particles.len());
         let mut passes = 0;
-
         if world.ghosts.is_some() {
             timer.time(Stage::Ghosts, || world.update_ghosts());
         }
@@ -204,38 +231,16 @@ impl<const D: usize> ExplicitIsph<D> {
             });
         }
 
-        // PPE: k fused Jacobi sweeps at r* (eq 22).
-        let rho0 = world.rho0;
-        timer.time(Stage::PressurePoisson, || {
-            for _ in 0..self.jacobi_sweeps {
-                let w = &*world;
-                let sph = Sph {
-                    domain: &w.domain,
-                    kernel: &w.kernel,
-                    neighbours: &w.neighbours,
-                    position: &self.position_star,
-                    volume: &w.particles.volume,
-                };
-                jacobi_sweep(&sph, &self.velocity_star, &w.particles.pressure, rho0, dt, &mut self.pressure_new);
-                if let Some(target) = self.mean_pressure {
-                    let volume = &world.particles.volume[..n_fluid];
-                    let (weighted, total) = self
-                        .pressure_new
-                        .par_iter()
-                        .zip(volume.par_iter())
-                        .map(|(p, v)| (p * v, *v))
-                        .reduce(|| (0.0, 0.0), |a, b| (a.0 + b.0, a.1 + b.1));
-                    let shift = target - weighted / total;
-                    self.pressure_new.par_iter_mut().for_each(|p| *p += shift);
-                }
-                world.particles.pressure[..n_fluid].copy_from_slice(&self.pressure_new);
-                if let Some(ghosts) = &world.ghosts {
-                    ghosts.update_pressures(&mut world.particles.pressure, &self.position_star, n_fluid);
-                }
-            }
-        });
-        passes += self.jacobi_sweeps as u32;
+        Ok(passes)
+    }
 
+    /// Steps 3–6 from the pressures `p^{n+1}` now in `world` (fluid and ghosts, at `r*`): the
+    /// correction (eq 12 with eq 8), XSPH, the position update (eq 14) and shifting. Returns the
+    /// passes over the neighbour list.
+    pub fn correct(&mut self, world: &mut World<D>, timer: &mut StageTimer, dt: f64) -> u32 {
+        let n_fluid = world.fluid_count();
+        let rho0 = world.rho0;
+        let mut passes = 0;
         // Pressure gradient (eq 8) and correction (eq 12) at r*.
         let background = 2.0 * self.background_pressure.unwrap_or(0.0);
         let inverse_w_dx = self.shifting.map(|s| 1.0 / world.kernel.value(s.dx)).unwrap_or(0.0);
@@ -329,6 +334,71 @@ impl<const D: usize> ExplicitIsph<D> {
                 });
             });
         }
+        passes
+    }
+}
+
+/// The explicit ISPH scheme: [`Projection`] around `k` Jacobi sweeps of the PPE.
+#[derive(Debug, Clone)]
+pub struct ExplicitIsph<const D: usize> {
+    jacobi_sweeps: usize,
+    /// In a closed or periodic domain the PPE fixes the pressure only up to a constant, and
+    /// the Jacobi sweeps let its mean drift; the volume-weighted mean is then held here [Pa].
+    mean_pressure: Option<f64>,
+    pressure_new: Vec<f64>,
+    projection: Projection<D>,
+}
+
+impl<const D: usize> ExplicitIsph<D> {
+    /// The scheme with `jacobi_sweeps` sweeps per step; `mean_pressure` pins the mean pressure
+    /// of a closed or periodic domain (no Dirichlet boundary).
+    pub fn new(
+        jacobi_sweeps: usize,
+        xsph: Option<(f64, XsphTarget)>,
+        background_pressure: Option<f64>,
+        shifting: Option<Shifting>,
+        mean_pressure: Option<f64>,
+    ) -> Self {
+        Self {
+            jacobi_sweeps,
+            mean_pressure,
+            pressure_new: Vec::new(),
+            projection: Projection::new(xsph, background_pressure, shifting),
+        }
+    }
+
+    /// Advances `world` by `dt`; returns the number of passes over the neighbour list.
+    pub fn step(
+        &mut self,
+        world: &mut World<D>,
+        timer: &mut StageTimer,
+        dt: f64,
+        step: u64,
+        time: f64,
+    ) -> Result<u32, SimulationError> {
+        let mut passes = self.projection.predict(world, timer, dt, step, time)?;
+        let n_fluid = world.fluid_count();
+        self.pressure_new.resize(n_fluid, 0.0);
+
+        // PPE: k fused Jacobi sweeps at r* (eq 22).
+        let rho0 = world.rho0;
+        timer.time(Stage::PressurePoisson, || {
+            for _ in 0..self.jacobi_sweeps {
+                let sph = self.projection.at_star(world);
+                let velocity_star = self.projection.velocity_star();
+                jacobi_sweep(&sph, velocity_star, &world.particles.pressure, rho0, dt, &mut self.pressure_new);
+                if let Some(target) = self.mean_pressure {
+                    pin_mean_pressure(&mut self.pressure_new, &world.particles.volume[..n_fluid], target);
+                }
+                world.particles.pressure[..n_fluid].copy_from_slice(&self.pressure_new);
+                if let Some(ghosts) = &world.ghosts {
+                    ghosts.update_pressures(&mut world.particles.pressure, self.projection.position_star(), n_fluid);
+                }
+            }
+        });
+        passes += self.jacobi_sweeps as u32;
+
+        passes += self.projection.correct(world, timer, dt);
         Ok(passes)
     }
 }

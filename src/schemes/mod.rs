@@ -2,3 +2,4 @@
 //! the stages of [`crate::stages::Stage`] its scene calls for.
 
 pub mod explicit_isph;
+pub mod semi_implicit_isph;
