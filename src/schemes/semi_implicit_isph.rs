@@ -494,6 +494,33 @@ fn dot(a: &[f64], b: &[f64]) -> f64 {
     a.par_iter().zip(b.par_iter()).with_min_len(CHUNK).map(|(a, b)| a * b).sum()
 }
 
+/// Whether a Krylov iteration has converged (`res ≤ tolerance ‖g‖`); an error when the
+/// residual is not finite or `max_iterations` are used up.
+fn converged(
+    solver: &'static str,
+    res: f64,
+    norm_g: f64,
+    tolerance: f64,
+    iterations: usize,
+    max_iterations: usize,
+) -> Result<bool, PressureSolveError> {
+    if res <= tolerance * norm_g {
+        return Ok(true);
+    }
+    if !res.is_finite() {
+        return Err(PressureSolveError::Breakdown { solver, iteration: iterations, reason: "non-finite residual" });
+    }
+    if iterations >= max_iterations {
+        return Err(PressureSolveError::NotConverged {
+            solver,
+            iterations,
+            relative_residual: res / norm_g,
+            tolerance,
+        });
+    }
+    Ok(false)
+}
+
 /// Jacobi-preconditioned conjugate gradient on the symmetric form from the guess in
 /// `work.x`, until `‖(f − Kx)/V‖ ≤ tolerance ‖g‖`. Returns the iterations.
 fn conjugate_gradient(
@@ -508,23 +535,8 @@ fn conjugate_gradient(
     let mut res = residual(matrix, work);
     let mut iterations = 0;
     loop {
-        if res <= target {
+        if converged(SOLVER, res, norm_g, tolerance, iterations, max_iterations)? {
             return Ok(iterations);
-        }
-        if !res.is_finite() {
-            return Err(PressureSolveError::Breakdown {
-                solver: SOLVER,
-                iteration: iterations,
-                reason: "non-finite residual",
-            });
-        }
-        if iterations >= max_iterations {
-            return Err(PressureSolveError::NotConverged {
-                solver: SOLVER,
-                iterations,
-                relative_residual: res / norm_g,
-                tolerance,
-            });
         }
         // (Re)start from the true residual in work.r.
         let mut rz: f64 = (&work.r, &mut work.z, &mut work.p, &work.diagonal)
@@ -584,23 +596,8 @@ fn bicgstab(
     let mut res = residual(matrix, work);
     let mut iterations = 0;
     loop {
-        if res <= target {
+        if converged(SOLVER, res, norm_g, tolerance, iterations, max_iterations)? {
             return Ok(iterations);
-        }
-        if !res.is_finite() {
-            return Err(PressureSolveError::Breakdown {
-                solver: SOLVER,
-                iteration: iterations,
-                reason: "non-finite residual",
-            });
-        }
-        if iterations >= max_iterations {
-            return Err(PressureSolveError::NotConverged {
-                solver: SOLVER,
-                iterations,
-                relative_residual: res / norm_g,
-                tolerance,
-            });
         }
         // (Re)start: shadow residual r̂ = r.
         work.r_hat.copy_from_slice(&work.r);
