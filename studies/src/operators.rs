@@ -295,6 +295,41 @@ fn plots(series: &[Series], dir: &Path) -> Result<usize> {
     Ok(written)
 }
 
+/// The lattice error of Morris' Laplacian for each kernel and `h/Δx`: the mean relative error
+/// of `∇²f` for the quadratic field on the regular 2D lattice at Δx = 1/80 (interior). At fixed
+/// `h/Δx` this is the zeroth-order floor every viscous term carries (the Poiseuille centre-line
+/// speed is off by about as much).
+fn kernel_laplacian_table(dir: &Path) -> Result<()> {
+    let ratios = [1.0, 1.2, 1.3, 1.4, 1.5, 1.6, 1.8, 2.0];
+    let mut headers = vec!["kernel".to_string()];
+    headers.extend(ratios.iter().map(|r| format!("h/dx = {r}")));
+    let mut table = Table::new(headers);
+    for kernel in KernelKind::ALL {
+        let mut row = vec![Cell::text(kernel.name())];
+        for &h_over_dx in &ratios {
+            if h_over_dx < kernel.min_h_over_dx() {
+                row.push(Cell::Empty);
+                continue;
+            }
+            let case = MmsCase {
+                operator: OperatorCase::Laplacian,
+                field: FieldCase::Quadratic,
+                lattice: LatticeCase::Regular,
+                kernel,
+                dx: 1.0 / 80.0,
+                h_over_dx,
+            };
+            let r = evaluate::<2>(&case)?;
+            let mean: f64 = r.computed.iter().zip(&r.exact).map(|(c, e)| (c - e) / e).sum::<f64>() / r.judged as f64;
+            row.push(Cell::Text(format!("{:+.3}%", 100.0 * mean)));
+        }
+        table.push_row(row)?;
+    }
+    table.write_csv(dir.join("kernel_laplacian.csv"))?;
+    table.write_markdown(dir.join("kernel_laplacian.md"))?;
+    Ok(())
+}
+
 pub fn run(args: &CommonArgs) -> Result<()> {
     let dir = args.results.join("operators");
     std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
@@ -302,6 +337,7 @@ pub fn run(args: &CommonArgs) -> Result<()> {
     let series = sweep(args.quick)?;
     tables(&series, &dir)?;
     let plotted = plots(&series, &dir)?;
+    kernel_laplacian_table(&dir)?;
     let runs: usize = series.iter().map(|s| s.points.len()).sum();
     println!(
         "operators: {runs} evaluations in {:.1} s; wrote {} (tables and {plotted} plots)",
