@@ -582,6 +582,21 @@ fn conjugate_gradient(
     }
 }
 
+/// `x += c d`, `r −= c q` (a step along direction `d` whose image is `q`); returns the squared
+/// norm of the scaled residual `r / scale`.
+fn step_along(x: &mut [f64], r: &mut [f64], direction: &[f64], image: &[f64], scale: &[f64], c: f64) -> f64 {
+    (x, r, direction, image, scale)
+        .into_par_iter()
+        .with_min_len(CHUNK)
+        .map(|(x, r, d, q, s)| {
+            *x += c * d;
+            *r -= c * q;
+            let e = *r / s;
+            e * e
+        })
+        .sum()
+}
+
 /// Jacobi-preconditioned (right) BiCGStab on the row form from the guess in `work.x`, until
 /// `‖g − N x‖ ≤ tolerance ‖g‖`. Returns the iterations (two products each).
 fn bicgstab(
@@ -628,16 +643,7 @@ fn bicgstab(
             }
             alpha = rho / rv;
             // x += α y; s = r − α v (in r).
-            let squares: f64 = (&mut work.x, &mut work.r, &work.z, &work.v, &work.scale)
-                .into_par_iter()
-                .with_min_len(CHUNK)
-                .map(|(x, r, y, v, s)| {
-                    *x += alpha * y;
-                    *r -= alpha * v;
-                    let e = *r / s;
-                    e * e
-                })
-                .sum();
+            let squares = step_along(&mut work.x, &mut work.r, &work.z, &work.v, &work.scale, alpha);
             if squares.sqrt() <= target {
                 res = residual(matrix, work);
                 break;
@@ -655,16 +661,7 @@ fn bicgstab(
                 break;
             }
             omega = ts / tt;
-            let squares: f64 = (&mut work.x, &mut work.r, &work.z, &work.t, &work.scale)
-                .into_par_iter()
-                .with_min_len(CHUNK)
-                .map(|(x, r, z, t, s)| {
-                    *x += omega * z;
-                    *r -= omega * t;
-                    let e = *r / s;
-                    e * e
-                })
-                .sum();
+            let squares = step_along(&mut work.x, &mut work.r, &work.z, &work.t, &work.scale, omega);
             if squares.sqrt() <= target || iterations >= max_iterations || omega == 0.0 {
                 res = residual(matrix, work);
                 break;
