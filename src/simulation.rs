@@ -445,6 +445,11 @@ impl<const D: usize> Simulation<D> {
         &self.scheme
     }
 
+    /// The scheme, to switch on a measurement (such as the Jacobi lag) between steps.
+    pub fn scheme_mut(&mut self) -> &mut SchemeState<D> {
+        &mut self.scheme
+    }
+
     /// The stages each step runs, in order (only those the scene's effects call for).
     pub fn stages(&self) -> &[Stage] {
         &self.stages
