@@ -243,6 +243,23 @@ impl<const D: usize> GhostWalls<D> {
         }
     }
 
+    /// Sets the ghost vectors `values[first..]` to the mirror images of their sources' `v −
+    /// offset` plus `offset` (the component normal to each wall of the mirror set reversed):
+    /// how the gradient of a field mirrored symmetrically about a uniform gradient `offset`
+    /// transforms — the density, whose ghosts carry the hydrostatic continuation of
+    /// [`GhostWalls::update_pressures`], has `offset = ρ0 F / c0²`.
+    pub fn mirror_vectors(&self, values: &mut [Vector<D>], first: usize, offset: &Vector<D>) {
+        for (g, (&s, &mask)) in self.sources.iter().zip(&self.masks).enumerate() {
+            let mut value = values[s as usize] - offset;
+            for (w, wall) in self.walls.iter().enumerate() {
+                if mask & (1 << w) != 0 {
+                    value[wall.axis] = -value[wall.axis];
+                }
+            }
+            values[first + g] = value + offset;
+        }
+    }
+
     /// Sets the ghost pressures `pressure[first..]` from the sources, with the hydrostatic
     /// correction `ρ0 F · (x_g − x_s)` when a body force acts (positions must be current).
     pub fn update_pressures(&self, pressure: &mut [f64], position: &[Vector<D>], first: usize) {

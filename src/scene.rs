@@ -285,6 +285,47 @@ pub enum Scheme {
         #[serde(default)]
         solver: PpeSolver,
     },
+    /// Weakly-compressible SPH, the paper's other reference: density by the continuity
+    /// equation, pressure from Tait's equation of state. With `density_diffusion` it is the
+    /// δ-SPH of Marrone et al. (2011) (Antuono et al.'s diffusive term), the enhanced WCSPH of
+    /// the paper's Table 1.
+    Wcsph {
+        /// Speed of sound c0 [m/s] (default: 10 times the reference speed, the largest of
+        /// the initial speed, the wall speeds and `√(|F| L)`, so the Mach number is ≤ 0.1).
+        #[serde(default)]
+        sound_speed: Option<f64>,
+        /// Tait exponent γ (default 7, water).
+        #[serde(default = "default_tait_exponent")]
+        tait_exponent: f64,
+        /// Time integrator (default: symplectic).
+        #[serde(default)]
+        integrator: WcsphIntegrator,
+        /// Artificial viscosity α of Monaghan's term in Marrone et al.'s form,
+        /// `α h c0 (ρ0/ρ_i) Σ_j V_j π_ij ∇W_ij`; absent for none.
+        #[serde(default)]
+        artificial_viscosity: Option<f64>,
+        /// δ of Antuono et al.'s density-diffusion term (δ-SPH; 0.1 is the usual value);
+        /// absent for plain WCSPH.
+        #[serde(default)]
+        density_diffusion: Option<f64>,
+    },
+}
+
+fn default_tait_exponent() -> f64 {
+    7.0
+}
+
+/// The time integrator of the weakly-compressible scheme.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum WcsphIntegrator {
+    /// The symplectic predictor–corrector of Monaghan (2005) as in DualSPHysics: two
+    /// evaluations of the rates per step.
+    #[default]
+    Symplectic,
+    /// The classical fourth-order Runge–Kutta of the paper's comparisons: four evaluations.
+    #[serde(rename = "rk4")]
+    RungeKutta4,
 }
 
 fn one() -> usize {
@@ -701,6 +742,26 @@ impl Scene {
                 }
                 PpeSolver::Direct => {}
             },
+            Scheme::Wcsph { sound_speed, tait_exponent, artificial_viscosity, density_diffusion, .. } => {
+                if let Some(c0) = sound_speed {
+                    positive("scheme.sound_speed", *c0)?;
+                }
+                if !(tait_exponent.is_finite() && *tait_exponent >= 1.0) {
+                    return Err(invalid("scheme.tait_exponent", format!("must be at least 1, got {tait_exponent}")));
+                }
+                if let Some(alpha) = artificial_viscosity {
+                    positive("scheme.artificial_viscosity", *alpha)?;
+                }
+                if let Some(delta) = density_diffusion {
+                    positive("scheme.density_diffusion", *delta)?;
+                }
+                if self.stabilisation.xsph_eps.is_some() {
+                    return Err(invalid(
+                        "stabilisation.xsph_eps",
+                        "is implemented for the ISPH schemes only, not for wcsph",
+                    ));
+                }
+            }
         }
         let t = &self.time;
         positive("time.end", t.end)?;

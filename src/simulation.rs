@@ -15,6 +15,7 @@ use crate::kernel::Kernel;
 use crate::neighbours::{NeighbourError, NeighbourList, NeighbourSearch};
 use crate::particles::{Kind, ParticleError, Particles};
 use crate::scene::{Scene, SceneError, Scheme};
+use crate::schemes::wcsph::{Tait, Wcsph, WcsphOptions};
 use crate::schemes::explicit_isph::{ExplicitIsph, Shifting};
 use crate::schemes::semi_implicit_isph::{PressureSolveError, SemiImplicitIsph, SolveInfo};
 use crate::stages::{Stage, StageTimer};
@@ -317,14 +318,23 @@ pub struct StepInfo {
 pub enum SchemeState<const D: usize> {
     ExplicitIsph(ExplicitIsph<D>),
     SemiImplicitIsph(SemiImplicitIsph<D>),
+    Wcsph(Wcsph<D>),
 }
 
 impl<const D: usize> SchemeState<D> {
     /// What the last step's PPE solve did (semi-implicit scheme only).
     pub fn last_solve(&self) -> Option<&SolveInfo> {
         match self {
-            SchemeState::ExplicitIsph(_) => None,
             SchemeState::SemiImplicitIsph(scheme) => scheme.last_solve(),
+            SchemeState::ExplicitIsph(_) | SchemeState::Wcsph(_) => None,
+        }
+    }
+
+    /// The speed of sound of a weakly-compressible scheme [m/s] (it enters the time step).
+    pub fn sound_speed(&self) -> Option<f64> {
+        match self {
+            SchemeState::Wcsph(scheme) => Some(scheme.sound_speed()),
+            SchemeState::ExplicitIsph(_) | SchemeState::SemiImplicitIsph(_) => None,
         }
     }
 }
@@ -351,7 +361,24 @@ impl<const D: usize> Simulation<D> {
     /// Builds the particles, walls, neighbour list and scheme of a validated scene.
     pub fn new(scene: &Scene) -> Result<Self, SimulationError> {
         scene.validate()?;
-        let world = World::<D>::new(scene)?;
+        let mut world = World::<D>::new(scene)?;
+        let velocity_floor = scene.time.velocity_floor.or_else(|| {
+            let initial = world.particles.velocity[world.particles.range(Kind::Fluid)]
+                .iter()
+                .map(|u| u.norm())
+                .fold(0.0, f64::max);
+            let walls = scene
+                .walls
+                .faces()
+                .iter()
+                .filter_map(|(_, _, w, _)| w.velocity.as_ref())
+                .map(|v| v.iter().map(|c| c * c).sum::<f64>().sqrt())
+                .fold(0.0, f64::max);
+            let longest = world.domain.lengths().max();
+            let gravity = world.body_force.map(|f| (f.norm() * longest).sqrt()).unwrap_or(0.0);
+            let floor = initial.max(walls).max(gravity);
+            (floor > 0.0).then_some(floor)
+        });
         let mean_pressure = world.closed().then(|| world.mean_fluid_pressure());
         let xsph = scene.stabilisation.xsph_eps.map(|eps| (eps, scene.stabilisation.xsph_applies_to));
         let shifting =
@@ -382,6 +409,25 @@ impl<const D: usize> Simulation<D> {
                     mean_pressure,
                 ))
             }
+            Scheme::Wcsph { sound_speed, tait_exponent, integrator, artificial_viscosity, density_diffusion } => {
+                let Some(sound_speed) = sound_speed.or(velocity_floor.map(|speed| 10.0 * speed)) else {
+                    return Err(SimulationError::Setup {
+                        key: "scheme.sound_speed",
+                        message: "the fluid starts at rest with no wall speed or body force to scale c0 = 10 u_ref \
+                                  by: give scheme.sound_speed"
+                            .into(),
+                    });
+                };
+                let options = WcsphOptions {
+                    equation_of_state: Tait { rest_density: world.rho0, sound_speed, exponent: tait_exponent },
+                    integrator,
+                    artificial_viscosity,
+                    density_diffusion,
+                    background_pressure: scene.stabilisation.background_pressure,
+                    shifting,
+                };
+                SchemeState::Wcsph(Wcsph::new(options, &mut world))
+            }
         };
         let mut stages = vec![Stage::TimeStep, Stage::NeighbourSearch];
         if world.ghosts.is_some() {
@@ -393,31 +439,30 @@ impl<const D: usize> Simulation<D> {
         if world.body_force.is_some() {
             stages.push(Stage::BodyForce);
         }
-        stages.extend([Stage::Predict, Stage::PressurePoisson, Stage::PressureGradient]);
-        if scene.stabilisation.xsph_eps.is_some() {
-            stages.push(Stage::Xsph);
-        }
-        if scene.stabilisation.shifting.is_some() {
-            stages.push(Stage::Shifting);
+        match &scheme {
+            SchemeState::Wcsph(wcsph) => {
+                // Viscosity and body force are terms of the fused interaction pass.
+                stages.retain(|s| !matches!(s, Stage::Viscosity | Stage::BodyForce));
+                stages.push(Stage::EquationOfState);
+                if wcsph.options().density_diffusion.is_some() {
+                    stages.push(Stage::DensityGradient);
+                }
+                stages.push(Stage::Interactions);
+                if scene.stabilisation.shifting.is_some() {
+                    stages.push(Stage::Shifting);
+                }
+            }
+            SchemeState::ExplicitIsph(_) | SchemeState::SemiImplicitIsph(_) => {
+                stages.extend([Stage::Predict, Stage::PressurePoisson, Stage::PressureGradient]);
+                if scene.stabilisation.xsph_eps.is_some() {
+                    stages.push(Stage::Xsph);
+                }
+                if scene.stabilisation.shifting.is_some() {
+                    stages.push(Stage::Shifting);
+                }
+            }
         }
         stages.extend([Stage::Integrate, Stage::HealthCheck]);
-        let velocity_floor = scene.time.velocity_floor.or_else(|| {
-            let initial = world.particles.velocity[world.particles.range(Kind::Fluid)]
-                .iter()
-                .map(|u| u.norm())
-                .fold(0.0, f64::max);
-            let walls = scene
-                .walls
-                .faces()
-                .iter()
-                .filter_map(|(_, _, w, _)| w.velocity.as_ref())
-                .map(|v| v.iter().map(|c| c * c).sum::<f64>().sqrt())
-                .fold(0.0, f64::max);
-            let longest = world.domain.lengths().max();
-            let gravity = world.body_force.map(|f| (f.norm() * longest).sqrt()).unwrap_or(0.0);
-            let floor = initial.max(walls).max(gravity);
-            (floor > 0.0).then_some(floor)
-        });
         if velocity_floor.is_none() && world.viscosity.is_none() && scene.time.dt.is_none() {
             return Err(SimulationError::Setup {
                 key: "time.velocity_floor",
@@ -461,7 +506,8 @@ impl<const D: usize> Simulation<D> {
         p.velocity[p.range(Kind::Fluid)].par_iter().map(|u| u.norm_squared()).reduce(|| 0.0, f64::max).sqrt()
     }
 
-    /// The time step of eq 24–25 and the body-force limit (or the scene's fixed Δt) [s].
+    /// The time step of eq 24–25 and the body-force limit (or the scene's fixed Δt) [s]; for
+    /// WCSPH the convective limit uses the signal speed `c0 + u_max`.
     pub fn time_step(&self) -> f64 {
         let t = &self.scene.time;
         if let Some(dt) = t.dt {
@@ -469,7 +515,10 @@ impl<const D: usize> Simulation<D> {
         }
         let h = self.world.kernel.h();
         let mut dt = f64::INFINITY;
-        let speed = self.max_speed().max(self.velocity_floor.unwrap_or(0.0));
+        let speed = match self.scheme.sound_speed() {
+            Some(c0) => c0 + self.max_speed(),
+            None => self.max_speed().max(self.velocity_floor.unwrap_or(0.0)),
+        };
         if speed > 0.0 {
             dt = dt.min(t.cfl * h / speed);
         }
@@ -497,6 +546,7 @@ impl<const D: usize> Simulation<D> {
             SchemeState::SemiImplicitIsph(scheme) => {
                 scheme.step(&mut self.world, &mut self.timer, dt, step, self.time)?
             }
+            SchemeState::Wcsph(scheme) => scheme.step(&mut self.world, &mut self.timer, dt, step, self.time)?,
         };
         self.time += dt;
         self.step = step;

@@ -35,7 +35,16 @@ pub enum Stage {
     /// Particle shifting (Lind et al. 2012); its concentration gradient is summed in the
     /// pressure-gradient pass, this stage applies the shift.
     Shifting,
-    /// The position update (eq 14).
+    /// WCSPH: pressure from the density by Tait's equation of state, and the ghosts' density
+    /// from their mirrored pressure.
+    EquationOfState,
+    /// δ-SPH: the renormalised density gradient of Antuono et al.'s diffusive term.
+    DensityGradient,
+    /// WCSPH: the fused pass that gives the density rate (continuity, plus the δ-SPH
+    /// diffusive term if declared) and the acceleration (pressure gradient, plus artificial
+    /// and physical viscosity and the body force where declared).
+    Interactions,
+    /// The position update (eq 14; the WCSPH integrator's stage updates).
     Integrate,
     /// Non-finite values, particles through walls or out of the domain.
     HealthCheck,
@@ -44,7 +53,7 @@ pub enum Stage {
 }
 
 impl Stage {
-    pub const ALL: [Stage; 13] = [
+    pub const ALL: [Stage; 16] = [
         Stage::TimeStep,
         Stage::NeighbourSearch,
         Stage::Ghosts,
@@ -55,6 +64,9 @@ impl Stage {
         Stage::PressureGradient,
         Stage::Xsph,
         Stage::Shifting,
+        Stage::EquationOfState,
+        Stage::DensityGradient,
+        Stage::Interactions,
         Stage::Integrate,
         Stage::HealthCheck,
         Stage::Output,
@@ -72,6 +84,9 @@ impl Stage {
             Stage::PressureGradient => "pressure_gradient",
             Stage::Xsph => "xsph",
             Stage::Shifting => "shifting",
+            Stage::EquationOfState => "equation_of_state",
+            Stage::DensityGradient => "density_gradient",
+            Stage::Interactions => "interactions",
             Stage::Integrate => "integrate",
             Stage::HealthCheck => "health_check",
             Stage::Output => "output",

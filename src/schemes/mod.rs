@@ -3,3 +3,4 @@
 
 pub mod explicit_isph;
 pub mod semi_implicit_isph;
+pub mod wcsph;

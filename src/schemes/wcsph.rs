@@ -1,0 +1,491 @@
+//! Weakly-compressible SPH and δ-SPH: the paper's other references (section 8, Table 1).
+//!
+//! The fluid is slightly compressible: the density follows the continuity equation and the
+//! pressure Tait's equation of state,
+//! `p = B ((ρ/ρ0)^γ − 1)`, `B = ρ0 c0² / γ` [Pa],
+//! with the speed of sound `c0` about ten times the flow's largest speed (Mach ≤ 0.1, density
+//! variations ≤ 1 %). The rates, in one fused pass over the neighbour list per evaluation
+//! (`∇W_ij = ∇_i W(|r_i − r_j|)`, `V_j = m_j/ρ_j`, `u_ji = u_j − u_i`):
+//!
+//! - continuity, with Antuono et al.'s (2010) diffusive term when δ is declared (δ-SPH,
+//!   Marrone et al. 2011):
+//!   `dρ_i/dt = −ρ_i Σ_j V_j u_ji·∇W_ij + δ h c0 Σ_j V_j ψ_ij·∇W_ij`,
+//!   `ψ_ij = 2 (ρ_j − ρ_i) r_ji/|r_ij|² − (⟨∇ρ⟩_i + ⟨∇ρ⟩_j)` [kg/(m³ s)],
+//!   with the renormalised density gradient `⟨∇ρ⟩_i = L_iᵀ Σ_j V_j (ρ_j − ρ_i) ∇W_ij` (the
+//!   second term removes the first-order part of the first, so hydrostatic pressure is not
+//!   diffused away). Since `r_ij·∇W_ij/|r_ij|² = F_ij`, the first part is `−2 (ρ_j − ρ_i) F_ij`
+//!   exactly, with no regulariser;
+//! - momentum:
+//!   `du_i/dt = −(1/ρ_i) Σ_j V_j (p_i + p_j + 2 p_b) ∇W_ij + α h c0 (ρ0/ρ_i) Σ_j V_j π_ij ∇W_ij
+//!   + ν Σ_j V_j (1 + ρ_j/ρ_i) F_ij (u_i − u_j) + F` [m/s²],
+//!   `π_ij = u_ji·r_ji/(|r_ij|² + 0.01 h²)`: the pressure gradient (eq 8's symmetric form,
+//!   with the background pressure `p_b` if declared), the artificial viscosity in Marrone et
+//!   al.'s form if α is declared, Morris' viscous term in its momentum-conserving form
+//!   `Σ_j m_j (μ_i + μ_j)/(ρ_i ρ_j) F_ij (u_i − u_j)`, `μ = ρν`, if the scene is viscous (it is
+//!   eq 7 where the density is uniform), and the body force.
+//!
+//! Every pairwise force is antisymmetric (`m_i` times each term is odd under `i ↔ j`), so
+//! the total momentum of a periodic box is conserved to round-off; the mass of each
+//! particle is fixed, so mass is conserved exactly.
+//!
+//! Walls are the same ghosts as the ISPH schemes': position and (free-slip) velocity
+//! mirrored for the continuity, pressure and artificial-viscosity terms, no-slip velocity in
+//! the viscous term, the pressure by the hydrostatic mirror, the ghost density from that
+//! pressure by the inverse equation of state, and its density gradient mirrored about the
+//! hydrostatic gradient `ρ0 F/c0²`.
+//!
+//! Integrators (rates `y' = f(y)`, `y = (r, u, ρ)`):
+//! - symplectic (Monaghan 2005; as in DualSPHysics): `y^{n+½} = y^n + (Δt/2) f(y^n)`, then
+//!   `u^{n+1} = u^n + Δt u'^{n+½}`, `r^{n+1} = r^n + Δt (u^{n+1} + u^n)/2`,
+//!   `ρ^{n+1} = ρ^n (2 − ε)/(2 + ε)`, `ε = −Δt ρ'^{n+½}/ρ^{n+½}`: two evaluations per step;
+//! - the classical fourth-order Runge–Kutta: four evaluations per step.
+//!
+//! The time step is `Δt = CFL h/(c0 + u_max)` (with the viscous and body-force limits), see
+//! [`crate::simulation::Simulation::time_step`].
+
+use crate::domain::Vector;
+use crate::operators::{Matrix, Sph};
+use crate::particles::Kind;
+use crate::scene::WcsphIntegrator;
+use crate::schemes::explicit_isph::Shifting;
+use crate::simulation::{SimulationError, World};
+use crate::stages::{Stage, StageTimer};
+use rayon::prelude::*;
+
+/// Tait's equation of state `p = B ((ρ/ρ0)^γ − 1)`, `B = ρ0 c0²/γ`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Tait {
+    /// Rest density ρ0 [kg/m³].
+    pub rest_density: f64,
+    /// Speed of sound c0 [m/s].
+    pub sound_speed: f64,
+    /// Exponent γ (7 for water).
+    pub exponent: f64,
+}
+
+impl Tait {
+    /// The stiffness `B = ρ0 c0²/γ` [Pa].
+    pub fn stiffness(&self) -> f64 {
+        self.rest_density * self.sound_speed * self.sound_speed / self.exponent
+    }
+
+    /// Pressure at density `density` [Pa].
+    #[inline]
+    pub fn pressure(&self, density: f64) -> f64 {
+        self.stiffness() * ((density / self.rest_density).powf(self.exponent) - 1.0)
+    }
+
+    /// Density at pressure `pressure` [kg/m³], the inverse of [`Tait::pressure`]; a pressure
+    /// at or below the cavitation limit `−B` maps to the density of `−B (1 − 10⁻⁹)`.
+    #[inline]
+    pub fn density(&self, pressure: f64) -> f64 {
+        let ratio = (1.0 + pressure / self.stiffness()).max(1e-9);
+        self.rest_density * ratio.powf(1.0 / self.exponent)
+    }
+}
+
+/// The options of the weakly-compressible scheme (from `scheme.wcsph` and `stabilisation`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct WcsphOptions {
+    pub equation_of_state: Tait,
+    pub integrator: WcsphIntegrator,
+    /// Artificial viscosity α; `None` for none.
+    pub artificial_viscosity: Option<f64>,
+    /// δ of the density-diffusion term; `None` for plain WCSPH.
+    pub density_diffusion: Option<f64>,
+    /// Background pressure `p_b` in the pressure gradient [Pa]; `None` for none.
+    pub background_pressure: Option<f64>,
+    /// Lind et al.'s particle shifting (with δ-SPH this is the δ⁺-SPH of Sun et al. 2017);
+    /// `None` for none.
+    pub shifting: Option<Shifting>,
+}
+
+/// One state `(r, u, ρ)` of every particle (fluid, then ghosts) and what follows from it.
+#[derive(Debug, Clone, Default)]
+struct State<const D: usize> {
+    position: Vec<Vector<D>>,
+    velocity: Vec<Vector<D>>,
+    density: Vec<f64>,
+    /// `V = m/ρ` [m³].
+    volume: Vec<f64>,
+    pressure: Vec<f64>,
+    /// δ-SPH's renormalised density gradient [kg/m⁴].
+    density_gradient: Vec<Vector<D>>,
+}
+
+impl<const D: usize> State<D> {
+    fn resize(&mut self, n_all: usize) {
+        let zero = Vector::<D>::zeros();
+        self.position.resize(n_all, zero);
+        self.velocity.resize(n_all, zero);
+        self.density.resize(n_all, 0.0);
+        self.volume.resize(n_all, 0.0);
+        self.pressure.resize(n_all, 0.0);
+        self.density_gradient.resize(n_all, zero);
+    }
+}
+
+/// The rates `(du/dt, dρ/dt)` of the fluid at one state.
+#[derive(Debug, Clone, Default)]
+struct Rates<const D: usize> {
+    acceleration: Vec<Vector<D>>,
+    density_rate: Vec<f64>,
+}
+
+/// The weakly-compressible scheme (WCSPH, or δ-SPH with density diffusion).
+#[derive(Debug, Clone)]
+pub struct Wcsph<const D: usize> {
+    options: WcsphOptions,
+    /// The state the rates are evaluated at.
+    state: State<D>,
+    rates: Rates<D>,
+    /// `(r^n, u^n, ρ^n)` of the fluid.
+    start: State<D>,
+    /// Runge–Kutta sums `Σ b_k k_k` of the velocity, acceleration and density rate.
+    sum: State<D>,
+    sum_acceleration: Vec<Vector<D>>,
+    /// Shifting's concentration gradient `∇C_i` at the last evaluation [1/m].
+    concentration_gradient: Vec<Vector<D>>,
+}
+
+impl<const D: usize> Wcsph<D> {
+    /// The scheme with `options`; sets the fluid density of `world` from its initial pressure
+    /// by the inverse equation of state (so a hydrostatic start is in equilibrium).
+    pub fn new(options: WcsphOptions, world: &mut World<D>) -> Self {
+        let particles = &mut world.particles;
+        let eos = options.equation_of_state;
+        for i in particles.range(Kind::Fluid) {
+            particles.density[i] = eos.density(particles.pressure[i]);
+            particles.volume[i] = particles.mass[i] / particles.density[i];
+        }
+        Self {
+            options,
+            state: State::default(),
+            rates: Rates::default(),
+            start: State::default(),
+            sum: State::default(),
+            sum_acceleration: Vec::new(),
+            concentration_gradient: Vec::new(),
+        }
+    }
+
+    pub fn options(&self) -> &WcsphOptions {
+        &self.options
+    }
+
+    /// The speed of sound c0 [m/s].
+    pub fn sound_speed(&self) -> f64 {
+        self.options.equation_of_state.sound_speed
+    }
+
+    /// Advances `world` by `dt`; returns the number of passes over the neighbour list.
+    pub fn step(
+        &mut self,
+        world: &mut World<D>,
+        timer: &mut StageTimer,
+        dt: f64,
+        step: u64,
+        time: f64,
+    ) -> Result<u32, SimulationError> {
+        let n_fluid = world.fluid_count();
+        if world.ghosts.is_some() {
+            timer.time(Stage::Ghosts, || world.update_ghosts());
+        }
+        self.state.resize(world.particles.len());
+        self.start.resize(n_fluid);
+        self.rates.acceleration.resize(n_fluid, Vector::<D>::zeros());
+        self.rates.density_rate.resize(n_fluid, 0.0);
+        {
+            let p = &world.particles;
+            for state in [&mut self.start, &mut self.state] {
+                state.position[..n_fluid].copy_from_slice(&p.position[..n_fluid]);
+                state.velocity[..n_fluid].copy_from_slice(&p.velocity[..n_fluid]);
+                state.density[..n_fluid].copy_from_slice(&p.density[..n_fluid]);
+            }
+        }
+        if self.options.shifting.is_some() {
+            self.concentration_gradient.resize(n_fluid, Vector::<D>::zeros());
+        }
+        let passes = match self.options.integrator {
+            WcsphIntegrator::Symplectic => self.symplectic(world, timer, dt, step, time)?,
+            WcsphIntegrator::RungeKutta4 => self.runge_kutta(world, timer, dt, step, time)?,
+        };
+        if let Some(shifting) = self.options.shifting {
+            timer.time(Stage::Shifting, || {
+                let scale = shifting.coefficient * world.kernel.h() * dt;
+                let particles = &mut world.particles;
+                let (velocity, gradient, domain) = (&particles.velocity, &self.concentration_gradient, &world.domain);
+                particles.position[..n_fluid].par_iter_mut().enumerate().for_each(|(i, x)| {
+                    *x = domain.wrap(&(*x - gradient[i] * (scale * velocity[i].norm())));
+                });
+            });
+        }
+        timer.time(Stage::EquationOfState, || {
+            let eos = self.options.equation_of_state;
+            let p = &mut world.particles;
+            let (mass, density) = (&p.mass, &p.density);
+            p.pressure[..n_fluid].par_iter_mut().zip(density.par_iter()).for_each(|(p, &rho)| *p = eos.pressure(rho));
+            p.volume[..n_fluid]
+                .par_iter_mut()
+                .zip(mass.par_iter().zip(density.par_iter()))
+                .for_each(|(v, (&m, &rho))| *v = m / rho);
+        });
+        Ok(passes)
+    }
+
+    /// Monaghan's symplectic predictor–corrector (two evaluations).
+    fn symplectic(
+        &mut self,
+        world: &mut World<D>,
+        timer: &mut StageTimer,
+        dt: f64,
+        step: u64,
+        time: f64,
+    ) -> Result<u32, SimulationError> {
+        let n_fluid = world.fluid_count();
+        let mut passes = self.evaluate(world, timer, step, time, false)?;
+        let half = 0.5 * dt;
+        timer.time(Stage::Integrate, || {
+            let (start, rates, domain) = (&self.start, &self.rates, &world.domain);
+            let state = &mut self.state;
+            (
+                &mut state.position[..n_fluid],
+                &mut state.velocity[..n_fluid],
+                &mut state.density[..n_fluid],
+            )
+                .into_par_iter()
+                .enumerate()
+                .for_each(|(i, (r, u, rho))| {
+                    *r = domain.wrap(&(start.position[i] + start.velocity[i] * half));
+                    *u = start.velocity[i] + rates.acceleration[i] * half;
+                    *rho = start.density[i] + rates.density_rate[i] * half;
+                });
+        });
+        passes += self.evaluate(world, timer, step, time + half, true)?;
+        timer.time(Stage::Integrate, || {
+            let (start, rates, state, domain) = (&self.start, &self.rates, &self.state, &world.domain);
+            let p = &mut world.particles;
+            (&mut p.position[..n_fluid], &mut p.velocity[..n_fluid], &mut p.density[..n_fluid])
+                .into_par_iter()
+                .enumerate()
+                .for_each(|(i, (r, u, rho))| {
+                    let velocity = start.velocity[i] + rates.acceleration[i] * dt;
+                    *r = domain.wrap(&(start.position[i] + (velocity + start.velocity[i]) * half));
+                    *u = velocity;
+                    let epsilon = -rates.density_rate[i] / state.density[i] * dt;
+                    *rho = start.density[i] * (2.0 - epsilon) / (2.0 + epsilon);
+                });
+        });
+        Ok(passes)
+    }
+
+    /// The classical fourth-order Runge–Kutta (four evaluations).
+    fn runge_kutta(
+        &mut self,
+        world: &mut World<D>,
+        timer: &mut StageTimer,
+        dt: f64,
+        step: u64,
+        time: f64,
+    ) -> Result<u32, SimulationError> {
+        let n_fluid = world.fluid_count();
+        self.sum.resize(n_fluid);
+        self.sum_acceleration.resize(n_fluid, Vector::<D>::zeros());
+        let mut passes = 0;
+        // (weight of this stage's rates in the final sum, offset of the next stage).
+        let stages = [(1.0 / 6.0, 0.5), (1.0 / 3.0, 0.5), (1.0 / 3.0, 1.0), (1.0 / 6.0, 0.0)];
+        for (k, &(weight, next)) in stages.iter().enumerate() {
+            let stage_time = time + dt * [0.0, 0.5, 0.5, 1.0][k];
+            let first = k == 0;
+            let last = k + 1 == stages.len();
+            passes += self.evaluate(world, timer, step, stage_time, last)?;
+            timer.time(Stage::Integrate, || {
+                let (start, rates, domain) = (&self.start, &self.rates, &world.domain);
+                let state = &mut self.state;
+                let sum = &mut self.sum;
+                (
+                    &mut sum.velocity[..n_fluid],
+                    &mut self.sum_acceleration[..n_fluid],
+                    &mut sum.density[..n_fluid],
+                    &mut state.position[..n_fluid],
+                    &mut state.velocity[..n_fluid],
+                    &mut state.density[..n_fluid],
+                )
+                    .into_par_iter()
+                    .enumerate()
+                    .for_each(|(i, (sum_u, sum_a, sum_rho, r, u, rho))| {
+                        let (a, drho) = (rates.acceleration[i], rates.density_rate[i]);
+                        if first {
+                            *sum_u = *u * weight;
+                            *sum_a = a * weight;
+                            *sum_rho = drho * weight;
+                        } else {
+                            *sum_u += *u * weight;
+                            *sum_a += a * weight;
+                            *sum_rho += drho * weight;
+                        }
+                        if last {
+                            *r = domain.wrap(&(start.position[i] + *sum_u * dt));
+                            *u = start.velocity[i] + *sum_a * dt;
+                            *rho = start.density[i] + *sum_rho * dt;
+                        } else {
+                            // The stage velocity `u` is this stage's position rate: advance from it.
+                            *r = domain.wrap(&(start.position[i] + *u * (next * dt)));
+                            *u = start.velocity[i] + a * (next * dt);
+                            *rho = start.density[i] + drho * (next * dt);
+                        }
+                    });
+            });
+        }
+        let p = &mut world.particles;
+        p.position[..n_fluid].copy_from_slice(&self.state.position[..n_fluid]);
+        p.velocity[..n_fluid].copy_from_slice(&self.state.velocity[..n_fluid]);
+        p.density[..n_fluid].copy_from_slice(&self.state.density[..n_fluid]);
+        Ok(passes)
+    }
+
+    /// The rates at `self.state` (fluid entries set): the list rebuilt there if the state
+    /// used the skin up, ghosts mirrored, the equation of state, δ-SPH's density gradient,
+    /// and the fused interaction pass into `self.rates` (with shifting's concentration
+    /// gradient if `last` and shifting is declared). Returns the passes.
+    fn evaluate(
+        &mut self,
+        world: &mut World<D>,
+        timer: &mut StageTimer,
+        step: u64,
+        time: f64,
+        last: bool,
+    ) -> Result<u32, SimulationError> {
+        let n_fluid = world.fluid_count();
+        if !world.list_valid_for(&self.state.position[..n_fluid]) {
+            timer.time(Stage::NeighbourSearch, || world.rebuild_at(&mut self.state.position, step, time))?;
+            self.state.resize(world.particles.len());
+        }
+        let eos = self.options.equation_of_state;
+        let state = &mut self.state;
+        let mass = &world.particles.mass;
+        timer.time(Stage::EquationOfState, || {
+            let (pressure, density) = (&mut state.pressure[..n_fluid], &state.density[..n_fluid]);
+            pressure.par_iter_mut().zip(density.par_iter()).for_each(|(p, &rho)| *p = eos.pressure(rho));
+        });
+        if let Some(ghosts) = &mut world.ghosts {
+            timer.time(Stage::Ghosts, || {
+                ghosts.update_positions(&mut state.position, n_fluid);
+                ghosts.update_velocities(&mut state.velocity, n_fluid);
+                ghosts.update_pressures(&mut state.pressure, &state.position, n_fluid);
+                let ghost_density = state.density[n_fluid..].iter_mut();
+                ghost_density.zip(&state.pressure[n_fluid..]).for_each(|(rho, &p)| *rho = eos.density(p));
+            });
+        }
+        state.volume.par_iter_mut().enumerate().for_each(|(i, v)| *v = mass[i] / state.density[i]);
+
+        let sph = Sph {
+            domain: &world.domain,
+            kernel: &world.kernel,
+            neighbours: &world.neighbours,
+            position: &state.position,
+            volume: &state.volume,
+        };
+        let mut passes = 1;
+        if self.options.density_diffusion.is_some() {
+            timer.time(Stage::DensityGradient, || {
+                let density = &state.density;
+                state.density_gradient[..n_fluid].par_iter_mut().enumerate().for_each(|(i, gradient)| {
+                    let rho_i = density[i];
+                    let (mut moment, mut raw) = (Matrix::<D>::zeros(), Vector::<D>::zeros());
+                    sph.for_each_neighbour(i, |j, r_ij, _, f| {
+                        let grad_w = r_ij * (sph.volume[j] * f);
+                        moment -= r_ij * grad_w.transpose();
+                        raw += grad_w * (density[j] - rho_i);
+                    });
+                    *gradient = match moment.try_inverse() {
+                        Some(inverse) if inverse.iter().all(|v| v.is_finite()) => inverse.transpose() * raw,
+                        _ => raw,
+                    };
+                });
+                if let Some(ghosts) = &world.ghosts {
+                    let c0 = eos.sound_speed;
+                    let hydrostatic =
+                        ghosts.hydrostatic_gradient().map(|g| g / (c0 * c0)).unwrap_or_else(Vector::<D>::zeros);
+                    ghosts.mirror_vectors(&mut state.density_gradient, n_fluid, &hydrostatic);
+                }
+            });
+            passes += 1;
+        }
+
+        let h = world.kernel.h();
+        let c0 = eos.sound_speed;
+        let rho0 = eos.rest_density;
+        let diffusion = self.options.density_diffusion.map(|delta| delta * h * c0);
+        let artificial = self.options.artificial_viscosity.map(|alpha| alpha * h * c0 * rho0);
+        let background = 2.0 * self.options.background_pressure.unwrap_or(0.0);
+        let viscosity = world.viscosity;
+        let body_force = world.body_force.unwrap_or_else(Vector::<D>::zeros);
+        let viscous_ghosts = world.ghosts.as_ref().map(|g| g.viscous_velocity()).unwrap_or(&[]);
+        let eta_sq = 0.01 * h * h;
+        let shifting = self.options.shifting.filter(|_| last);
+        let inverse_w_dx = shifting.map(|s| 1.0 / world.kernel.value(s.dx)).unwrap_or(0.0);
+        let concentration_gradient = &mut self.concentration_gradient;
+        timer.time(Stage::Interactions, || {
+            let (velocity, density, pressure, gradient) =
+                (&state.velocity, &state.density, &state.pressure, &state.density_gradient);
+            let rates = (&mut self.rates.acceleration[..n_fluid], &mut self.rates.density_rate[..n_fluid]);
+            let interact = |i: usize, acceleration: &mut Vector<D>, density_rate: &mut f64| {
+                    let (u_i, rho_i, p_i) = (velocity[i], density[i], pressure[i] + background);
+                    let mut divergence = 0.0;
+                    let mut diffused = 0.0;
+                    let mut pressure_sum = Vector::<D>::zeros();
+                    let mut artificial_sum = Vector::<D>::zeros();
+                    let mut viscous_sum = Vector::<D>::zeros();
+                    let mut concentration = Vector::<D>::zeros();
+                    sph.for_each_neighbour(i, |j, r_ij, w, f| {
+                        let v_j = state.volume[j];
+                        let grad_w = r_ij * f;
+                        let u_ji = velocity[j] - u_i;
+                        divergence += v_j * u_ji.dot(&grad_w);
+                        if diffusion.is_some() {
+                            diffused +=
+                                v_j * (-2.0 * (density[j] - rho_i) * f - (gradient[i] + gradient[j]).dot(&grad_w));
+                        }
+                        pressure_sum += grad_w * (v_j * (p_i + pressure[j]));
+                        if artificial.is_some() {
+                            let pi_ij = -u_ji.dot(&r_ij) / (r_ij.norm_squared() + eta_sq);
+                            artificial_sum += grad_w * (v_j * pi_ij);
+                        }
+                        if viscosity.is_some() {
+                            let u_j = if j < n_fluid { velocity[j] } else { viscous_ghosts[j - n_fluid] };
+                            viscous_sum += (u_i - u_j) * (v_j * (1.0 + density[j] / rho_i) * f);
+                        }
+                        if shifting.is_some() {
+                            let tensile = w * inverse_w_dx;
+                            concentration += grad_w * (v_j * (1.0 + 0.2 * tensile * tensile * tensile * tensile));
+                        }
+                    });
+                    let mut rate = -rho_i * divergence;
+                    if let Some(coefficient) = diffusion {
+                        rate += coefficient * diffused;
+                    }
+                    *density_rate = rate;
+                    let mut a = body_force - pressure_sum / rho_i;
+                    if let Some(coefficient) = artificial {
+                        a += artificial_sum * (coefficient / rho_i);
+                    }
+                    if let Some(nu) = viscosity {
+                        a += viscous_sum * nu;
+                    }
+                    *acceleration = a;
+                    concentration
+                };
+            match shifting {
+                None => rates.into_par_iter().enumerate().for_each(|(i, (a, rate))| {
+                    interact(i, a, rate);
+                }),
+                Some(_) => (rates.0, rates.1, &mut concentration_gradient[..n_fluid])
+                    .into_par_iter()
+                    .enumerate()
+                    .for_each(|(i, (a, rate, c))| *c = interact(i, a, rate)),
+            }
+        });
+        Ok(passes)
+    }
+}
