@@ -15,9 +15,9 @@ use crate::kernel::Kernel;
 use crate::neighbours::{NeighbourError, NeighbourList, NeighbourSearch};
 use crate::particles::{Kind, ParticleError, Particles};
 use crate::scene::{Scene, SceneError, Scheme};
-use crate::schemes::wcsph::{Tait, Wcsph, WcsphOptions};
 use crate::schemes::explicit_isph::{ExplicitIsph, Shifting};
 use crate::schemes::semi_implicit_isph::{PressureSolveError, SemiImplicitIsph, SolveInfo};
+use crate::schemes::wcsph::{Tait, Wcsph, WcsphOptions};
 use crate::stages::{Stage, StageTimer};
 use rayon::prelude::*;
 use thiserror::Error;
@@ -318,7 +318,8 @@ pub struct StepInfo {
 pub enum SchemeState<const D: usize> {
     ExplicitIsph(ExplicitIsph<D>),
     SemiImplicitIsph(SemiImplicitIsph<D>),
-    Wcsph(Wcsph<D>),
+    /// Boxed: its state is larger than the ISPH schemes'.
+    Wcsph(Box<Wcsph<D>>),
 }
 
 impl<const D: usize> SchemeState<D> {
@@ -426,7 +427,7 @@ impl<const D: usize> Simulation<D> {
                     background_pressure: scene.stabilisation.background_pressure,
                     shifting,
                 };
-                SchemeState::Wcsph(Wcsph::new(options, &mut world))
+                SchemeState::Wcsph(Box::new(Wcsph::new(options, &mut world)))
             }
         };
         let mut stages = vec![Stage::TimeStep, Stage::NeighbourSearch];

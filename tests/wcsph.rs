@@ -139,9 +139,8 @@ fn a_delta_sph_tank_at_rest_stays_at_rest_with_a_hydrostatic_pressure() {
         }
         let p = &sim.world.particles;
         let n = sim.world.fluid_count();
-        let worst = (0..n)
-            .map(|i| (p.pressure[i] - 1000.0 * 9.81 * (1.0 - p.position[i][1])).abs())
-            .fold(0.0, f64::max);
+        let worst =
+            (0..n).map(|i| (p.pressure[i] - 1000.0 * 9.81 * (1.0 - p.position[i][1])).abs()).fold(0.0, f64::max);
         assert!(worst < 0.05 * 1000.0 * 9.81, "{integrator}: pressure off ρg(H − y) by {worst} Pa (> 5% of ρgH)");
     }
 }

@@ -16,8 +16,8 @@
 //!   diffused away). Since `r_ij·∇W_ij/|r_ij|² = F_ij`, the first part is `−2 (ρ_j − ρ_i) F_ij`
 //!   exactly, with no regulariser;
 //! - momentum:
-//!   `du_i/dt = −(1/ρ_i) Σ_j V_j (p_i + p_j + 2 p_b) ∇W_ij + α h c0 (ρ0/ρ_i) Σ_j V_j π_ij ∇W_ij
-//!   + ν Σ_j V_j (1 + ρ_j/ρ_i) F_ij (u_i − u_j) + F` [m/s²],
+//!   `du_i/dt = −(1/ρ_i) Σ_j V_j (p_i + p_j + 2 p_b) ∇W_ij + α h c0 (ρ0/ρ_i) Σ_j V_j π_ij ∇W_ij +
+//!   ν Σ_j V_j (1 + ρ_j/ρ_i) F_ij (u_i − u_j) + F` [m/s²],
 //!   `π_ij = u_ji·r_ji/(|r_ij|² + 0.01 h²)`: the pressure gradient (eq 8's symmetric form,
 //!   with the background pressure `p_b` if declared), the artificial viscosity in Marrone et
 //!   al.'s form if α is declared, Morris' viscous term in its momentum-conserving form
@@ -248,11 +248,7 @@ impl<const D: usize> Wcsph<D> {
         timer.time(Stage::Integrate, || {
             let (start, rates, domain) = (&self.start, &self.rates, &world.domain);
             let state = &mut self.state;
-            (
-                &mut state.position[..n_fluid],
-                &mut state.velocity[..n_fluid],
-                &mut state.density[..n_fluid],
-            )
+            (&mut state.position[..n_fluid], &mut state.velocity[..n_fluid], &mut state.density[..n_fluid])
                 .into_par_iter()
                 .enumerate()
                 .for_each(|(i, (r, u, rho))| {
@@ -431,51 +427,50 @@ impl<const D: usize> Wcsph<D> {
                 (&state.velocity, &state.density, &state.pressure, &state.density_gradient);
             let rates = (&mut self.rates.acceleration[..n_fluid], &mut self.rates.density_rate[..n_fluid]);
             let interact = |i: usize, acceleration: &mut Vector<D>, density_rate: &mut f64| {
-                    let (u_i, rho_i, p_i) = (velocity[i], density[i], pressure[i] + background);
-                    let mut divergence = 0.0;
-                    let mut diffused = 0.0;
-                    let mut pressure_sum = Vector::<D>::zeros();
-                    let mut artificial_sum = Vector::<D>::zeros();
-                    let mut viscous_sum = Vector::<D>::zeros();
-                    let mut concentration = Vector::<D>::zeros();
-                    sph.for_each_neighbour(i, |j, r_ij, w, f| {
-                        let v_j = state.volume[j];
-                        let grad_w = r_ij * f;
-                        let u_ji = velocity[j] - u_i;
-                        divergence += v_j * u_ji.dot(&grad_w);
-                        if diffusion.is_some() {
-                            diffused +=
-                                v_j * (-2.0 * (density[j] - rho_i) * f - (gradient[i] + gradient[j]).dot(&grad_w));
-                        }
-                        pressure_sum += grad_w * (v_j * (p_i + pressure[j]));
-                        if artificial.is_some() {
-                            let pi_ij = -u_ji.dot(&r_ij) / (r_ij.norm_squared() + eta_sq);
-                            artificial_sum += grad_w * (v_j * pi_ij);
-                        }
-                        if viscosity.is_some() {
-                            let u_j = if j < n_fluid { velocity[j] } else { viscous_ghosts[j - n_fluid] };
-                            viscous_sum += (u_i - u_j) * (v_j * (1.0 + density[j] / rho_i) * f);
-                        }
-                        if shifting.is_some() {
-                            let tensile = w * inverse_w_dx;
-                            concentration += grad_w * (v_j * (1.0 + 0.2 * tensile * tensile * tensile * tensile));
-                        }
-                    });
-                    let mut rate = -rho_i * divergence;
-                    if let Some(coefficient) = diffusion {
-                        rate += coefficient * diffused;
+                let (u_i, rho_i, p_i) = (velocity[i], density[i], pressure[i] + background);
+                let mut divergence = 0.0;
+                let mut diffused = 0.0;
+                let mut pressure_sum = Vector::<D>::zeros();
+                let mut artificial_sum = Vector::<D>::zeros();
+                let mut viscous_sum = Vector::<D>::zeros();
+                let mut concentration = Vector::<D>::zeros();
+                sph.for_each_neighbour(i, |j, r_ij, w, f| {
+                    let v_j = state.volume[j];
+                    let grad_w = r_ij * f;
+                    let u_ji = velocity[j] - u_i;
+                    divergence += v_j * u_ji.dot(&grad_w);
+                    if diffusion.is_some() {
+                        diffused += v_j * (-2.0 * (density[j] - rho_i) * f - (gradient[i] + gradient[j]).dot(&grad_w));
                     }
-                    *density_rate = rate;
-                    let mut a = body_force - pressure_sum / rho_i;
-                    if let Some(coefficient) = artificial {
-                        a += artificial_sum * (coefficient / rho_i);
+                    pressure_sum += grad_w * (v_j * (p_i + pressure[j]));
+                    if artificial.is_some() {
+                        let pi_ij = -u_ji.dot(&r_ij) / (r_ij.norm_squared() + eta_sq);
+                        artificial_sum += grad_w * (v_j * pi_ij);
                     }
-                    if let Some(nu) = viscosity {
-                        a += viscous_sum * nu;
+                    if viscosity.is_some() {
+                        let u_j = if j < n_fluid { velocity[j] } else { viscous_ghosts[j - n_fluid] };
+                        viscous_sum += (u_i - u_j) * (v_j * (1.0 + density[j] / rho_i) * f);
                     }
-                    *acceleration = a;
-                    concentration
-                };
+                    if shifting.is_some() {
+                        let tensile = w * inverse_w_dx;
+                        concentration += grad_w * (v_j * (1.0 + 0.2 * tensile * tensile * tensile * tensile));
+                    }
+                });
+                let mut rate = -rho_i * divergence;
+                if let Some(coefficient) = diffusion {
+                    rate += coefficient * diffused;
+                }
+                *density_rate = rate;
+                let mut a = body_force - pressure_sum / rho_i;
+                if let Some(coefficient) = artificial {
+                    a += artificial_sum * (coefficient / rho_i);
+                }
+                if let Some(nu) = viscosity {
+                    a += viscous_sum * nu;
+                }
+                *acceleration = a;
+                concentration
+            };
             match shifting {
                 None => rates.into_par_iter().enumerate().for_each(|(i, (a, rate))| {
                     interact(i, a, rate);

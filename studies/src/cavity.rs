@@ -6,13 +6,14 @@
 //! points, where both solutions hold the boundary value exactly, are left out), with the SPH
 //! profile linearly interpolated from the 101-point line probe at the end of the run.
 
-use crate::common::{interpolate_linear, read_line_samples, read_reference, run_scene, scene};
+use crate::common::{interpolate_linear, read_line_samples, read_reference, run_scene, scene, Line};
 use crate::CommonArgs;
 
 use anyhow::{Context, Result};
 use exisph::runner::Silent;
 use exisph_analysis::plot::{line_plot, LinePlotOptions, XySeries};
 use exisph_analysis::table::{Cell, Table};
+use std::path::Path;
 
 struct Case {
     reynolds: u32,
@@ -29,6 +30,34 @@ fn rms_deviation(sph_x: &[f64], sph_y: &[f64], ref_x: &[f64], ref_y: &[f64]) -> 
     let deviations: Vec<f64> = interior.iter().map(|(x, y)| interpolate_linear(sph_x, sph_y, *x) - y).collect();
     let rms = (deviations.iter().map(|d| d * d).sum::<f64>() / deviations.len() as f64).sqrt();
     (rms, deviations.iter().fold(0.0, |m, d| f64::max(m, d.abs())))
+}
+
+/// The centre-line profiles at the end of a cavity run and their deviation from Ghia et al.
+pub struct GhiaDeviation {
+    pub rms_u: f64,
+    pub max_u: f64,
+    pub rms_v: f64,
+    pub max_v: f64,
+    pub u_line: Line,
+    pub v_line: Line,
+    /// Ghia's `(y, u)` and `(x, v)` columns.
+    pub ghia_u: Vec<Vec<f64>>,
+    pub ghia_v: Vec<Vec<f64>>,
+}
+
+/// Reads the last centre-line samples of the cavity run in `run_dir` and compares them with
+/// Ghia et al.'s profiles at `reynolds`.
+pub fn ghia_deviation(run_dir: &Path, reynolds: u32) -> Result<GhiaDeviation> {
+    let last = |samples: Vec<(f64, Line)>| samples.into_iter().last().map(|s| s.1);
+    let u_line =
+        last(read_line_samples(&run_dir.join("probes/u_vertical_centreline.csv"), 1, 0)?).context("no u profile")?;
+    let v_line =
+        last(read_line_samples(&run_dir.join("probes/v_horizontal_centreline.csv"), 0, 1)?).context("no v profile")?;
+    let ghia_u = read_reference("ghia1982_u_centerline.csv", &["y", &format!("u_Re{reynolds}")])?;
+    let ghia_v = read_reference("ghia1982_v_centerline.csv", &["x", &format!("v_Re{reynolds}")])?;
+    let (rms_u, max_u) = rms_deviation(&u_line.coordinate, &u_line.value, &ghia_u[0], &ghia_u[1]);
+    let (rms_v, max_v) = rms_deviation(&v_line.coordinate, &v_line.value, &ghia_v[0], &ghia_v[1]);
+    Ok(GhiaDeviation { rms_u, max_u, rms_v, max_v, u_line, v_line, ghia_u, ghia_v })
 }
 
 /// Options of `study cavity`.
@@ -83,17 +112,8 @@ pub fn run(args: &CavityArgs) -> Result<()> {
         s.time.end = case.end;
         let label = format!("re{}_dx{}", case.reynolds, case.dx);
         let outcome = run_scene::<2>(&s, &dir.join(&label), &label, &mut Silent)?;
-        let last = |samples: Vec<(f64, crate::common::Line)>| samples.into_iter().last().map(|s| s.1);
-        let u_line = last(read_line_samples(&dir.join(&label).join("probes/u_vertical_centreline.csv"), 1, 0)?)
-            .context("no u profile sample")?;
-        let v_line = last(read_line_samples(&dir.join(&label).join("probes/v_horizontal_centreline.csv"), 0, 1)?)
-            .context("no v profile sample")?;
-        let column = format!("u_Re{}", case.reynolds);
-        let ghia_u = read_reference("ghia1982_u_centerline.csv", &["y", &column])?;
-        let column = format!("v_Re{}", case.reynolds);
-        let ghia_v = read_reference("ghia1982_v_centerline.csv", &["x", &column])?;
-        let (rms_u, max_u) = rms_deviation(&u_line.coordinate, &u_line.value, &ghia_u[0], &ghia_u[1]);
-        let (rms_v, max_v) = rms_deviation(&v_line.coordinate, &v_line.value, &ghia_v[0], &ghia_v[1]);
+        let GhiaDeviation { rms_u, max_u, rms_v, max_v, u_line, v_line, ghia_u, ghia_v } =
+            ghia_deviation(&dir.join(&label), case.reynolds)?;
         table.push_row(vec![
             Cell::Int(case.reynolds as i64),
             Cell::sig(case.dx, 3),

@@ -7,6 +7,7 @@ mod cavity;
 mod channel_flows;
 mod common;
 mod operators;
+mod scheme_cost;
 mod taylor_green;
 
 use anyhow::Result;
@@ -37,6 +38,8 @@ enum Study {
     ChannelFlows(CommonArgs),
     /// A closed box full of water at rest under gravity for 20 s: it must stay at rest.
     BoxAtRest(CommonArgs),
+    /// Explicit ISPH against semi-implicit ISPH and δ-SPH on the cavity: cost against N and accuracy.
+    SchemeCost(CommonArgs),
 }
 
 /// Options of `study run`.
@@ -60,13 +63,14 @@ pub struct CommonArgs {
     pub results: PathBuf,
 }
 
-const STUDIES: [(&str, &str); 6] = [
+const STUDIES: [(&str, &str); 7] = [
     ("operators", "manufactured solutions: error and observed order of each SPH operator, 2D and 3D"),
     ("run", "run one scene file: snapshots, probes, run summary and stage timings"),
     ("taylor-green", "Taylor–Green vortex Re = 100: decay and L2 error against the exact solution, by resolution"),
     ("cavity", "lid-driven cavity Re = 100 and 1000: centre-line profiles against Ghia et al. (1982)"),
     ("channel-flows", "start-up Poiseuille and Couette flow (Morris 1997) against their series solutions"),
     ("box-at-rest", "closed box of water at rest under gravity, 20 s: spurious speed and hydrostatic pressure"),
+    ("scheme-cost", "cavity Re = 100: explicit vs semi-implicit ISPH vs δ-SPH, cost against N and Ghia accuracy"),
 ];
 
 /// `study run <scene>`: dispatches on the scene's dimension.
@@ -101,6 +105,7 @@ fn main() -> Result<()> {
         Study::Cavity(args) => cavity::run(&args)?,
         Study::ChannelFlows(args) => channel_flows::run(&args)?,
         Study::BoxAtRest(args) => box_at_rest::run(&args)?,
+        Study::SchemeCost(args) => scheme_cost::run(&args)?,
     }
     println!("study finished in {:.1} s", start.elapsed().as_secs_f64());
     Ok(())
