@@ -16,7 +16,9 @@
 //! 5. `r^{n+1} = r^n + Δt ((u^{n+1} + u^n)/2)` (eq 14), plus `Δt Δu_i` for advection XSPH;
 //! 6. if shifting is declared (not in the paper), Lind et al.'s (2012) shift
 //!    `δr_i = −A h |u_i| Δt ∇C_i` with `∇C_i = Σ_j V_j ∇W_ij (1 + 0.2 (W_ij/W(Δx))⁴)`, summed at
-//!    `r*` in the pressure-gradient pass (no extra pass over the neighbour list).
+//!    `r*` in the pressure-gradient pass (no extra pass over the neighbour list), each shift
+//!    capped at 0.2 Δx (without the cap the cavity at Re = 1000, Δx = 0.005 lost a particle
+//!    through the lid at t = 2.7 s; with it, it ran on past t = 4 s).
 //!
 //! Steps 1 and 3–6 are [`Projection::predict`] and [`Projection::correct`], shared with the
 //! semi-implicit reference scheme ([`crate::schemes::semi_implicit_isph`]), which differs only in
@@ -64,6 +66,34 @@ pub struct Shifting {
     pub coefficient: f64,
     /// Initial particle spacing Δx [m], for the tensile term `W_ij / W(Δx)`.
     pub dx: f64,
+}
+
+impl Shifting {
+    /// The largest shift of one step, as a fraction of Δx.
+    pub const MAX_SHIFT: f64 = 0.2;
+
+    /// Applies `δr_i = −A h |u_i| Δt ∇C_i`, each shift capped at [`Shifting::MAX_SHIFT`] Δx,
+    /// to the fluid `position` (wrapped into a periodic domain). The cap keeps a particle
+    /// next to a void or a wall, where `∇C` is largest, from being carried across it in one
+    /// step.
+    pub fn apply<const D: usize>(
+        &self,
+        domain: &crate::domain::Domain<D>,
+        h: f64,
+        dt: f64,
+        velocity: &[Vector<D>],
+        concentration_gradient: &[Vector<D>],
+        position: &mut [Vector<D>],
+    ) {
+        let scale = self.coefficient * h * dt;
+        let limit = Self::MAX_SHIFT * self.dx;
+        position.par_iter_mut().enumerate().for_each(|(i, x)| {
+            let shift = concentration_gradient[i] * (-scale * velocity[i].norm());
+            let length = shift.norm();
+            let shift = if length > limit { shift * (limit / length) } else { shift };
+            *x = domain.wrap(&(*x + shift));
+        });
+    }
 }
 
 /// Shifts `pressure` so that its volume-weighted mean is `target` (the pressure level of a
@@ -326,12 +356,15 @@ impl<const D: usize> Projection<D> {
         });
         if let Some(shifting) = self.shifting {
             timer.time(Stage::Shifting, || {
-                let scale = shifting.coefficient * world.kernel.h() * dt;
                 let particles = &mut world.particles;
-                let (velocity, gradient, domain) = (&particles.velocity, &self.concentration_gradient, &world.domain);
-                particles.position[..n_fluid].par_iter_mut().enumerate().for_each(|(i, x)| {
-                    *x = domain.wrap(&(*x - gradient[i] * (scale * velocity[i].norm())));
-                });
+                shifting.apply(
+                    &world.domain,
+                    world.kernel.h(),
+                    dt,
+                    &particles.velocity[..n_fluid],
+                    &self.concentration_gradient,
+                    &mut particles.position[..n_fluid],
+                );
             });
         }
         passes
@@ -400,5 +433,27 @@ impl<const D: usize> ExplicitIsph<D> {
 
         passes += self.projection.correct(world, timer, dt);
         Ok(passes)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::domain::Domain;
+
+    #[test]
+    fn a_shift_is_capped_at_a_fifth_of_the_spacing() {
+        let domain = Domain::<2>::new(Vector::<2>::new(0.0, 0.0), Vector::<2>::new(1.0, 1.0), [false; 2]).unwrap();
+        let shifting = Shifting { coefficient: 2.0, dx: 0.01 };
+        let (h, dt) = (0.013, 1e-3);
+        let velocity = vec![Vector::<2>::new(1.0, 0.0); 2];
+        // A gentle gradient is applied as it is; a steep one is cut to 0.2 Δx along itself.
+        let gradient = vec![Vector::<2>::new(0.0, 10.0), Vector::<2>::new(3e4, -4e4)];
+        let mut position = vec![Vector::<2>::new(0.5, 0.5); 2];
+        shifting.apply(&domain, h, dt, &velocity, &gradient, &mut position);
+        let gentle = position[0] - Vector::<2>::new(0.5, 0.5);
+        assert!((gentle - Vector::<2>::new(0.0, -2.0 * h * dt * 10.0)).norm() < 1e-15);
+        let steep = position[1] - Vector::<2>::new(0.5, 0.5);
+        assert!((steep - Vector::<2>::new(-0.6, 0.8) * (0.2 * 0.01)).norm() < 1e-15, "{steep:?}");
     }
 }

@@ -212,12 +212,15 @@ impl<const D: usize> Wcsph<D> {
         };
         if let Some(shifting) = self.options.shifting {
             timer.time(Stage::Shifting, || {
-                let scale = shifting.coefficient * world.kernel.h() * dt;
                 let particles = &mut world.particles;
-                let (velocity, gradient, domain) = (&particles.velocity, &self.concentration_gradient, &world.domain);
-                particles.position[..n_fluid].par_iter_mut().enumerate().for_each(|(i, x)| {
-                    *x = domain.wrap(&(*x - gradient[i] * (scale * velocity[i].norm())));
-                });
+                shifting.apply(
+                    &world.domain,
+                    world.kernel.h(),
+                    dt,
+                    &particles.velocity[..n_fluid],
+                    &self.concentration_gradient,
+                    &mut particles.position[..n_fluid],
+                );
             });
         }
         timer.time(Stage::EquationOfState, || {
