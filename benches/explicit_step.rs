@@ -3,12 +3,14 @@
 //!
 //! Cases: the 2D lid-driven cavity (Re = 100, the scene in `studies/scenes/`) at 10k, 40k
 //! and 160k particles, and a 3D periodic box at 100k (46³) with a uniform stream and
-//! viscosity. Each case runs 10 warm-up steps, then times `STEPS` steps.
+//! viscosity. Each case runs 10 warm-up steps, then times `STEPS` steps. For comparison, the
+//! 40k cavity is also stepped by the δ-SPH reference (symplectic: two rate evaluations per
+//! step).
 //!
 //! Run: `cargo bench --bench explicit_step`. A hand-written driver rather than criterion:
 //! one sample is many steps of a whole simulation, and the per-stage split is the result.
 
-use exisph::scene::Scene;
+use exisph::scene::{Scene, Scheme, WcsphIntegrator};
 use exisph::simulation::Simulation;
 use std::time::Instant;
 
@@ -19,6 +21,18 @@ fn cavity(dx: f64) -> Scene {
         .expect("cavity scene");
     let mut scene = Scene::from_toml(&text).expect("valid scene");
     scene.resolution.dx = dx;
+    scene
+}
+
+fn delta_sph(mut scene: Scene) -> Scene {
+    scene.scheme = Scheme::Wcsph {
+        sound_speed: None,
+        tait_exponent: 7.0,
+        integrator: WcsphIntegrator::Symplectic,
+        artificial_viscosity: None,
+        density_diffusion: Some(0.1),
+    };
+    scene.time.cfl = 0.2;
     scene
 }
 
@@ -77,5 +91,6 @@ fn main() {
     bench::<2>("2D cavity 10k", &cavity(0.01));
     bench::<2>("2D cavity 40k", &cavity(0.005));
     bench::<2>("2D cavity 160k", &cavity(0.0025));
+    bench::<2>("2D cavity 40k, δ-SPH", &delta_sph(cavity(0.005)));
     bench::<3>("3D periodic box 97k", &periodic_box_3d());
 }
