@@ -302,3 +302,29 @@ fn a_short_cavity_run_stays_bounded() {
     }
     assert!(sim.passes_per_step() >= 3.0, "viscosity, PPE assembly and gradient: {}", sim.passes_per_step());
 }
+
+#[test]
+fn the_pattern_and_factorisation_kept_between_rebuilds_still_solve() {
+    // The matrix pattern (and the symbolic Cholesky factorisation) is rebuilt only with the
+    // neighbour list; the steps in between rewrite the values only and must solve as well.
+    let mut cavity = small("cavity_re100.toml", PpeVariant::DivergenceFree, PpeSolver::Direct);
+    cavity.time.end = 0.5;
+    let mut sim = Simulation::<2>::new(&cavity).unwrap();
+    // (rebuild count before the previous step, its nonzeros): no rebuild from the start of the
+    // previous step to the end of this one means both solved on the same list.
+    let (mut kept, mut previous) = (0, None);
+    while !sim.finished() {
+        let before = sim.world.rebuilds;
+        let info = sim.advance().unwrap();
+        let solve = *sim.scheme().last_solve().unwrap();
+        assert!(solve.relative_residual <= 1e-10, "step {}: {solve:?}", info.step);
+        if let Some((rebuilds, nonzeros)) = previous {
+            if rebuilds == sim.world.rebuilds {
+                assert_eq!(solve.nonzeros, nonzeros, "step {}: the pattern changed without a rebuild", info.step);
+                kept += 1;
+            }
+        }
+        previous = Some((before, solve.nonzeros));
+    }
+    assert!(kept > 10, "only {kept} steps reused the pattern");
+}

@@ -51,12 +51,16 @@
 //!    "the net divergence of a closed domain is zero", which the SPH sums satisfy only
 //!    approximately (the difference divergence is not antisymmetric in pairs; for ISPH_DI
 //!    `Σ_j m_j W_ij` is not exactly `ρ0` even on a lattice). The right-hand side is made
-//!    consistent by `g_i ← g_i − λ N_ii`, `λ = Σ_i V_i g_i / Σ_i V_i N_ii`. This is the correction
-//!    the explicit scheme makes implicitly: a Jacobi sweep (eq 22) followed by pinning the mean
-//!    shifts every `p_i` by the same constant, and the fixed point of the pinned sweeps solves
-//!    exactly this system, so this scheme is the limit of the explicit one as the number of
-//!    sweeps grows. (On a regular lattice `N_ii` is uniform and the change is the removal of
-//!    the volume-weighted mean.) [`SolveInfo::consistency_change`] records its size.
+//!    consistent by `g_i ← g_i − λ N_ii`, `λ = Σ_i V_i g_i / Σ_i V_i N_ii`. The explicit scheme
+//!    makes a correction of the same kind implicitly: a Jacobi sweep (eq 22) followed by
+//!    pinning the mean shifts every `p_i` by the same constant, and the fixed point of the
+//!    pinned sweeps solves this system with the sweep's denominator `W_i = Σ_j A_ij` (own
+//!    mirrors included) in place of `N_ii` ([`Consistency::Sweep`]). In a periodic box the two
+//!    are the same, and this scheme is the limit of the explicit one as the number of sweeps
+//!    grows; at walls they differ by `λ (W_i − N_ii)` in the rows with own mirrors (measured:
+//!    6.5e-5 of the pressure on a 20 × 20 cavity, with a consistency change of 1.4e-3). (On a
+//!    regular lattice `N_ii` is uniform and the change is the removal of the volume-weighted
+//!    mean.) [`SolveInfo::consistency_change`] records its size.
 //! 2. The level. Conjugate gradient and BiCGStab run on the consistent singular system as it
 //!    is (Krylov methods converge on a consistent semi-definite system; the constant part of
 //!    the iterate is never touched by `K`), and the direct solver grounds one particle:
@@ -78,23 +82,34 @@
 //! When the recursively updated residual meets the tolerance the true residual is recomputed,
 //! and the iteration restarts from it if it does not.
 //!
-//! One pass over the neighbour list assembles the matrix and the right-hand side together.
+//! # Assembly
+//! [`PressureSystem`] holds the assembled system for this scheme, for the Jacobi-lag
+//! measurement of the explicit one ([`crate::schemes::jacobi_lag`]) and for the PPE's
+//! manufactured solution ([`crate::verification::DirichletPpe`], whose boundary particles hold
+//! Dirichlet values instead of mirroring a source). One pass over the neighbour list assembles
+//! the matrix and the right-hand side together. The sparsity pattern is built from the
+//! neighbour list alone — every pair of the list, those in the skin beyond the kernel support
+//! held as explicit zeros — so it and the symbolic Cholesky factorisation are reused, without
+//! reallocation, until the list is rebuilt (every few steps to tens of steps); each step then
+//! only rewrites the values in place.
 
+use crate::domain::Vector;
+use crate::ghosts::GhostWalls;
+use crate::neighbours::NeighbourList;
+use crate::operators::Sph;
 use crate::scene::{PpeSolver, PpeVariant, XsphTarget};
 use crate::schemes::explicit_isph::{pin_mean_pressure, Projection, Shifting};
 use crate::simulation::{SimulationError, World};
 use crate::stages::{Stage, StageTimer};
 use faer::linalg::solvers::Solve;
-use faer::sparse::{SparseColMat, SparseColMatRef, Triplet};
+use faer::sparse::linalg::solvers::{Llt, SymbolicLlt};
+use faer::sparse::{SparseColMatRef, SymbolicSparseColMat};
 use faer::{MatMut, Side};
 use rayon::prelude::*;
 use thiserror::Error;
 
 /// Rows per rayon task in the assembly and the vector operations.
 const CHUNK: usize = 512;
-
-/// A triplet slot of the assembly that holds no entry (dropped before the matrix is built).
-const EMPTY: Triplet<usize, usize, f64> = Triplet::new(usize::MAX, usize::MAX, 0.0);
 
 /// The relative residual above which a direct solve is reported as failed.
 pub const DIRECT_TOLERANCE: f64 = 1e-8;
@@ -106,7 +121,8 @@ pub struct SolveInfo {
     pub solver: &'static str,
     /// Unknowns (fluid particles).
     pub unknowns: usize,
-    /// Stored entries of the assembled matrix.
+    /// Stored entries of the assembled matrix: the pattern of the neighbour list, its pairs in
+    /// the skin (beyond the kernel support) held as zeros.
     pub nonzeros: usize,
     /// Iterations (BiCGStab: two matrix products each; the direct solver: 0).
     pub iterations: usize,
@@ -128,16 +144,74 @@ pub enum PressureSolveError {
     Factorisation { message: String },
     #[error("direct: the solution leaves a relative residual {relative_residual:e} (above {DIRECT_TOLERANCE:e})")]
     Inaccurate { relative_residual: f64 },
-    #[error("assembling the PPE matrix failed: {message}")]
-    Assembly { message: String },
     #[error("the PPE of particle {particle} has a non-finite {what}")]
     NonFinite { particle: usize, what: &'static str },
+    #[error("{what} has {len} values where the PPE needs {expected}")]
+    Length { what: &'static str, len: usize, expected: usize },
+    #[error("ghost {ghost} mirrors particle {source_row}, which is not one of the PPE's {rows} rows")]
+    GhostSource { ghost: usize, source_row: usize, rows: usize },
 }
 
 impl PressureSolveError {
-    fn at(self, step: u64, time: f64) -> SimulationError {
+    pub(crate) fn at(self, step: u64, time: f64) -> SimulationError {
         SimulationError::PressureSolve { step, time, source: self }
     }
+}
+
+/// The source `B_i` of PPE row `i`, `∇²p_i = Σ_j A_ij (p_j − p_i) = B_i` [Pa/m²].
+#[derive(Debug, Clone, Copy)]
+pub enum PpeSource<'a, const D: usize> {
+    /// ISPH_DF (eq 13): `B_i = (ρ0/Δt) ∇·u*_i`, the difference divergence of `velocity` (`u*`
+    /// of every particle the list refers to [m/s]); `ρ0` [kg/m³], `Δt` [s].
+    DivergenceFree { velocity: &'a [Vector<D>], rho0: f64, dt: f64 },
+    /// ISPH_DI (eq 16): `B_i = (ρ0 − ρ*_i)/Δt²` with `ρ*_i` the density summation (eq 6, self
+    /// term included) of `mass` [kg] at the list's positions.
+    DensityInvariant { mass: &'a [f64], rho0: f64, dt: f64 },
+    /// `B_i = values[i]` (a manufactured Laplacian).
+    Given(&'a [f64]),
+}
+
+impl<'a, const D: usize> PpeSource<'a, D> {
+    /// The semi-implicit scheme's source for `variant`.
+    pub fn of_variant(variant: PpeVariant, velocity: &'a [Vector<D>], mass: &'a [f64], rho0: f64, dt: f64) -> Self {
+        match variant {
+            PpeVariant::DivergenceFree => PpeSource::DivergenceFree { velocity, rho0, dt },
+            PpeVariant::DensityInvariant => PpeSource::DensityInvariant { mass, rho0, dt },
+        }
+    }
+}
+
+/// How the particles past the rows (index `j ≥ n`, `n` the rows of the neighbour list) enter
+/// the PPE.
+#[derive(Debug, Clone, Copy)]
+pub enum PpeBoundary<'a, const D: usize> {
+    /// Ghosts: particle `n + g` mirrors row `sources[g]`, `p_{n+g} = p_s + ρ0 F · (x_{n+g} − x_s)`
+    /// with `hydrostatic = ρ0 F` [Pa/m] (none without a body force). No row is fixed: every
+    /// constant is in the null space.
+    Mirrors { sources: &'a [u32], hydrostatic: Option<Vector<D>> },
+    /// Fixed (Dirichlet) pressures: particle `n + b` holds `pressure[b]` [Pa].
+    Dirichlet { pressure: &'a [f64] },
+}
+
+impl<'a, const D: usize> PpeBoundary<'a, D> {
+    /// The mirrors of a scene's ghost walls (none in a periodic box).
+    pub fn of_ghosts(ghosts: Option<&'a GhostWalls<D>>) -> Self {
+        match ghosts {
+            Some(g) => PpeBoundary::Mirrors { sources: g.sources(), hydrostatic: g.hydrostatic_gradient() },
+            None => PpeBoundary::Mirrors { sources: &[], hydrostatic: None },
+        }
+    }
+}
+
+/// The weights `w_i` of the consistency correction `g_i ← g_i − λ w_i` of a singular PPE.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Consistency {
+    /// `w_i = N_ii` (the semi-implicit scheme's choice).
+    Diagonal,
+    /// `w_i = Σ_j A_ij` over every neighbour, a particle's own mirror included: the Jacobi
+    /// sweep's denominator (eq 22). The solution pinned to a mean is then the fixed point of the
+    /// explicit scheme's pinned sweeps; the two weights differ only at rows with own mirrors.
+    Sweep,
 }
 
 /// The terms of one assembled row.
@@ -145,6 +219,8 @@ impl PressureSolveError {
 struct Row {
     /// `N_ii` [1/m²] (0: no neighbour, no equation).
     diagonal: f64,
+    /// `Σ_j A_ij` over every neighbour, own mirror included [1/m²].
+    sweep_diagonal: f64,
     /// `g_i` [Pa/m²].
     rhs: f64,
 }
@@ -188,8 +264,390 @@ impl Work {
     }
 }
 
+/// The sparsity pattern of the matrix: one column per row of the operator (the transpose is
+/// stored), holding the diagonal and a slot for each distinct column its neighbour-list
+/// entries map to; built from the list alone, so it holds while the list is unchanged.
+#[derive(Debug, Clone)]
+struct Pattern {
+    /// The list, ghost sources and boundary kind it was built for.
+    list: NeighbourList,
+    sources: Vec<u32>,
+    dirichlet: bool,
+    symbolic: SymbolicSparseColMat<usize>,
+    /// Index in the values of each row's diagonal entry.
+    diagonal_slots: Vec<usize>,
+    /// The symbolic Cholesky factorisation of the pattern, once a direct solve asked for it.
+    cholesky: Option<SymbolicLlt<usize>>,
+}
+
+impl Pattern {
+    fn new(list: &NeighbourList, sources: &[u32], dirichlet: bool) -> Self {
+        let n = list.len();
+        let mut col_ptr = Vec::with_capacity(n + 1);
+        let mut row_idx = Vec::with_capacity(n + list.pair_count());
+        let mut diagonal_slots = Vec::with_capacity(n);
+        col_ptr.push(0);
+        for i in 0..n {
+            let start = row_idx.len();
+            row_idx.push(i);
+            for &j in list.of(i) {
+                let j = j as usize;
+                if j < n {
+                    row_idx.push(j);
+                } else if !dirichlet {
+                    row_idx.push(sources[j - n] as usize);
+                }
+            }
+            row_idx[start..].sort_unstable();
+            let mut kept = start + 1;
+            for k in start + 1..row_idx.len() {
+                if row_idx[k] != row_idx[kept - 1] {
+                    row_idx[kept] = row_idx[k];
+                    kept += 1;
+                }
+            }
+            row_idx.truncate(kept);
+            diagonal_slots.push(start + row_idx[start..].partition_point(|&k| k < i));
+            col_ptr.push(row_idx.len());
+        }
+        Self {
+            list: list.clone(),
+            sources: sources.to_vec(),
+            dirichlet,
+            symbolic: SymbolicSparseColMat::new_checked(n, n, col_ptr, None, row_idx),
+            diagonal_slots,
+            cholesky: None,
+        }
+    }
+
+    fn matches(&self, list: &NeighbourList, sources: &[u32], dirichlet: bool) -> bool {
+        self.dirichlet == dirichlet && self.sources == sources && self.list == *list
+    }
+}
+
+/// An assembled PPE, the linear system of the module documentation, with its work arrays.
+///
+/// [`PressureSystem::assemble`] builds it from Morris' Laplacian (eq 9) at the positions of an
+/// [`Sph`] context, one row per row of its neighbour list, in one pass that computes the matrix
+/// and the right-hand side together; [`PressureSystem::make_consistent`] fixes a singular
+/// system's right-hand side; [`PressureSystem::solve`] solves it. The sparsity pattern (and the
+/// symbolic Cholesky factorisation) is kept while the neighbour list and ghost sources are
+/// unchanged, so a step allocates nothing but faer's numeric factorisation.
+#[derive(Debug, Clone, Default)]
+pub struct PressureSystem {
+    pattern: Option<Pattern>,
+    /// The stored matrix values, in the pattern's order.
+    values: Vec<f64>,
+    rows: Vec<Row>,
+    /// Volumes `V_i` of the rows [m³].
+    volume: Vec<f64>,
+    /// Whether the stored form is `K = diag(V) N` (symmetric) rather than `N`.
+    symmetric: bool,
+    /// Whether no row is fixed by a Dirichlet neighbour (constants in the null space).
+    singular: bool,
+    work: Work,
+}
+
+impl PressureSystem {
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// Assembles the PPE at the positions of `sph` for its list's rows `0..n`: the matrix (the
+    /// symmetric form `K = diag(V) N` when `symmetric`, else the row form `N`) and each row's
+    /// `N_ii`, `Σ_j A_ij` and `g_i = Σ_{j ≥ n} A_ij c_j − B_i` (`c_j` the hydrostatic mirror
+    /// offset or the Dirichlet value). A row without a neighbour has no equation (`p_i = 0`).
+    pub fn assemble<const D: usize>(
+        &mut self,
+        sph: &Sph<'_, D>,
+        source: PpeSource<'_, D>,
+        boundary: PpeBoundary<'_, D>,
+        symmetric: bool,
+    ) -> Result<(), PressureSolveError> {
+        let (n, all) = (sph.neighbours.len(), sph.position.len());
+        let lengths = [
+            match source {
+                PpeSource::DivergenceFree { velocity, .. } => ("the velocity", velocity.len(), all),
+                PpeSource::DensityInvariant { mass, .. } => ("the mass", mass.len(), all),
+                PpeSource::Given(values) => ("the source", values.len(), n),
+            },
+            match boundary {
+                PpeBoundary::Mirrors { sources, .. } => ("the rows and ghost sources", n + sources.len(), all),
+                PpeBoundary::Dirichlet { pressure } => ("the rows and Dirichlet pressures", n + pressure.len(), all),
+            },
+            ("the volume", sph.volume.len(), all),
+        ];
+        for (what, len, expected) in lengths {
+            if len != expected {
+                return Err(PressureSolveError::Length { what, len, expected });
+            }
+        }
+        if let PpeBoundary::Mirrors { sources, .. } = boundary {
+            if let Some(ghost) = sources.iter().position(|&s| s as usize >= n) {
+                return Err(PressureSolveError::GhostSource { ghost, source_row: sources[ghost] as usize, rows: n });
+            }
+        }
+        let (sources, dirichlet) = match boundary {
+            PpeBoundary::Mirrors { sources, .. } => (sources, false),
+            PpeBoundary::Dirichlet { .. } => (&[][..], true),
+        };
+        if !self.pattern.as_ref().is_some_and(|p| p.matches(sph.neighbours, sources, dirichlet)) {
+            self.pattern = Some(Pattern::new(sph.neighbours, sources, dirichlet));
+        }
+        let Some(pattern) = &self.pattern else { unreachable!("the pattern was just built") };
+        let symbolic = pattern.symbolic.as_ref();
+        let (col_ptr, row_idx) = (symbolic.col_ptr(), symbolic.row_idx());
+        self.values.resize(row_idx.len(), 0.0);
+        self.rows.resize(n, Row::default());
+        self.volume.clear();
+        self.volume.extend_from_slice(&sph.volume[..n]);
+        self.symmetric = symmetric;
+        self.singular = !dirichlet;
+
+        let (position, volume) = (sph.position, sph.volume);
+        let self_weight = sph.kernel.value(0.0);
+        // A row without an equation keeps a diagonal of the Laplacian's scale.
+        let isolated = 1.0 / (sph.kernel.h() * sph.kernel.h());
+        let diagonal_slots = &pattern.diagonal_slots;
+        let visit = |i: usize, values: &mut [f64], row: &mut Row| {
+            let columns = &row_idx[col_ptr[i]..col_ptr[i + 1]];
+            let scale = if symmetric { volume[i] } else { 1.0 };
+            let u_i = match source {
+                PpeSource::DivergenceFree { velocity, .. } => velocity[i],
+                _ => Vector::<D>::zeros(),
+            };
+            values.fill(0.0);
+            let (mut diagonal, mut sweep_diagonal, mut sum, mut known) = (0.0, 0.0, 0.0, 0.0);
+            sph.for_each_neighbour(i, |j, r_ij, w, f| {
+                let a = -2.0 * volume[j] * f;
+                sweep_diagonal += a;
+                sum += match source {
+                    PpeSource::DivergenceFree { velocity, .. } => volume[j] * f * (velocity[j] - u_i).dot(&r_ij),
+                    PpeSource::DensityInvariant { mass, .. } => mass[j] * w,
+                    PpeSource::Given(_) => 0.0,
+                };
+                let column = if j < n {
+                    Some(j)
+                } else {
+                    match boundary {
+                        PpeBoundary::Mirrors { sources, hydrostatic } => {
+                            let s = sources[j - n] as usize;
+                            if let Some(gradient) = &hydrostatic {
+                                known += a * gradient.dot(&(position[j] - position[s]));
+                            }
+                            Some(s)
+                        }
+                        PpeBoundary::Dirichlet { pressure } => {
+                            known += a * pressure[j - n];
+                            None
+                        }
+                    }
+                };
+                match column {
+                    // A particle's own mirror cancels out of its row.
+                    Some(k) if k == i => {}
+                    Some(k) => {
+                        diagonal += a;
+                        let slot = columns.binary_search(&k).expect("the pattern holds every column of the list");
+                        values[slot] -= scale * a;
+                    }
+                    None => diagonal += a,
+                }
+            });
+            let b = match source {
+                PpeSource::DivergenceFree { rho0, dt, .. } => rho0 / dt * sum,
+                PpeSource::DensityInvariant { mass, rho0, dt } => (rho0 - (sum + mass[i] * self_weight)) / (dt * dt),
+                PpeSource::Given(values) => values[i],
+            };
+            let slot = diagonal_slots[i] - col_ptr[i];
+            if diagonal > 0.0 {
+                values[slot] = scale * diagonal;
+                *row = Row { diagonal, sweep_diagonal, rhs: known - b };
+            } else {
+                values[slot] = scale * isolated;
+                *row = Row::default();
+            }
+        };
+        assemble_rows(0, col_ptr, &mut self.values, &mut self.rows, &visit);
+        match self.rows.par_iter().position_first(|row| !row.rhs.is_finite()) {
+            Some(particle) => Err(PressureSolveError::NonFinite { particle, what: "right-hand side" }),
+            None => Ok(()),
+        }
+    }
+
+    /// Number of rows (unknowns).
+    pub fn rows(&self) -> usize {
+        self.rows.len()
+    }
+
+    /// Stored entries of the matrix.
+    pub fn nonzeros(&self) -> usize {
+        self.values.len()
+    }
+
+    /// Whether no row is fixed by a Dirichlet value (every constant is in the null space).
+    pub fn singular(&self) -> bool {
+        self.singular
+    }
+
+    /// Makes the right-hand side of a singular system consistent (`Σ_i V_i g_i = 0`) by
+    /// `g_i ← g_i − λ w_i`, `λ = Σ_i V_i g_i / Σ_i V_i w_i`; returns `‖λ w‖/‖g‖` (0 for a
+    /// Dirichlet system, which needs no correction).
+    pub fn make_consistent(&mut self, consistency: Consistency) -> f64 {
+        if !self.singular {
+            return 0.0;
+        }
+        let weight_of = |row: &Row| match consistency {
+            Consistency::Diagonal => row.diagonal,
+            Consistency::Sweep => row.sweep_diagonal,
+        };
+        let (weighted, weight, squares) = self
+            .rows
+            .par_iter()
+            .zip(self.volume.par_iter())
+            .with_min_len(CHUNK)
+            .map(|(row, v)| (row.rhs * v, weight_of(row) * v, row.rhs * row.rhs))
+            .reduce(|| (0.0, 0.0, 0.0), |a, b| (a.0 + b.0, a.1 + b.1, a.2 + b.2));
+        let lambda = if weight > 0.0 { weighted / weight } else { 0.0 };
+        let change: f64 = self
+            .rows
+            .par_iter_mut()
+            .with_min_len(CHUNK)
+            .map(|row| {
+                let shift = lambda * weight_of(row);
+                row.rhs -= shift;
+                shift * shift
+            })
+            .sum();
+        if squares > 0.0 {
+            (change / squares).sqrt()
+        } else {
+            0.0
+        }
+    }
+
+    /// `‖g‖` of the row form [Pa/m²].
+    pub fn rhs_norm(&self) -> f64 {
+        self.rows.par_iter().with_min_len(CHUNK).map(|row| row.rhs * row.rhs).sum::<f64>().sqrt()
+    }
+
+    fn matrix(&self) -> Option<SparseColMatRef<'_, usize, f64>> {
+        self.pattern.as_ref().map(|p| SparseColMatRef::new(p.symbolic.as_ref(), &self.values))
+    }
+
+    fn check_length(&self, what: &'static str, len: usize) -> Result<(), PressureSolveError> {
+        if len == self.rows.len() {
+            Ok(())
+        } else {
+            Err(PressureSolveError::Length { what, len, expected: self.rows.len() })
+        }
+    }
+
+    /// Solves the assembled system with `solver` from `guess` (Krylov solvers; the direct one
+    /// grounds a singular system at its first row with an equation, see the module
+    /// documentation); the solution is [`PressureSystem::solution`]. A singular system must
+    /// have been made consistent. Returns the iterations and the relative residual of the row
+    /// form, recomputed after the solve.
+    pub fn solve(&mut self, solver: &PpeSolver, guess: &[f64]) -> Result<(usize, f64), PressureSolveError> {
+        self.check_length("the initial guess", guess.len())?;
+        let n = self.rows.len();
+        let norm_g = self.rhs_norm();
+        let (rows, volume, symmetric) = (&self.rows, &self.volume, self.symmetric);
+        let work = &mut self.work;
+        work.size(n);
+        for (i, row) in rows.iter().enumerate() {
+            let scale = if symmetric { volume[i] } else { 1.0 };
+            work.scale[i] = scale;
+            work.f[i] = scale * row.rhs;
+        }
+        work.x.copy_from_slice(guess);
+        let Some(pattern) = &mut self.pattern else {
+            return Ok((0, 0.0));
+        };
+        for (d, &slot) in work.diagonal.iter_mut().zip(&pattern.diagonal_slots) {
+            *d = self.values[slot];
+        }
+        let (iterations, relative_residual) = if norm_g == 0.0 {
+            // No source at all (a fluid at rest without body force): p is any constant.
+            work.x.fill(0.0);
+            (0, 0.0)
+        } else {
+            let iterations = match *solver {
+                PpeSolver::ConjugateGradient { tolerance, max_iterations } => {
+                    let matrix = SparseColMatRef::new(pattern.symbolic.as_ref(), &self.values);
+                    conjugate_gradient(matrix, work, norm_g, tolerance, max_iterations)?
+                }
+                PpeSolver::BiCgStab { tolerance, max_iterations } => {
+                    let matrix = SparseColMatRef::new(pattern.symbolic.as_ref(), &self.values);
+                    bicgstab(matrix, work, norm_g, tolerance, max_iterations)?
+                }
+                PpeSolver::Direct => direct(pattern, &mut self.values, work, rows, self.singular)?,
+            };
+            let matrix = SparseColMatRef::new(pattern.symbolic.as_ref(), &self.values);
+            let relative_residual = residual(matrix, work) / norm_g;
+            if matches!(solver, PpeSolver::Direct)
+                && (relative_residual.is_nan() || relative_residual > DIRECT_TOLERANCE)
+            {
+                return Err(PressureSolveError::Inaccurate { relative_residual });
+            }
+            (iterations, relative_residual)
+        };
+        if let Some(i) = work.x.iter().position(|x| !x.is_finite()) {
+            return Err(PressureSolveError::NonFinite { particle: i, what: "pressure" });
+        }
+        Ok((iterations, relative_residual))
+    }
+
+    /// The solution of the last [`PressureSystem::solve`] [Pa].
+    pub fn solution(&self) -> &[f64] {
+        &self.work.x[..self.rows.len().min(self.work.x.len())]
+    }
+
+    /// `‖g − N p‖/‖g‖` of the row form for the row pressures `pressure` [Pa] (0 when `g = 0`).
+    pub fn relative_residual(&self, pressure: &[f64]) -> Result<f64, PressureSolveError> {
+        self.check_length("the pressure", pressure.len())?;
+        let norm_g = self.rhs_norm();
+        let Some(matrix) = self.matrix() else { return Ok(0.0) };
+        if norm_g == 0.0 {
+            return Ok(0.0);
+        }
+        let squares: f64 = self
+            .rows
+            .par_iter()
+            .enumerate()
+            .with_min_len(CHUNK)
+            .map(|(i, row)| {
+                let scale = if self.symmetric { self.volume[i] } else { 1.0 };
+                let e = row.rhs - row_times(matrix, i, pressure) / scale;
+                e * e
+            })
+            .sum();
+        Ok(squares.sqrt() / norm_g)
+    }
+
+    /// One Jacobi sweep (eq 21) of the assembled system from `pressure` into `out`:
+    /// `out_i = p_i + (g_i − (N p)_i) / Σ_j A_ij`, the denominator of eq 22 (own mirror
+    /// included), so that on the scheme's PPE this is the explicit scheme's sweep
+    /// ([`crate::schemes::explicit_isph::jacobi_sweep`]) up to a constant. A row without an
+    /// equation gets zero.
+    pub fn jacobi_sweep(&self, pressure: &[f64], out: &mut [f64]) -> Result<(), PressureSolveError> {
+        self.check_length("the pressure", pressure.len())?;
+        self.check_length("the output", out.len())?;
+        let Some(matrix) = self.matrix() else { return Ok(()) };
+        out.par_iter_mut().zip(self.rows.par_iter()).enumerate().with_min_len(CHUNK).for_each(|(i, (out, row))| {
+            let scale = if self.symmetric { self.volume[i] } else { 1.0 };
+            *out = if row.sweep_diagonal > 0.0 {
+                pressure[i] + (row.rhs - row_times(matrix, i, pressure) / scale) / row.sweep_diagonal
+            } else {
+                0.0
+            };
+        });
+        Ok(())
+    }
+}
+
 /// State and work arrays of the semi-implicit scheme (no allocation of its own once warmed up;
-/// faer allocates the matrix and the factorisation each step, as the pattern changes).
+/// faer allocates the numeric factorisation of each direct solve).
 #[derive(Debug, Clone)]
 pub struct SemiImplicitIsph<const D: usize> {
     variant: PpeVariant,
@@ -197,12 +655,8 @@ pub struct SemiImplicitIsph<const D: usize> {
     /// The volume-weighted mean fluid pressure held fixed [Pa].
     mean_pressure: f64,
     projection: Projection<D>,
-    /// One slot per fluid row (its diagonal) and per neighbour-list entry; `EMPTY` slots are
-    /// dropped before the matrix is built.
-    triplets: Vec<Triplet<usize, usize, f64>>,
-    rows: Vec<Row>,
     /// Boxed to keep the scheme close in size to the explicit one (one `SchemeState` enum).
-    work: Box<Work>,
+    system: Box<PressureSystem>,
     last: Option<SolveInfo>,
 }
 
@@ -222,9 +676,7 @@ impl<const D: usize> SemiImplicitIsph<D> {
             solver,
             mean_pressure,
             projection: Projection::new(xsph, background_pressure, shifting),
-            triplets: Vec::new(),
-            rows: Vec::new(),
-            work: Box::default(),
+            system: Box::default(),
             last: None,
         }
     }
@@ -268,179 +720,51 @@ impl<const D: usize> SemiImplicitIsph<D> {
     fn solve_pressure(&mut self, world: &mut World<D>, dt: f64) -> Result<(), PressureSolveError> {
         let n = world.fluid_count();
         let symmetric = !matches!(self.solver, PpeSolver::BiCgStab { .. });
-        self.assemble(world, dt, symmetric);
-        let volume = &world.particles.volume[..n];
+        let sph = self.projection.at_star(world);
+        let velocity = self.projection.velocity_star();
+        let source = PpeSource::of_variant(self.variant, velocity, &world.particles.mass, world.rho0, dt);
+        self.system.assemble(&sph, source, PpeBoundary::of_ghosts(world.ghosts.as_ref()), symmetric)?;
+        let consistency_change = self.system.make_consistent(Consistency::Diagonal);
+        let (iterations, relative_residual) = self.system.solve(&self.solver, &world.particles.pressure[..n])?;
 
-        // Consistency: g ← g − λ N_ii with λ = Σ V_i g_i / Σ V_i N_ii (rows with an equation).
-        let (weighted, weight, squares) = self
-            .rows
-            .par_iter()
-            .zip(volume.par_iter())
-            .with_min_len(CHUNK)
-            .map(|(row, v)| (row.rhs * v, row.diagonal * v, row.rhs * row.rhs))
-            .reduce(|| (0.0, 0.0, 0.0), |a, b| (a.0 + b.0, a.1 + b.1, a.2 + b.2));
-        let lambda = if weight > 0.0 { weighted / weight } else { 0.0 };
-        let work = &mut self.work;
-        work.size(n);
-        let (mut norm_g, mut change) = (0.0, 0.0);
-        for (i, row) in self.rows.iter_mut().enumerate() {
-            if !row.rhs.is_finite() {
-                return Err(PressureSolveError::NonFinite { particle: i, what: "right-hand side" });
-            }
-            row.rhs -= lambda * row.diagonal;
-            change += (lambda * row.diagonal).powi(2);
-            norm_g += row.rhs * row.rhs;
-            let scale = if symmetric { volume[i] } else { 1.0 };
-            work.scale[i] = scale;
-            work.f[i] = scale * row.rhs;
-        }
-        let norm_g = norm_g.sqrt();
-        let consistency_change = if squares > 0.0 { (change / squares).sqrt() } else { 0.0 };
-        // The diagonal slots come first, one per row, in row order (see `assemble`).
-        for (d, t) in work.diagonal.iter_mut().zip(&self.triplets[..n]) {
-            *d = t.val;
-        }
-        self.triplets.retain(|t| t.row != usize::MAX);
-
-        let mut matrix = SparseColMat::<usize, f64>::try_new_from_triplets(n, n, &self.triplets)
-            .map_err(|e| PressureSolveError::Assembly { message: e.to_string() })?;
-        work.x.copy_from_slice(&world.particles.pressure[..n]);
-        let solver = solver_name(&self.solver);
-        let (iterations, relative_residual) = if norm_g == 0.0 {
-            // No source at all (a fluid at rest without body force): p is any constant.
-            work.x.fill(0.0);
-            (0, 0.0)
-        } else {
-            let iterations = match self.solver {
-                PpeSolver::ConjugateGradient { tolerance, max_iterations } => {
-                    conjugate_gradient(matrix.as_ref(), work, norm_g, tolerance, max_iterations)?
-                }
-                PpeSolver::BiCgStab { tolerance, max_iterations } => {
-                    bicgstab(matrix.as_ref(), work, norm_g, tolerance, max_iterations)?
-                }
-                PpeSolver::Direct => direct(&mut matrix, work, &self.rows)?,
-            };
-            let relative_residual = residual(matrix.as_ref(), work) / norm_g;
-            if matches!(self.solver, PpeSolver::Direct)
-                && (relative_residual > DIRECT_TOLERANCE || relative_residual.is_nan())
-            {
-                return Err(PressureSolveError::Inaccurate { relative_residual });
-            }
-            (iterations, relative_residual)
-        };
-        if let Some(i) = work.x.iter().position(|x| !x.is_finite()) {
-            return Err(PressureSolveError::NonFinite { particle: i, what: "pressure" });
-        }
-
-        pin_mean_pressure(&mut work.x, volume, self.mean_pressure);
-        world.particles.pressure[..n].copy_from_slice(&work.x);
+        let particles = &mut world.particles;
+        particles.pressure[..n].copy_from_slice(self.system.solution());
+        pin_mean_pressure(&mut particles.pressure[..n], &particles.volume[..n], self.mean_pressure);
         if let Some(ghosts) = &world.ghosts {
             ghosts.update_pressures(&mut world.particles.pressure, self.projection.position_star(), n);
         }
         self.last = Some(SolveInfo {
-            solver,
+            solver: solver_name(&self.solver),
             unknowns: n,
-            nonzeros: matrix.compute_nnz(),
+            nonzeros: self.system.nonzeros(),
             iterations,
             relative_residual,
             consistency_change,
         });
         Ok(())
     }
-
-    /// One pass over the neighbour list at `r*`: the triplets of the solved form (`K = diag(V) N`
-    /// when `symmetric`, else `N`), stored transposed (row `i` of the operator in column `i`),
-    /// and each row's `N_ii` and `g_i`. Slot layout: the `n` diagonals first, then for row `i`
-    /// the slots of its neighbour-list entries; slots without an entry (pairs beyond the kernel
-    /// support, a particle's own mirror) are `EMPTY`.
-    fn assemble(&mut self, world: &World<D>, dt: f64, symmetric: bool) {
-        let n = world.fluid_count();
-        let neighbours = &world.neighbours;
-        let offsets = &neighbours.offsets[..=n];
-        self.triplets.clear();
-        self.triplets.resize(n + offsets[n], EMPTY);
-        self.rows.resize(n, Row::default());
-        let (diagonals, entries) = self.triplets.split_at_mut(n);
-
-        let sph = self.projection.at_star(world);
-        let (position, velocity) = (self.projection.position_star(), self.projection.velocity_star());
-        let (volume, mass) = (&world.particles.volume, &world.particles.mass);
-        let sources = world.ghosts.as_ref().map(|g| g.sources()).unwrap_or(&[]);
-        let hydrostatic = world.ghosts.as_ref().and_then(|g| g.hydrostatic_gradient());
-        let (rho0, variant) = (world.rho0, self.variant);
-        let self_weight = world.kernel.value(0.0);
-        // A particle without neighbours has no equation: p_i = 0 (as in the Jacobi sweep), with
-        // a diagonal of the Laplacian's scale.
-        let isolated = 1.0 / (world.kernel.h() * world.kernel.h());
-
-        let visit = |i: usize,
-                     diagonal_slot: &mut Triplet<usize, usize, f64>,
-                     slots: &mut [Triplet<usize, usize, f64>],
-                     row: &mut Row| {
-            let scale = if symmetric { volume[i] } else { 1.0 };
-            let u_i = velocity[i];
-            let (mut diagonal, mut source, mut ghost_terms) = (0.0, 0.0, 0.0);
-            let mut next = 0;
-            sph.for_each_neighbour(i, |j, r_ij, w, f| {
-                let a = -2.0 * volume[j] * f;
-                let column = if j < n {
-                    j
-                } else {
-                    let s = sources[j - n] as usize;
-                    if let Some(gradient) = &hydrostatic {
-                        ghost_terms += a * gradient.dot(&(position[j] - position[s]));
-                    }
-                    s
-                };
-                source += match variant {
-                    PpeVariant::DivergenceFree => volume[j] * f * (velocity[j] - u_i).dot(&r_ij),
-                    PpeVariant::DensityInvariant => mass[j] * w,
-                };
-                if column != i {
-                    diagonal += a;
-                    slots[next] = Triplet::new(column, i, -scale * a);
-                    next += 1;
-                }
-            });
-            slots[next..].fill(EMPTY);
-            let b = match variant {
-                PpeVariant::DivergenceFree => rho0 / dt * source,
-                PpeVariant::DensityInvariant => (rho0 - (source + mass[i] * self_weight)) / (dt * dt),
-            };
-            *row = if diagonal > 0.0 { Row { diagonal, rhs: ghost_terms - b } } else { Row::default() };
-            *diagonal_slot = Triplet::new(i, i, scale * if diagonal > 0.0 { diagonal } else { isolated });
-        };
-        assemble_rows(0, offsets, diagonals, entries, &mut self.rows, &visit);
-    }
 }
 
-/// Runs `visit(i, diagonal slot, entry slots, row)` for every row, in parallel by halving.
-fn assemble_rows<T: Send, R: Send, F>(
-    start: usize,
-    offsets: &[usize],
-    diagonals: &mut [T],
-    entries: &mut [T],
-    rows: &mut [R],
-    visit: &F,
-) where
-    F: Fn(usize, &mut T, &mut [T], &mut R) + Sync,
+/// Runs `visit(i, values of column i, row)` for every row, in parallel by halving.
+fn assemble_rows<F>(start: usize, col_ptr: &[usize], values: &mut [f64], rows: &mut [Row], visit: &F)
+where
+    F: Fn(usize, &mut [f64], &mut Row) + Sync,
 {
     if rows.len() <= CHUNK {
-        let mut rest = entries;
-        for (k, (row, diagonal)) in rows.iter_mut().zip(diagonals.iter_mut()).enumerate() {
+        let mut rest = values;
+        for (k, row) in rows.iter_mut().enumerate() {
             let i = start + k;
-            let (mine, tail) = std::mem::take(&mut rest).split_at_mut(offsets[i + 1] - offsets[i]);
-            visit(i, diagonal, mine, row);
+            let (mine, tail) = std::mem::take(&mut rest).split_at_mut(col_ptr[i + 1] - col_ptr[i]);
+            visit(i, mine, row);
             rest = tail;
         }
     } else {
         let mid = rows.len() / 2;
         let (rows_a, rows_b) = rows.split_at_mut(mid);
-        let (diagonals_a, diagonals_b) = diagonals.split_at_mut(mid);
-        let (entries_a, entries_b) = entries.split_at_mut(offsets[start + mid] - offsets[start]);
+        let (values_a, values_b) = values.split_at_mut(col_ptr[start + mid] - col_ptr[start]);
         rayon::join(
-            || assemble_rows(start, offsets, diagonals_a, entries_a, rows_a, visit),
-            || assemble_rows(start + mid, offsets, diagonals_b, entries_b, rows_b, visit),
+            || assemble_rows(start, col_ptr, values_a, rows_a, visit),
+            || assemble_rows(start + mid, col_ptr, values_b, rows_b, visit),
         );
     }
 }
@@ -670,18 +994,35 @@ fn bicgstab(
     }
 }
 
-/// The direct solve: grounds the first row with an equation (its off-diagonal entries in row
-/// and column set to zero, its right-hand side to zero), factors the symmetric positive
-/// definite result by sparse Cholesky, solves, and restores the matrix. Returns 0 iterations.
-fn direct(matrix: &mut SparseColMat<usize, f64>, work: &mut Work, rows: &[Row]) -> Result<usize, PressureSolveError> {
+/// The direct solve: grounds a singular system at its first row with an equation (its
+/// off-diagonal entries in row and column set to zero, its right-hand side to zero), factors the
+/// symmetric positive definite result by sparse Cholesky (the symbolic factorisation kept with
+/// the pattern), solves, and restores the matrix. Returns 0 iterations.
+fn direct(
+    pattern: &mut Pattern,
+    values: &mut [f64],
+    work: &mut Work,
+    rows: &[Row],
+    singular: bool,
+) -> Result<usize, PressureSolveError> {
     let n = rows.len();
-    let Some(ground) = rows.iter().position(|r| r.diagonal > 0.0) else {
-        work.x.fill(0.0);
-        return Ok(0);
+    let factorisation_error = |e: &dyn std::fmt::Display| PressureSolveError::Factorisation { message: e.to_string() };
+    let symbolic = pattern.symbolic.as_ref();
+    let cholesky = match &pattern.cholesky {
+        Some(cholesky) => cholesky.clone(),
+        None => {
+            let cholesky = SymbolicLlt::try_new(symbolic, Side::Lower).map_err(|e| factorisation_error(&e))?;
+            pattern.cholesky = Some(cholesky.clone());
+            cholesky
+        }
     };
+    work.x.copy_from_slice(&work.f);
     work.grounded.clear();
-    {
-        let (symbolic, values) = matrix.parts_mut();
+    if singular {
+        let Some(ground) = rows.iter().position(|r| r.diagonal > 0.0) else {
+            work.x.fill(0.0);
+            return Ok(0);
+        };
         let row_idx = symbolic.row_idx();
         for column in 0..n {
             for k in symbolic.col_range(column) {
@@ -692,17 +1033,13 @@ fn direct(matrix: &mut SparseColMat<usize, f64>, work: &mut Work, rows: &[Row]) 
                 }
             }
         }
+        work.x[ground] = 0.0;
     }
-    work.x.copy_from_slice(&work.f);
-    work.x[ground] = 0.0;
-    let factorisation = matrix.sp_cholesky(Side::Lower);
-    {
-        let (_, values) = matrix.parts_mut();
-        for &(k, value) in &work.grounded {
-            values[k] = value;
-        }
+    let factorisation = Llt::try_new_with_symbolic(cholesky, SparseColMatRef::new(symbolic, values), Side::Lower);
+    for &(k, value) in &work.grounded {
+        values[k] = value;
     }
-    let llt = factorisation.map_err(|e| PressureSolveError::Factorisation { message: e.to_string() })?;
+    let llt = factorisation.map_err(|e| factorisation_error(&e))?;
     llt.solve_in_place(MatMut::from_column_major_slice_mut(&mut work.x, n, 1));
     Ok(0)
 }
