@@ -16,6 +16,7 @@ use crate::neighbours::{NeighbourError, NeighbourList, NeighbourSearch};
 use crate::particles::{Kind, ParticleError, Particles};
 use crate::scene::{Scene, SceneError, Scheme};
 use crate::schemes::explicit_isph::{ExplicitIsph, Shifting};
+use crate::schemes::jacobi_lag::JacobiLag;
 use crate::schemes::semi_implicit_isph::{PressureSolveError, SemiImplicitIsph, SolveInfo};
 use crate::stages::{Stage, StageTimer};
 use rayon::prelude::*;
@@ -325,6 +326,14 @@ impl<const D: usize> SchemeState<D> {
         match self {
             SchemeState::ExplicitIsph(_) => None,
             SchemeState::SemiImplicitIsph(scheme) => scheme.last_solve(),
+        }
+    }
+
+    /// The last Jacobi lag measured (explicit scheme with the measurement switched on only).
+    pub fn last_lag(&self) -> Option<&JacobiLag> {
+        match self {
+            SchemeState::ExplicitIsph(scheme) => scheme.last_lag(),
+            SchemeState::SemiImplicitIsph(_) => None,
         }
     }
 }

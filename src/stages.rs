@@ -41,10 +41,13 @@ pub enum Stage {
     HealthCheck,
     /// Probes and snapshots.
     Output,
+    /// Measurements switched on between steps (the Jacobi lag's exact PPE solve), not part of
+    /// the scheme.
+    Measurement,
 }
 
 impl Stage {
-    pub const ALL: [Stage; 13] = [
+    pub const ALL: [Stage; 14] = [
         Stage::TimeStep,
         Stage::NeighbourSearch,
         Stage::Ghosts,
@@ -58,6 +61,7 @@ impl Stage {
         Stage::Integrate,
         Stage::HealthCheck,
         Stage::Output,
+        Stage::Measurement,
     ];
 
     pub fn name(self) -> &'static str {
@@ -75,6 +79,7 @@ impl Stage {
             Stage::Integrate => "integrate",
             Stage::HealthCheck => "health_check",
             Stage::Output => "output",
+            Stage::Measurement => "measurement",
         }
     }
 }

@@ -20,13 +20,16 @@
 //!
 //! Steps 1 and 3–6 are [`Projection::predict`] and [`Projection::correct`], shared with the
 //! semi-implicit reference scheme ([`crate::schemes::semi_implicit_isph`]), which differs only in
-//! step 2.
+//! step 2. [`ExplicitIsph::measure_lag`] switches on the Jacobi-lag measurement
+//! ([`crate::schemes::jacobi_lag`]): how far step 2's pressure is from the exact solution of its
+//! PPE.
 //!
 //! Units: SI; `ρ0` kg/m³, `p` Pa, `V` m³ (m² in 2D).
 
 use crate::domain::Vector;
 use crate::operators::Sph;
 use crate::scene::XsphTarget;
+use crate::schemes::jacobi_lag::{JacobiLag, JacobiLagError, LagMeter};
 use crate::simulation::{SimulationError, World};
 use crate::stages::{Stage, StageTimer};
 use nalgebra::Vector3;
@@ -347,6 +350,8 @@ pub struct ExplicitIsph<const D: usize> {
     mean_pressure: Option<f64>,
     pressure_new: Vec<f64>,
     projection: Projection<D>,
+    /// The Jacobi-lag measurement, when switched on (boxed: it holds a whole PPE system).
+    lag: Option<Box<LagMeter>>,
 }
 
 impl<const D: usize> ExplicitIsph<D> {
@@ -364,7 +369,31 @@ impl<const D: usize> ExplicitIsph<D> {
             mean_pressure,
             pressure_new: Vec::new(),
             projection: Projection::new(xsph, background_pressure, shifting),
+            lag: None,
         }
+    }
+
+    /// Switches the Jacobi-lag measurement on, every `every` steps, or off (`None`, the default:
+    /// then it costs nothing). A measured step also assembles the PPE its sweeps approximate
+    /// and solves it by sparse Cholesky (timed as [`Stage::Measurement`]); the step itself is
+    /// unchanged. Needs a closed or periodic domain (a pinned mean pressure).
+    pub fn measure_lag(&mut self, every: Option<u64>) -> Result<(), JacobiLagError> {
+        self.lag = match (every, self.mean_pressure) {
+            (None, _) => None,
+            (Some(_), None) => return Err(JacobiLagError::OpenDomain),
+            (Some(every), Some(mean)) => Some(Box::new(LagMeter::new(every, self.jacobi_sweeps, mean)?)),
+        };
+        Ok(())
+    }
+
+    /// The last Jacobi lag measured (`None` when off or before the first measured step).
+    pub fn last_lag(&self) -> Option<&JacobiLag> {
+        self.lag.as_ref().and_then(|meter| meter.last())
+    }
+
+    /// The shared prediction and correction, with `r*` and `u*` of the last step.
+    pub fn projection(&self) -> &Projection<D> {
+        &self.projection
     }
 
     /// Advances `world` by `dt`; returns the number of passes over the neighbour list.
@@ -379,6 +408,13 @@ impl<const D: usize> ExplicitIsph<D> {
         let mut passes = self.projection.predict(world, timer, dt, step, time)?;
         let n_fluid = world.fluid_count();
         self.pressure_new.resize(n_fluid, 0.0);
+        let measured = match &mut self.lag {
+            Some(meter) if meter.due(step) => {
+                meter.record_start(&world.particles.pressure[..n_fluid]);
+                Some(meter)
+            }
+            _ => None,
+        };
 
         // PPE: k fused Jacobi sweeps at r* (eq 22).
         let rho0 = world.rho0;
@@ -397,6 +433,12 @@ impl<const D: usize> ExplicitIsph<D> {
             }
         });
         passes += self.jacobi_sweeps as u32;
+        if let Some(meter) = measured {
+            let projection = &self.projection;
+            timer
+                .time(Stage::Measurement, || meter.measure(world, projection, dt, step, time + dt))
+                .map_err(|e| e.at(step, time))?;
+        }
 
         passes += self.projection.correct(world, timer, dt);
         Ok(passes)

@@ -2,4 +2,5 @@
 //! the stages of [`crate::stages::Stage`] its scene calls for.
 
 pub mod explicit_isph;
+pub mod jacobi_lag;
 pub mod semi_implicit_isph;

@@ -1,0 +1,131 @@
+//! The Jacobi-lag measurement of the explicit scheme: its exact solution is the fixed point of
+//! the pinned sweeps (walls included), switching it on leaves the run unchanged, and bad
+//! requests are errors.
+
+use exisph::scene::{Scene, Scheme};
+use exisph::schemes::explicit_isph::{jacobi_sweep, ExplicitIsph};
+use exisph::schemes::jacobi_lag::JacobiLagError;
+use exisph::schemes::semi_implicit_isph::{PpeBoundary, PpeSource, PressureSystem};
+use exisph::simulation::{SchemeState, Simulation};
+
+fn repository_scene(name: &str) -> Scene {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("studies/scenes").join(name);
+    Scene::from_file(&path).unwrap()
+}
+
+fn small(name: &str, dx: f64, jacobi_sweeps: usize) -> Scene {
+    let mut scene = repository_scene(name);
+    scene.resolution.dx = dx;
+    scene.scheme = Scheme::ExplicitIsph { jacobi_sweeps };
+    scene
+}
+
+fn explicit(sim: &mut Simulation<2>) -> &mut ExplicitIsph<2> {
+    match sim.scheme_mut() {
+        SchemeState::ExplicitIsph(scheme) => scheme,
+        other => panic!("not the explicit scheme: {other:?}"),
+    }
+}
+
+#[test]
+fn the_exact_solution_is_the_fixed_point_of_many_pinned_sweeps() {
+    // The cavity has walls (own mirrors, where the consistency weights matter); the
+    // Taylor–Green vortex is periodic. 20 × 20 particles; the slowest mode of the closed cavity
+    // contracts by about 1 − 0.01 per sweep, so 4000 sweeps converge to rounding.
+    for name in ["cavity_re100.toml", "taylor_green.toml"] {
+        let mut sim = Simulation::<2>::new(&small(name, 0.05, 4000)).unwrap();
+        explicit(&mut sim).measure_lag(Some(1)).unwrap();
+        let info = sim.advance().unwrap();
+        let lag = *sim.scheme().last_lag().unwrap();
+        assert_eq!((lag.step, lag.sweeps, lag.unknowns), (1, 4000, 400));
+        assert!((lag.time - info.time).abs() < 1e-15 && lag.dt == info.dt, "{lag:?} vs {info:?}");
+        assert!(lag.relative_l2 < 1e-8 && lag.relative_linf < 1e-8, "{name}: {lag:?}");
+        assert!(lag.residual_explicit < 1e-8 && lag.residual_exact < 1e-10, "{name}: {lag:?}");
+        assert!(lag.relative_l2_start > 1e-3, "{name}: p^n is not already the solution: {lag:?}");
+    }
+}
+
+#[test]
+fn measuring_leaves_the_run_unchanged_and_reports_every_interval() {
+    let scene = small("cavity_re100.toml", 0.05, 1);
+    let mut plain = Simulation::<2>::new(&scene).unwrap();
+    let mut measured = Simulation::<2>::new(&scene).unwrap();
+    explicit(&mut measured).measure_lag(Some(3)).unwrap();
+    let mut seen = Vec::new();
+    for _ in 0..7 {
+        plain.advance().unwrap();
+        let info = measured.advance().unwrap();
+        if let Some(lag) = measured.scheme().last_lag() {
+            if lag.step == info.step {
+                seen.push(*lag);
+            }
+        }
+    }
+    // Equal up to rounding: parallel reductions (the pinned mean) may sum in another order
+    // when the measurement's work changes the scheduling.
+    let (a, b) = (&plain.world.particles, &measured.world.particles);
+    let largest = |d: &mut dyn Iterator<Item = f64>| d.fold(0.0f64, f64::max);
+    let position = largest(&mut a.position.iter().zip(&b.position).map(|(x, y)| (x - y).norm()));
+    let velocity = largest(&mut a.velocity.iter().zip(&b.velocity).map(|(u, v)| (u - v).norm()));
+    let pressure = largest(&mut a.pressure.iter().zip(&b.pressure).map(|(p, q)| (p - q).abs()));
+    assert!(position < 1e-13 && velocity < 1e-11 && pressure < 1e-10, "{position:e} {velocity:e} {pressure:e}");
+    assert_eq!(seen.iter().map(|l| l.step).collect::<Vec<_>>(), [3, 6]);
+    for lag in &seen {
+        // One sweep from p^n: a lag that the sweep has reduced but not removed.
+        assert!(lag.relative_l2 > 1e-4 && lag.relative_l2 < lag.relative_l2_start, "{lag:?}");
+        assert!(lag.residual_explicit > 1e-4 && lag.residual_exact < 1e-10, "{lag:?}");
+        assert!(lag.relative_linf.is_finite() && lag.consistency_change.is_finite(), "{lag:?}");
+    }
+    assert!(plain.scheme().last_lag().is_none());
+
+    explicit(&mut measured).measure_lag(None).unwrap();
+    measured.advance().unwrap();
+    assert!(measured.scheme().last_lag().is_none(), "switched off, no measurement is kept");
+}
+
+#[test]
+fn bad_requests_are_errors() {
+    let mut sim = Simulation::<2>::new(&small("cavity_re100.toml", 0.05, 1)).unwrap();
+    assert_eq!(explicit(&mut sim).measure_lag(Some(0)), Err(JacobiLagError::ZeroInterval));
+    let mut open = small("cavity_re100.toml", 0.05, 1);
+    open.walls.y_max = None;
+    let mut sim = Simulation::<2>::new(&open).unwrap();
+    let error = explicit(&mut sim).measure_lag(Some(1)).unwrap_err();
+    assert_eq!(error, JacobiLagError::OpenDomain);
+    assert!(error.to_string().contains("closed or periodic"), "{error}");
+}
+
+#[test]
+fn the_assembled_sweep_is_the_schemes_sweep() {
+    // On the PPE of a cavity step (walls, own mirrors), the sweep of the assembled system and
+    // the scheme's fused sweep agree exactly (before the mean is pinned), for any pressure.
+    let mut sim = Simulation::<2>::new(&small("cavity_re100.toml", 0.05, 1)).unwrap();
+    let rebuilds = sim.world.rebuilds;
+    let info = sim.advance().unwrap();
+    assert_eq!(sim.world.rebuilds, rebuilds, "the list was rebuilt during the step");
+    let scheme = explicit(&mut sim).clone();
+    let world = &sim.world;
+    let (projection, n) = (scheme.projection(), world.fluid_count());
+    let sph = projection.at_star(world);
+    let velocity = projection.velocity_star();
+
+    let mut pressure: Vec<f64> = (0..world.particles.len()).map(|i| ((i * 37) % 11) as f64 - 5.0).collect();
+    let ghosts = world.ghosts.as_ref().unwrap();
+    ghosts.update_pressures(&mut pressure, projection.position_star(), n);
+    let mut fused = vec![0.0; n];
+    jacobi_sweep(&sph, velocity, &pressure, world.rho0, info.dt, &mut fused);
+
+    let mut system = PressureSystem::new();
+    let source = PpeSource::DivergenceFree { velocity, rho0: world.rho0, dt: info.dt };
+    system.assemble(&sph, source, PpeBoundary::of_ghosts(Some(ghosts)), true).unwrap();
+    let mut assembled = vec![0.0; n];
+    system.jacobi_sweep(&pressure[..n], &mut assembled).unwrap();
+    let scale = fused.iter().fold(0.0f64, |m, p| m.max(p.abs()));
+    for i in 0..n {
+        assert!((fused[i] - assembled[i]).abs() < 1e-12 * scale, "row {i}: {} vs {}", fused[i], assembled[i]);
+    }
+    assert!(system.jacobi_sweep(&pressure[..n - 1], &mut assembled).is_err(), "a short pressure is an error");
+    let short = PpeSource::DivergenceFree { velocity: &velocity[..n], rho0: world.rho0, dt: info.dt };
+    let error = system.assemble(&sph, short, PpeBoundary::of_ghosts(Some(ghosts)), true).unwrap_err();
+    assert!(error.to_string().contains("the velocity"), "{error}");
+}
