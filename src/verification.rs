@@ -6,12 +6,18 @@
 //! kernel support from its faces (no truncation of the support); the trigonometric field
 //! lives on the periodic unit box and is judged everywhere. The caller computes norms and
 //! orders from [`MmsResult`] (the `exisph-analysis` crate does both).
+//!
+//! [`DirichletPpe`] is the manufactured solution of the PPE itself: Morris' Laplacian (eq 9)
+//! assembled as the semi-implicit scheme's linear system, with Dirichlet values on a layer of
+//! particles outside the unit box, solved directly and by Jacobi sweeps (eq 21–22).
 
 use crate::domain::{Domain, Vector};
 use crate::kernel::{Kernel, KernelError, KernelKind};
 use crate::lattice;
 use crate::neighbours::{NeighbourError, NeighbourList, NeighbourSearch};
 use crate::operators::{Matrix, Sph};
+use crate::scene::PpeSolver;
+use crate::schemes::semi_implicit_isph::{PpeBoundary, PpeSource, PressureSolveError, PressureSystem};
 use serde::{Deserialize, Serialize};
 use std::f64::consts::PI;
 use thiserror::Error;
@@ -202,6 +208,10 @@ pub enum MmsError {
     Domain(#[from] crate::domain::DomainError),
     #[error("no particle lies a kernel support ({support}) away from the box faces at dx = {dx}")]
     NoInterior { support: f64, dx: f64 },
+    #[error(transparent)]
+    PressureSolve(#[from] PressureSolveError),
+    #[error("dx = {dx} does not divide the unit box into whole cells")]
+    NotAligned { dx: f64 },
 }
 
 /// Applies the case's operator to its field and returns computed and exact values.
@@ -300,4 +310,243 @@ pub fn evaluate<const D: usize>(case: &MmsCase) -> Result<MmsResult, MmsError> {
         mean_neighbours: neighbours.mean_count(),
         singular,
     })
+}
+
+/// One manufactured-solution case of the PPE with a Dirichlet boundary.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct DirichletPpeCase {
+    pub kernel: KernelKind,
+    /// Lattice spacing Δx [m]; `1/Δx` must be a whole number.
+    pub dx: f64,
+    pub h_over_dx: f64,
+}
+
+/// The spectral radius of the Jacobi iteration matrix `M = I − W⁻¹ N` (`W` the sweep's
+/// diagonal, eq 22) of a Dirichlet PPE. `M` is similar to a symmetric matrix (`W⁻¹ N` is
+/// self-adjoint in the inner product weighted by `V W`), so its eigenvalues are real; with
+/// `N` a weighted graph Laplacian plus Dirichlet couplings they lie in `(−1, 1)`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct JacobiSpectrum {
+    /// The largest eigenvalue (the smoothest error mode), by power iteration on `(I + M)/2`
+    /// from the manufactured mode, with its Rayleigh quotient.
+    pub largest: f64,
+    /// The smallest eigenvalue (the most oscillatory mode), by power iteration on `(I − M)/2`
+    /// from a checkerboard.
+    pub smallest: f64,
+    /// `max(|largest|, |smallest|)`.
+    pub radius: f64,
+    /// Power iterations used for `largest` and `smallest` together.
+    pub iterations: usize,
+}
+
+/// What Jacobi sweeps from zero did on a Dirichlet PPE.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct JacobiRun {
+    /// Sweeps made.
+    pub sweeps: usize,
+    /// Relative row-form residual at the end, `‖g − N p‖/‖g‖`.
+    pub relative_residual: f64,
+    /// The observed asymptotic contraction of the residual per sweep, `(r_k / r_{k−m})^{1/m}`
+    /// over the last `m = sweeps/4` sweeps (compare with [`JacobiSpectrum::radius`]).
+    pub contraction: f64,
+}
+
+/// The PPE on the unit box for the manufactured pressure `p = Π_a sin(π x_a)` [Pa], whose
+/// Laplacian `∇²p = −D π² p` is the source: rows at the lattice particles inside the box,
+/// Dirichlet values `p(x)` at a layer of particles outside it, one kernel support (rounded up
+/// to whole cells) thick, so that no row's support is truncated. Particle volumes are `Δxᴰ`
+/// [m³]; the system is stored in its symmetric form `diag(V) N`.
+#[derive(Debug, Clone)]
+pub struct DirichletPpe<const D: usize> {
+    case: DirichletPpeCase,
+    /// Positions of the rows, then of the Dirichlet layer [m].
+    position: Vec<Vector<D>>,
+    /// `p` at every particle [Pa].
+    exact: Vec<f64>,
+    system: PressureSystem,
+    /// The sweep diagonal `W_i = Σ_j A_ij` of each row [1/m²].
+    sweep_diagonal: Vec<f64>,
+    /// `‖∇²p‖₂` over the rows [Pa/m²].
+    laplacian_norm: f64,
+}
+
+/// `p(x) = Π_a sin(π x_a)`.
+fn manufactured_pressure<const D: usize>(x: &Vector<D>) -> f64 {
+    x.iter().map(|c| (PI * c).sin()).product()
+}
+
+impl<const D: usize> DirichletPpe<D> {
+    /// Builds the lattice and assembles the system.
+    pub fn new(case: &DirichletPpeCase) -> Result<Self, MmsError> {
+        let cells = (1.0 / case.dx).round();
+        if !(cells >= 1.0 && (cells * case.dx - 1.0).abs() < 1e-9) {
+            return Err(MmsError::NotAligned { dx: case.dx });
+        }
+        let kernel = Kernel::<D>::new(case.kernel, case.h_over_dx * case.dx)?;
+        let support = kernel.support();
+        let layer = (support / case.dx).ceil() * case.dx;
+        let min = Vector::<D>::repeat(-layer);
+        let max = Vector::<D>::repeat(1.0 + layer);
+        let domain = Domain::<D>::new(min, max, [false; D])?;
+        let inside = |x: &Vector<D>| x.iter().all(|c| *c > 0.0 && *c < 1.0);
+        let (mut position, boundary): (Vec<Vector<D>>, Vec<Vector<D>>) =
+            lattice::regular(&min, &max, case.dx).into_iter().partition(|x| inside(x));
+        let n = position.len();
+        if n == 0 {
+            return Err(MmsError::NoInterior { support, dx: case.dx });
+        }
+        position.extend(boundary);
+        let volume = vec![case.dx.powi(D as i32); position.len()];
+        let exact: Vec<f64> = position.iter().map(manufactured_pressure).collect();
+        let laplacian: Vec<f64> = exact[..n].iter().map(|p| -(D as f64) * PI * PI * p).collect();
+        let mut neighbours = NeighbourList::new();
+        NeighbourSearch::new(&domain, support)?.build(&position, n, &mut neighbours)?;
+        let sph =
+            Sph { domain: &domain, kernel: &kernel, neighbours: &neighbours, position: &position, volume: &volume };
+        let mut system = PressureSystem::new();
+        let boundary = PpeBoundary::Dirichlet { pressure: &exact[n..] };
+        system.assemble(&sph, PpeSource::Given(&laplacian), boundary, true)?;
+        let sweep_diagonal = (0..n).map(|i| sph.sum(i, 0.0, |j, _, _, f| -2.0 * volume[j] * f)).collect();
+        let laplacian_norm = laplacian.iter().map(|l| l * l).sum::<f64>().sqrt();
+        Ok(Self { case: *case, position, exact, system, sweep_diagonal, laplacian_norm })
+    }
+
+    pub fn case(&self) -> &DirichletPpeCase {
+        &self.case
+    }
+
+    /// Number of unknowns (particles inside the box).
+    pub fn unknowns(&self) -> usize {
+        self.system.rows()
+    }
+
+    /// Positions of the unknowns [m].
+    pub fn positions(&self) -> &[Vector<D>] {
+        &self.position[..self.unknowns()]
+    }
+
+    /// The manufactured pressure at the unknowns [Pa].
+    pub fn exact(&self) -> &[f64] {
+        &self.exact[..self.unknowns()]
+    }
+
+    /// Mean `Σ_j A_ij` over the rows, the Jacobi denominator of eq 22 [1/m²].
+    pub fn mean_sweep_diagonal(&self) -> f64 {
+        self.sweep_diagonal.iter().sum::<f64>() / self.sweep_diagonal.len() as f64
+    }
+
+    /// The truncation error of the discrete operator, relative to the exact Laplacian:
+    /// `‖L p − ∇²p‖/‖∇²p‖` over the rows with `L` Morris' Laplacian (the Dirichlet layer
+    /// included) applied to the manufactured pressure; `L p − ∇²p = −(g − N p)`, the row-form
+    /// residual of `p`.
+    pub fn truncation_error(&self) -> Result<f64, MmsError> {
+        let residual = self.system.relative_residual(self.exact())? * self.system.rhs_norm();
+        Ok(residual / self.laplacian_norm)
+    }
+
+    /// The relative row-form residual `‖g − N p‖/‖g‖` of the pressures `pressure`.
+    pub fn relative_residual(&self, pressure: &[f64]) -> Result<f64, MmsError> {
+        Ok(self.system.relative_residual(pressure)?)
+    }
+
+    /// The relative L2 and L∞ errors of `pressure` against the manufactured pressure.
+    pub fn relative_error(&self, pressure: &[f64]) -> (f64, f64) {
+        let exact = self.exact();
+        let (mut error, mut size, mut largest_error, mut largest) = (0.0, 0.0, 0.0, 0.0f64);
+        for (p, e) in pressure.iter().zip(exact) {
+            error += (p - e) * (p - e);
+            size += e * e;
+            largest_error = f64::max(largest_error, (p - e).abs());
+            largest = largest.max(e.abs());
+        }
+        ((error / size).sqrt(), largest_error / largest)
+    }
+
+    /// The direct (sparse Cholesky) solution [Pa].
+    pub fn solve_direct(&mut self) -> Result<Vec<f64>, MmsError> {
+        let guess = vec![0.0; self.unknowns()];
+        self.system.solve(&PpeSolver::Direct, &guess)?;
+        Ok(self.system.solution().to_vec())
+    }
+
+    /// One Jacobi sweep (eq 21) from `pressure` into `out`.
+    pub fn jacobi_sweep(&self, pressure: &[f64], out: &mut [f64]) -> Result<(), MmsError> {
+        Ok(self.system.jacobi_sweep(pressure, out)?)
+    }
+
+    /// `sweeps` Jacobi sweeps from zero; returns the pressure and what the sweeps did.
+    pub fn jacobi(&self, sweeps: usize) -> Result<(Vec<f64>, JacobiRun), MmsError> {
+        let n = self.unknowns();
+        let (mut pressure, mut next) = (vec![0.0; n], vec![0.0; n]);
+        let tail = (sweeps / 4).max(1);
+        let mut residual_at_tail = self.relative_residual(&pressure)?;
+        for sweep in 1..=sweeps {
+            self.jacobi_sweep(&pressure, &mut next)?;
+            std::mem::swap(&mut pressure, &mut next);
+            if sweep + tail == sweeps {
+                residual_at_tail = self.relative_residual(&pressure)?;
+            }
+        }
+        let relative_residual = self.relative_residual(&pressure)?;
+        let contraction = (relative_residual / residual_at_tail).powf(1.0 / tail.min(sweeps) as f64);
+        Ok((pressure, JacobiRun { sweeps, relative_residual, contraction }))
+    }
+
+    /// The extreme eigenvalues of the Jacobi iteration matrix by power iteration, each until
+    /// the residual bound of its Rayleigh quotient, `‖B x − μ x‖/‖x‖` (an eigenvalue of the
+    /// self-adjoint `B` lies that close), is below `tolerance` times its distance from ±1, or
+    /// `max_iterations` are used.
+    pub fn jacobi_spectrum(&self, tolerance: f64, max_iterations: usize) -> Result<JacobiSpectrum, MmsError> {
+        let n = self.unknowns();
+        // The sweep is affine, sweep(x) = M x + c, so M x = sweep(x) − sweep(0).
+        let mut offset = vec![0.0; n];
+        self.jacobi_sweep(&vec![0.0; n], &mut offset)?;
+        // ⟨x, y⟩ weighted by V W (V uniform: W alone).
+        let inner = |x: &[f64], y: &[f64]| -> f64 {
+            x.iter().zip(y).zip(&self.sweep_diagonal).map(|((a, b), w)| a * b * w).sum()
+        };
+        // Power iteration on (I + sign M)/2: its top eigenvalue ν gives λ = sign (2ν − 1).
+        let power = |sign: f64, start: Vec<f64>| -> Result<(f64, usize), MmsError> {
+            let (mut x, mut image) = (start, vec![0.0; n]);
+            let mut iterations = 0;
+            loop {
+                let norm = inner(&x, &x).sqrt();
+                x.iter_mut().for_each(|v| *v /= norm);
+                self.jacobi_sweep(&x, &mut image)?;
+                for ((y, x), c) in image.iter_mut().zip(&x).zip(&offset) {
+                    *y = 0.5 * (x + sign * (*y - c));
+                }
+                iterations += 1;
+                let nu = inner(&x, &image);
+                let residual = image
+                    .iter()
+                    .zip(&x)
+                    .zip(&self.sweep_diagonal)
+                    .map(|((y, x), w)| w * (y - nu * x) * (y - nu * x))
+                    .sum::<f64>()
+                    .sqrt();
+                let lambda = sign * (2.0 * nu - 1.0);
+                if 2.0 * residual <= tolerance * (1.0 - lambda.abs()) || iterations >= max_iterations {
+                    return Ok((lambda, iterations));
+                }
+                std::mem::swap(&mut x, &mut image);
+            }
+        };
+        let rows = self.positions();
+        let smooth: Vec<f64> = rows.iter().map(manufactured_pressure).collect();
+        let checkerboard: Vec<f64> = rows
+            .iter()
+            .map(|x| {
+                let cell: i64 = x.iter().map(|c| (c / self.case.dx).floor() as i64).sum();
+                if cell % 2 == 0 {
+                    1.0
+                } else {
+                    -1.0
+                }
+            })
+            .collect();
+        let (largest, up) = power(1.0, smooth)?;
+        let (smallest, down) = power(-1.0, checkerboard)?;
+        Ok(JacobiSpectrum { largest, smallest, radius: largest.abs().max(smallest.abs()), iterations: up + down })
+    }
 }
