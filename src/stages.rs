@@ -50,10 +50,13 @@ pub enum Stage {
     HealthCheck,
     /// Probes and snapshots.
     Output,
+    /// Measurements switched on between steps (the Jacobi lag's exact PPE solve), not part of
+    /// the scheme.
+    Measurement,
 }
 
 impl Stage {
-    pub const ALL: [Stage; 16] = [
+    pub const ALL: [Stage; 17] = [
         Stage::TimeStep,
         Stage::NeighbourSearch,
         Stage::Ghosts,
@@ -70,6 +73,7 @@ impl Stage {
         Stage::Integrate,
         Stage::HealthCheck,
         Stage::Output,
+        Stage::Measurement,
     ];
 
     pub fn name(self) -> &'static str {
@@ -90,6 +94,7 @@ impl Stage {
             Stage::Integrate => "integrate",
             Stage::HealthCheck => "health_check",
             Stage::Output => "output",
+            Stage::Measurement => "measurement",
         }
     }
 }
