@@ -6,6 +6,7 @@ mod box_at_rest;
 mod cavity;
 mod channel_flows;
 mod common;
+mod jacobi_lag;
 mod operators;
 mod taylor_green;
 
@@ -37,6 +38,8 @@ enum Study {
     ChannelFlows(CommonArgs),
     /// A closed box full of water at rest under gravity for 20 s: it must stay at rest.
     BoxAtRest(CommonArgs),
+    /// The explicit scheme's pressure against the exact PPE solution, by CFL, Δx and sweeps.
+    JacobiLag(CommonArgs),
 }
 
 /// Options of `study run`.
@@ -60,13 +63,17 @@ pub struct CommonArgs {
     pub results: PathBuf,
 }
 
-const STUDIES: [(&str, &str); 6] = [
+const STUDIES: [(&str, &str); 7] = [
     ("operators", "manufactured solutions: error and observed order of each SPH operator, 2D and 3D"),
     ("run", "run one scene file: snapshots, probes, run summary and stage timings"),
     ("taylor-green", "Taylor–Green vortex Re = 100: decay and L2 error against the exact solution, by resolution"),
     ("cavity", "lid-driven cavity Re = 100 and 1000: centre-line profiles against Ghia et al. (1982)"),
     ("channel-flows", "start-up Poiseuille and Couette flow (Morris 1997) against their series solutions"),
     ("box-at-rest", "closed box of water at rest under gravity, 20 s: spurious speed and hydrostatic pressure"),
+    (
+        "jacobi-lag",
+        "explicit pressure vs the exact PPE solution by CFL, dx, sweeps; PPE MMS and Jacobi spectral radius",
+    ),
 ];
 
 /// `study run <scene>`: dispatches on the scene's dimension.
@@ -101,6 +108,7 @@ fn main() -> Result<()> {
         Study::Cavity(args) => cavity::run(&args)?,
         Study::ChannelFlows(args) => channel_flows::run(&args)?,
         Study::BoxAtRest(args) => box_at_rest::run(&args)?,
+        Study::JacobiLag(args) => jacobi_lag::run(&args)?,
     }
     println!("study finished in {:.1} s", start.elapsed().as_secs_f64());
     Ok(())
