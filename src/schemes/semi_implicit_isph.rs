@@ -101,11 +101,13 @@ use crate::scene::{PpeSolver, PpeVariant, XsphTarget};
 use crate::schemes::explicit_isph::{pin_mean_pressure, Projection, Shifting};
 use crate::simulation::{SimulationError, World};
 use crate::stages::{Stage, StageTimer};
-use faer::linalg::solvers::Solve;
-use faer::sparse::linalg::solvers::{Llt, SymbolicLlt};
+use faer::dyn_stack::{MemBuffer, MemStack, StackReq};
+use faer::linalg::cholesky::llt::factor::LltRegularization;
+use faer::sparse::linalg::cholesky::{factorize_symbolic_cholesky, SymbolicCholesky, SymmetricOrdering};
 use faer::sparse::{SparseColMatRef, SymbolicSparseColMat};
-use faer::{MatMut, Side};
+use faer::{Conj, MatMut, Side};
 use rayon::prelude::*;
+use std::sync::Arc;
 use thiserror::Error;
 
 /// Rows per rayon task in the assembly and the vector operations.
@@ -243,6 +245,44 @@ struct Work {
     t: Vec<f64>,
     /// Matrix entries set to zero by grounding, restored after the factorisation.
     grounded: Vec<(usize, f64)>,
+    cholesky: CholeskyWork,
+}
+
+/// The numeric Cholesky factor and faer's scratch memory, kept between direct solves (a clone
+/// starts without the scratch, which is allocated again on first use).
+#[derive(Default)]
+struct CholeskyWork {
+    factor: Vec<f64>,
+    /// The scratch memory and the layout it was allocated for.
+    scratch: Option<(StackReq, MemBuffer)>,
+}
+
+impl Clone for CholeskyWork {
+    fn clone(&self) -> Self {
+        Self { factor: self.factor.clone(), scratch: None }
+    }
+}
+
+impl std::fmt::Debug for CholeskyWork {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("CholeskyWork")
+            .field("factor_len", &self.factor.len())
+            .field("scratch", &self.scratch.as_ref().map(|(req, _)| req))
+            .finish()
+    }
+}
+
+/// The scratch memory of `slot`, (re)allocated when the layout `req` changes.
+fn scratch_for(slot: &mut Option<(StackReq, MemBuffer)>, req: StackReq) -> Result<&mut MemBuffer, PressureSolveError> {
+    if !matches!(slot, Some((held, _)) if *held == req) {
+        let buffer =
+            MemBuffer::try_new(req).map_err(|e| PressureSolveError::Factorisation { message: e.to_string() })?;
+        *slot = Some((req, buffer));
+    }
+    match slot {
+        Some((_, buffer)) => Ok(buffer),
+        None => unreachable!("the scratch was just allocated"),
+    }
 }
 
 impl Work {
@@ -276,8 +316,9 @@ struct Pattern {
     symbolic: SymbolicSparseColMat<usize>,
     /// Index in the values of each row's diagonal entry.
     diagonal_slots: Vec<usize>,
-    /// The symbolic Cholesky factorisation of the pattern, once a direct solve asked for it.
-    cholesky: Option<SymbolicLlt<usize>>,
+    /// The symbolic Cholesky factorisation of the pattern (AMD ordering), once a direct solve
+    /// asked for it.
+    cholesky: Option<Arc<SymbolicCholesky<usize>>>,
 }
 
 impl Pattern {
@@ -332,7 +373,8 @@ impl Pattern {
 /// and the right-hand side together; [`PressureSystem::make_consistent`] fixes a singular
 /// system's right-hand side; [`PressureSystem::solve`] solves it. The sparsity pattern (and the
 /// symbolic Cholesky factorisation) is kept while the neighbour list and ghost sources are
-/// unchanged, so a step allocates nothing but faer's numeric factorisation.
+/// unchanged, and every work array (the numeric factor and faer's scratch memory included)
+/// between solves, so a step allocates nothing until the list is rebuilt.
 #[derive(Debug, Clone, Default)]
 pub struct PressureSystem {
     pattern: Option<Pattern>,
@@ -646,8 +688,8 @@ impl PressureSystem {
     }
 }
 
-/// State and work arrays of the semi-implicit scheme (no allocation of its own once warmed up;
-/// faer allocates the numeric factorisation of each direct solve).
+/// State and work arrays of the semi-implicit scheme (no allocation once warmed up, until the
+/// neighbour list is rebuilt).
 #[derive(Debug, Clone)]
 pub struct SemiImplicitIsph<const D: usize> {
     variant: PpeVariant,
@@ -997,7 +1039,8 @@ fn bicgstab(
 /// The direct solve: grounds a singular system at its first row with an equation (its
 /// off-diagonal entries in row and column set to zero, its right-hand side to zero), factors the
 /// symmetric positive definite result by sparse Cholesky (the symbolic factorisation kept with
-/// the pattern), solves, and restores the matrix. Returns 0 iterations.
+/// the pattern, the numeric factor and scratch memory in `work`), solves, and restores the
+/// matrix. Returns 0 iterations.
 fn direct(
     pattern: &mut Pattern,
     values: &mut [f64],
@@ -1009,10 +1052,13 @@ fn direct(
     let factorisation_error = |e: &dyn std::fmt::Display| PressureSolveError::Factorisation { message: e.to_string() };
     let symbolic = pattern.symbolic.as_ref();
     let cholesky = match &pattern.cholesky {
-        Some(cholesky) => cholesky.clone(),
+        Some(cholesky) => Arc::clone(cholesky),
         None => {
-            let cholesky = SymbolicLlt::try_new(symbolic, Side::Lower).map_err(|e| factorisation_error(&e))?;
-            pattern.cholesky = Some(cholesky.clone());
+            let cholesky =
+                factorize_symbolic_cholesky(symbolic, Side::Lower, SymmetricOrdering::Amd, Default::default())
+                    .map_err(|e| factorisation_error(&e))?;
+            let cholesky = Arc::new(cholesky);
+            pattern.cholesky = Some(Arc::clone(&cholesky));
             cholesky
         }
     };
@@ -1035,11 +1081,28 @@ fn direct(
         }
         work.x[ground] = 0.0;
     }
-    let factorisation = Llt::try_new_with_symbolic(cholesky, SparseColMatRef::new(symbolic, values), Side::Lower);
+    let parallelism = faer::get_global_parallelism();
+    let req = StackReq::any_of(&[
+        cholesky.factorize_numeric_llt_scratch::<f64>(parallelism, Default::default()),
+        cholesky.solve_in_place_scratch::<f64>(1, parallelism),
+    ]);
+    let CholeskyWork { factor, scratch } = &mut work.cholesky;
+    factor.resize(cholesky.len_val(), 0.0);
+    let buffer = scratch_for(scratch, req)?;
+    let factorisation = cholesky.factorize_numeric_llt(
+        factor,
+        SparseColMatRef::new(symbolic, values),
+        Side::Lower,
+        LltRegularization::default(),
+        parallelism,
+        MemStack::new(buffer),
+        Default::default(),
+    );
     for &(k, value) in &work.grounded {
         values[k] = value;
     }
     let llt = factorisation.map_err(|e| factorisation_error(&e))?;
-    llt.solve_in_place(MatMut::from_column_major_slice_mut(&mut work.x, n, 1));
+    let rhs = MatMut::from_column_major_slice_mut(&mut work.x, n, 1);
+    llt.solve_in_place_with_conj(Conj::No, rhs, parallelism, MemStack::new(buffer));
     Ok(0)
 }
