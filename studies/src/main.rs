@@ -6,6 +6,7 @@ mod box_at_rest;
 mod cavity;
 mod channel_flows;
 mod common;
+mod jacobi_lag;
 mod operators;
 mod scheme_cost;
 mod taylor_green;
@@ -40,6 +41,8 @@ enum Study {
     BoxAtRest(CommonArgs),
     /// Explicit ISPH against semi-implicit ISPH and δ-SPH on the cavity: cost against N and accuracy.
     SchemeCost(CommonArgs),
+    /// The explicit scheme's pressure against the exact PPE solution, by CFL, Δx and sweeps.
+    JacobiLag(CommonArgs),
 }
 
 /// Options of `study run`.
@@ -63,7 +66,7 @@ pub struct CommonArgs {
     pub results: PathBuf,
 }
 
-const STUDIES: [(&str, &str); 7] = [
+const STUDIES: [(&str, &str); 8] = [
     ("operators", "manufactured solutions: error and observed order of each SPH operator, 2D and 3D"),
     ("run", "run one scene file: snapshots, probes, run summary and stage timings"),
     ("taylor-green", "Taylor–Green vortex Re = 100: decay and L2 error against the exact solution, by resolution"),
@@ -71,6 +74,10 @@ const STUDIES: [(&str, &str); 7] = [
     ("channel-flows", "start-up Poiseuille and Couette flow (Morris 1997) against their series solutions"),
     ("box-at-rest", "closed box of water at rest under gravity, 20 s: spurious speed and hydrostatic pressure"),
     ("scheme-cost", "cavity Re = 100: explicit vs semi-implicit ISPH vs δ-SPH, cost against N and Ghia accuracy"),
+    (
+        "jacobi-lag",
+        "explicit pressure vs the exact PPE solution by CFL, dx, sweeps; PPE MMS and Jacobi spectral radius",
+    ),
 ];
 
 /// `study run <scene>`: dispatches on the scene's dimension.
@@ -106,6 +113,7 @@ fn main() -> Result<()> {
         Study::ChannelFlows(args) => channel_flows::run(&args)?,
         Study::BoxAtRest(args) => box_at_rest::run(&args)?,
         Study::SchemeCost(args) => scheme_cost::run(&args)?,
+        Study::JacobiLag(args) => jacobi_lag::run(&args)?,
     }
     println!("study finished in {:.1} s", start.elapsed().as_secs_f64());
     Ok(())
