@@ -151,7 +151,9 @@ fn run_case(case: Case) -> Result<Run> {
     let every = (case.end / sim.time_step() / MEASUREMENTS).ceil().max(1.0) as u64;
     match sim.scheme_mut() {
         SchemeState::ExplicitIsph(scheme) => scheme.measure_lag(Some(every))?,
-        SchemeState::SemiImplicitIsph(_) => bail!("{label}: the scene must use the explicit scheme"),
+        SchemeState::SemiImplicitIsph(_) | SchemeState::Wcsph(_) => {
+            bail!("{label}: the scene must use the explicit scheme")
+        }
     }
     let mut progress = Progress::new(&label, case.end);
     let start = Instant::now();
