@@ -75,6 +75,11 @@ impl Tait {
         self.stiffness() * ((density / self.rest_density).powf(self.exponent) - 1.0)
     }
 
+    /// Sets each `pressure[i]` from `density[i]` (the shorter length of the two).
+    pub fn pressures(&self, density: &[f64], pressure: &mut [f64]) {
+        pressure.par_iter_mut().zip(density.par_iter()).for_each(|(p, &rho)| *p = self.pressure(rho));
+    }
+
     /// Density at pressure `pressure` [kg/m³], the inverse of [`Tait::pressure`]; a pressure
     /// at or below the cavitation limit `−B` maps to the density of `−B (1 − 10⁻⁹)`.
     #[inline]
@@ -227,7 +232,7 @@ impl<const D: usize> Wcsph<D> {
             let eos = self.options.equation_of_state;
             let p = &mut world.particles;
             let (mass, density) = (&p.mass, &p.density);
-            p.pressure[..n_fluid].par_iter_mut().zip(density.par_iter()).for_each(|(p, &rho)| *p = eos.pressure(rho));
+            eos.pressures(&density[..n_fluid], &mut p.pressure[..n_fluid]);
             p.volume[..n_fluid]
                 .par_iter_mut()
                 .zip(mass.par_iter().zip(density.par_iter()))
@@ -365,7 +370,7 @@ impl<const D: usize> Wcsph<D> {
         let mass = &world.particles.mass;
         timer.time(Stage::EquationOfState, || {
             let (pressure, density) = (&mut state.pressure[..n_fluid], &state.density[..n_fluid]);
-            pressure.par_iter_mut().zip(density.par_iter()).for_each(|(p, &rho)| *p = eos.pressure(rho));
+            eos.pressures(density, pressure);
         });
         if let Some(ghosts) = &mut world.ghosts {
             timer.time(Stage::Ghosts, || {
