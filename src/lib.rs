@@ -8,6 +8,7 @@
 //! (a const generic, with positions as [`nalgebra::SVector<f64, D>`]).
 
 pub mod domain;
+pub mod free_surface;
 pub mod ghosts;
 pub mod kernel;
 pub mod lattice;
