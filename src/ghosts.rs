@@ -19,6 +19,7 @@
 use crate::domain::Vector;
 use crate::particles::{Kind, ParticleError, ParticleInit, Particles};
 use crate::scene::{NoSlipTreatment, WallCondition};
+use rayon::prelude::*;
 
 /// One planar wall: the face `x[axis] = position` of the domain.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -122,6 +123,32 @@ impl<const D: usize> GhostWalls<D> {
             NoSlipTreatment::ViscousOnly => WallCondition::FreeSlip,
             NoSlipTreatment::Everywhere => self.walls[w].condition,
         }
+    }
+
+    /// The wall's impermeability, kinematically: a fluid particle that a step carried past a
+    /// wall is put back at its mirror image and its velocity normal to the wall set to the
+    /// wall's (zero). Returns the number of particles put back.
+    ///
+    /// Needed because a particle's repulsion by its own ghost vanishes at contact (the pair
+    /// force `(p_i + p_g) V F r` goes to zero with the distance `r = 2d` to the image), so a
+    /// particle at zero pressure (a surface particle at the toe of a dam-break surge) has
+    /// nothing holding it above the floor against gravity.
+    pub fn put_back(&self, position: &mut [Vector<D>], velocity: &mut [Vector<D>]) -> usize {
+        position
+            .par_iter_mut()
+            .zip(velocity.par_iter_mut())
+            .map(|(x, u)| {
+                let mut crossed = 0;
+                for wall in &self.walls {
+                    if wall.distance(x) < 0.0 {
+                        wall.mirror_position(x);
+                        u[wall.axis] = wall.velocity[wall.axis];
+                        crossed = 1;
+                    }
+                }
+                crossed
+            })
+            .sum()
     }
 
     /// The fluid particle that has penetrated a wall, if any: `(particle, wall)`.

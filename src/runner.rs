@@ -151,6 +151,7 @@ pub fn run<const D: usize>(
     summary.stages =
         StageTiming::from_totals(simulation.timer.report().iter().map(|t| (t.stage.name(), t.seconds, t.calls)));
     summary.neighbour_passes_per_step = simulation.passes_per_step();
+    summary.wall_put_backs = simulation.world.wall_put_backs;
     summary.write_json(&dir.join("summary.json"))?;
     write_text(&dir.join("stages.txt"), &simulation.timer.table())?;
     Ok(RunOutcome { summary, simulation, failure })

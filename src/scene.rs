@@ -80,6 +80,10 @@ pub struct Scene {
     /// Stabilisation terms (XSPH, background pressure); each absent unless declared.
     #[serde(default)]
     pub stabilisation: Stabilisation,
+    /// The free surface and its treatment; absent for a closed (walled or periodic) domain.
+    /// An ISPH scene with an open face must declare it.
+    #[serde(default)]
+    pub free_surface: Option<FreeSurface>,
     /// The time-stepping scheme and its parameters.
     #[serde(default)]
     pub scheme: Scheme,
@@ -217,18 +221,19 @@ pub struct Walls {
     pub no_slip: NoSlipTreatment,
 }
 
+/// The `walls.` key of each face, axis by axis, min face first.
+const FACE_KEYS: [&str; 6] = ["walls.x_min", "walls.x_max", "walls.y_min", "walls.y_max", "walls.z_min", "walls.z_max"];
+
 impl Walls {
     /// The walls as `(axis, is_max_face, wall, key)`.
     pub fn faces(&self) -> Vec<(usize, bool, &Wall, &'static str)> {
-        let all = [
-            (0, false, &self.x_min, "walls.x_min"),
-            (0, true, &self.x_max, "walls.x_max"),
-            (1, false, &self.y_min, "walls.y_min"),
-            (1, true, &self.y_max, "walls.y_max"),
-            (2, false, &self.z_min, "walls.z_min"),
-            (2, true, &self.z_max, "walls.z_max"),
-        ];
-        all.into_iter().filter_map(|(axis, max, wall, key)| wall.as_ref().map(|w| (axis, max, w, key))).collect()
+        let walls = [&self.x_min, &self.x_max, &self.y_min, &self.y_max, &self.z_min, &self.z_max];
+        walls
+            .into_iter()
+            .zip(FACE_KEYS)
+            .enumerate()
+            .filter_map(|(f, (wall, key))| wall.as_ref().map(|w| (f / 2, f % 2 == 1, w, key)))
+            .collect()
     }
 }
 
@@ -263,6 +268,55 @@ pub struct Stabilisation {
     /// plain ISPH_DF loses its particle order on the Taylor–Green vortex without it.
     #[serde(default)]
     pub shifting: Option<f64>,
+}
+
+/// The free surface of a scene with open faces (paper, section 6 and 6.1).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FreeSurface {
+    /// How surface particles are found; the dynamic condition `p = 0` is imposed on them in
+    /// the PPE.
+    pub detector: FreeSurfaceDetector,
+}
+
+/// How the ISPH schemes find the free surface.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
+pub enum FreeSurfaceDetector {
+    /// `ρ*_i < threshold ρ0` (ρ0 the summation density of a full lattice).
+    Density {
+        #[serde(default = "default_density_threshold")]
+        threshold: f64,
+    },
+    /// Lee et al. (2008): `∇·r_i < threshold` (default 1.5 in 2D, 2.4 in 3D).
+    PositionDivergence {
+        #[serde(default)]
+        threshold: Option<f64>,
+    },
+    /// Marrone et al. (2010): the smallest eigenvalue λ of the renormalisation moment splits
+    /// the particles into jets and drops (λ ≤ `isolated_below`), the near-surface set and the
+    /// interior (λ > `interior_above`); the near-surface set is scanned geometrically.
+    Marrone {
+        #[serde(default = "default_isolated_below")]
+        isolated_below: f64,
+        #[serde(default = "default_interior_above")]
+        interior_above: f64,
+    },
+    /// No detection: the explicit scheme's intrinsic treatment (section 6), the empty part
+    /// of a surface particle's support acting as fluid at `p = 0` in the Jacobi sweep.
+    Intrinsic,
+}
+
+fn default_density_threshold() -> f64 {
+    0.99
+}
+
+fn default_isolated_below() -> f64 {
+    0.2
+}
+
+fn default_interior_above() -> f64 {
+    0.75
 }
 
 /// The time-stepping scheme.
@@ -630,6 +684,7 @@ impl Scene {
         }
         self.validate_initial_state()?;
         self.validate_walls()?;
+        self.validate_free_surface()?;
         self.validate_numerics()?;
         self.validate_output()
     }
@@ -695,6 +750,89 @@ impl Scene {
                     ));
                 }
             }
+        }
+        Ok(())
+    }
+
+    /// The faces that are neither periodic nor a wall, by their `walls.` key.
+    pub fn open_faces(&self) -> Vec<&'static str> {
+        let periodic = self.periodic();
+        let walled: Vec<&str> = self.walls.faces().iter().map(|(_, _, _, key)| *key).collect();
+        FACE_KEYS[..2 * self.dimension]
+            .iter()
+            .enumerate()
+            .filter(|(f, key)| !periodic[f / 2] && !walled.contains(key))
+            .map(|(_, key)| *key)
+            .collect()
+    }
+
+    fn validate_free_surface(&self) -> Result<(), SceneError> {
+        let open = self.open_faces();
+        let isph = !matches!(self.scheme, Scheme::Wcsph { .. });
+        match (&self.free_surface, open.is_empty()) {
+            (Some(_), true) => {
+                return Err(invalid(
+                    "free_surface",
+                    "every face of the domain is a wall or periodic: there is no free surface; remove the section",
+                ))
+            }
+            (Some(_), false) if !isph => {
+                return Err(invalid(
+                    "free_surface",
+                    "wcsph treats the free surface intrinsically (the density deficit of the continuity equation): \
+                     remove the section",
+                ))
+            }
+            (None, false) if isph => {
+                return Err(invalid(
+                    "free_surface",
+                    format!(
+                        "the domain has open faces ({}): an ISPH scene must declare its free surface, e.g. \
+                         [free_surface] detector = {{ kind = \"marrone\" }}",
+                        open.iter().map(|k| k.trim_start_matches("walls.")).collect::<Vec<_>>().join(", ")
+                    ),
+                ))
+            }
+            _ => {}
+        }
+        let Some(free_surface) = &self.free_surface else { return Ok(()) };
+        let key = "free_surface.detector";
+        match free_surface.detector {
+            FreeSurfaceDetector::Density { threshold } => {
+                if !(threshold > 0.0 && threshold < 1.0) {
+                    return Err(invalid(format!("{key}.threshold"), format!("must be in (0, 1), got {threshold}")));
+                }
+            }
+            FreeSurfaceDetector::PositionDivergence { threshold: Some(threshold) } => {
+                let dim = self.dimension as f64;
+                if !(threshold > 0.0 && threshold < dim) {
+                    return Err(invalid(
+                        format!("{key}.threshold"),
+                        format!("must be in (0, {dim}) (∇·r = {dim} inside the fluid), got {threshold}"),
+                    ));
+                }
+            }
+            FreeSurfaceDetector::Marrone { isolated_below, interior_above } => {
+                if !(isolated_below > 0.0 && isolated_below < interior_above && interior_above <= 1.0) {
+                    return Err(invalid(
+                        format!("{key}.interior_above"),
+                        format!(
+                            "needs 0 < isolated_below < interior_above ≤ 1 (λ = 1 inside the fluid), got \
+                             isolated_below = {isolated_below}, interior_above = {interior_above}"
+                        ),
+                    ));
+                }
+            }
+            FreeSurfaceDetector::PositionDivergence { threshold: None } | FreeSurfaceDetector::Intrinsic => {}
+        }
+        if matches!(self.scheme, Scheme::SemiImplicitIsph { .. })
+            && free_surface.detector == FreeSurfaceDetector::Intrinsic
+        {
+            return Err(invalid(
+                key,
+                "the semi-implicit scheme needs detected surface particles for its Dirichlet condition: \
+                 intrinsic is the explicit scheme's treatment",
+            ));
         }
         Ok(())
     }

@@ -10,6 +10,7 @@
 //! skin.
 
 use crate::domain::{Domain, Vector};
+use crate::free_surface::Treatment;
 use crate::ghosts::{GhostWalls, PlanarWall};
 use crate::kernel::Kernel;
 use crate::neighbours::{NeighbourError, NeighbourList, NeighbourSearch};
@@ -74,8 +75,13 @@ pub struct World<const D: usize> {
     pub viscosity: Option<f64>,
     /// Body force per unit mass F [m/s²], if any.
     pub body_force: Option<Vector<D>>,
+    /// The free-surface treatment, if the scene has a free surface (ISPH schemes).
+    pub free_surface: Option<Treatment<D>>,
     /// Number of list rebuilds so far.
     pub rebuilds: u64,
+    /// Fluid particles put back inside a wall they had crossed, so far
+    /// ([`GhostWalls::put_back`]).
+    pub wall_put_backs: u64,
 }
 
 impl<const D: usize> World<D> {
@@ -121,8 +127,15 @@ impl<const D: usize> World<D> {
             rho0,
             viscosity: scene.physics.viscosity,
             body_force,
+            free_surface: None,
             rebuilds: 0,
+            wall_put_backs: 0,
         };
+        if let Some(free_surface) = &scene.free_surface {
+            let treatment = Treatment::new(free_surface.detector, &world.kernel, scene.resolution.dx)
+                .map_err(|message| SimulationError::Setup { key: "free_surface.detector", message: message.into() })?;
+            world.free_surface = Some(treatment);
+        }
         if let Some(ghosts) = &world.ghosts {
             if let Some((particle, wall)) = ghosts.penetration(&world.particles.position) {
                 return Err(SimulationError::Setup {
@@ -463,7 +476,11 @@ impl<const D: usize> Simulation<D> {
                 }
             }
             SchemeState::ExplicitIsph(_) | SchemeState::SemiImplicitIsph(_) => {
-                stages.extend([Stage::Predict, Stage::PressurePoisson, Stage::PressureGradient]);
+                stages.push(Stage::Predict);
+                if world.free_surface.as_ref().is_some_and(|t| t.detects()) {
+                    stages.push(Stage::FreeSurface);
+                }
+                stages.extend([Stage::PressurePoisson, Stage::PressureGradient]);
                 if scene.stabilisation.xsph_eps.is_some() {
                     stages.push(Stage::Xsph);
                 }
@@ -565,6 +582,14 @@ impl<const D: usize> Simulation<D> {
         self.dt_max = self.dt_max.max(dt);
         self.passes += passes as u64;
         let (world, time) = (&mut self.world, self.time);
+        if let Some(ghosts) = &world.ghosts {
+            let particles = &mut world.particles;
+            let n_fluid = particles.count(Kind::Fluid);
+            let put_back = self.timer.time(Stage::Integrate, || {
+                ghosts.put_back(&mut particles.position[..n_fluid], &mut particles.velocity[..n_fluid])
+            });
+            world.wall_put_backs += put_back as u64;
+        }
         self.timer.time(Stage::HealthCheck, || world.check_health(step, time))?;
         self.timer.time(Stage::NeighbourSearch, || world.refresh(step, time))?;
         Ok(StepInfo { step, time: self.time, dt, max_speed: self.max_speed(), passes })

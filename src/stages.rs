@@ -24,6 +24,8 @@ pub enum Stage {
     BodyForce,
     /// The prediction `u*`, `r*` (eq 10–11).
     Predict,
+    /// Free-surface detection at `r*` (the flags the PPE's dynamic condition `p = 0` uses).
+    FreeSurface,
     /// The PPE at `r*`: the explicit scheme's Jacobi sweep(s) (eq 19–22), or the semi-implicit
     /// scheme's assembly and solve (eq 13 or 16).
     PressurePoisson,
@@ -56,13 +58,14 @@ pub enum Stage {
 }
 
 impl Stage {
-    pub const ALL: [Stage; 17] = [
+    pub const ALL: [Stage; 18] = [
         Stage::TimeStep,
         Stage::NeighbourSearch,
         Stage::Ghosts,
         Stage::Viscosity,
         Stage::BodyForce,
         Stage::Predict,
+        Stage::FreeSurface,
         Stage::PressurePoisson,
         Stage::PressureGradient,
         Stage::Xsph,
@@ -84,6 +87,7 @@ impl Stage {
             Stage::Viscosity => "viscosity",
             Stage::BodyForce => "body_force",
             Stage::Predict => "predict",
+            Stage::FreeSurface => "free_surface",
             Stage::PressurePoisson => "pressure_poisson",
             Stage::PressureGradient => "pressure_gradient",
             Stage::Xsph => "xsph",

@@ -1,6 +1,7 @@
 //! The explicit ISPH solver at small sizes: the Jacobi update against a hand-computed
 //! system, the stage list a scene assembles, and short runs that must stay bounded.
 
+use exisph::free_surface::SurfaceCondition;
 use exisph::neighbours::brute_force;
 use exisph::operators::Sph;
 use exisph::scene::Scene;
@@ -29,7 +30,7 @@ fn jacobi_update_matches_a_hand_computed_three_particle_system() {
     let neighbours = brute_force(&domain, &position, 3, kernel.support());
     let sph = Sph { domain: &domain, kernel: &kernel, neighbours: &neighbours, position: &position, volume: &volume };
     let mut out = vec![0.0; 3];
-    jacobi_sweep(&sph, &velocity, &pressure, rho0, dt, &mut out);
+    jacobi_sweep(&sph, &velocity, &pressure, rho0, dt, SurfaceCondition::Closed, &mut out);
 
     // By hand: F(r) = (dW/dr)/r, A = −2 V F, ∇·u_i = Σ_j V F (u_j − u_i) · (x_i − x_j).
     let (f1, f2) = (kernel.derivative(delta) / delta, kernel.derivative(2.0 * delta) / (2.0 * delta));

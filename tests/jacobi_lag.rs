@@ -2,7 +2,8 @@
 //! the pinned sweeps (walls included), switching it on leaves the run unchanged, and bad
 //! requests are errors.
 
-use exisph::scene::{Scene, Scheme};
+use exisph::free_surface::SurfaceCondition;
+use exisph::scene::{FreeSurface, FreeSurfaceDetector, Scene, Scheme};
 use exisph::schemes::explicit_isph::{jacobi_sweep, ExplicitIsph};
 use exisph::schemes::jacobi_lag::JacobiLagError;
 use exisph::schemes::semi_implicit_isph::{PpeBoundary, PpeSource, PressureSystem};
@@ -89,6 +90,7 @@ fn bad_requests_are_errors() {
     assert_eq!(explicit(&mut sim).measure_lag(Some(0)), Err(JacobiLagError::ZeroInterval));
     let mut open = small("cavity_re100.toml", 0.05, 1);
     open.walls.y_max = None;
+    open.free_surface = Some(FreeSurface { detector: FreeSurfaceDetector::Density { threshold: 0.99 } });
     let mut sim = Simulation::<2>::new(&open).unwrap();
     let error = explicit(&mut sim).measure_lag(Some(1)).unwrap_err();
     assert_eq!(error, JacobiLagError::OpenDomain);
@@ -113,7 +115,7 @@ fn the_assembled_sweep_is_the_schemes_sweep() {
     let ghosts = world.ghosts.as_ref().unwrap();
     ghosts.update_pressures(&mut pressure, projection.position_star(), n);
     let mut fused = vec![0.0; n];
-    jacobi_sweep(&sph, velocity, &pressure, world.rho0, info.dt, &mut fused);
+    jacobi_sweep(&sph, velocity, &pressure, world.rho0, info.dt, SurfaceCondition::Closed, &mut fused);
 
     let mut system = PressureSystem::new();
     let source = PpeSource::DivergenceFree { velocity, rho0: world.rho0, dt: info.dt };

@@ -2,6 +2,7 @@
 //! an independent brute-force assembly; the solvers against each other; the explicit scheme's
 //! Jacobi sweeps against it; bad input; and a short run that must stay bounded.
 
+use exisph::free_surface::SurfaceCondition;
 use exisph::neighbours::brute_force;
 use exisph::operators::Sph;
 use exisph::particles::Kind;
@@ -185,7 +186,7 @@ fn jacobi_sweeps_converge_to_the_direct_solution() {
     let difference = |p: &[f64]| p.iter().zip(exact).map(|(a, b)| (a - b).powi(2)).sum::<f64>().sqrt() / size;
     let initial = difference(&pressure);
     for _ in 0..5000 {
-        jacobi_sweep(&sph, velocity, &pressure, world.rho0, dt, &mut next);
+        jacobi_sweep(&sph, velocity, &pressure, world.rho0, dt, SurfaceCondition::Closed, &mut next);
         pin_mean_pressure(&mut next, &volume[..n], target);
         std::mem::swap(&mut pressure, &mut next);
     }
@@ -275,12 +276,12 @@ fn a_solver_that_cannot_converge_is_an_error_naming_the_step() {
 }
 
 #[test]
-fn an_open_domain_is_refused() {
+fn an_open_domain_without_a_free_surface_is_refused() {
     let mut scene = small("cavity_re100.toml", PpeVariant::DivergenceFree, cg(1e-8));
     scene.walls.y_max = None;
     match Simulation::<2>::new(&scene) {
-        Err(e) => assert!(e.to_string().contains("scheme.kind"), "{e}"),
-        Ok(_) => panic!("an open top needs a free-surface condition the scheme does not have"),
+        Err(e) => assert!(e.to_string().contains("`free_surface`") && e.to_string().contains("y_max"), "{e}"),
+        Ok(_) => panic!("an open top needs a declared free surface"),
     }
 }
 

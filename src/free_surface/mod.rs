@@ -24,12 +24,95 @@ use crate::domain::Vector;
 use crate::kernel::Kernel;
 use crate::operators::Sph;
 use crate::particles::Flags;
+use crate::scene::FreeSurfaceDetector;
 use rayon::prelude::*;
+
+/// The dynamic condition a PPE row gets at the free surface.
+#[derive(Debug, Clone, Copy)]
+pub enum SurfaceCondition<'a> {
+    /// No free surface (closed or periodic domain).
+    Closed,
+    /// `p_i = 0` on the rows flagged `FREE_SURFACE` (the detected surface).
+    Dirichlet(&'a [Flags]),
+    /// No detection: the empty part of a particle's support acts as fluid at `p = 0`, i.e.
+    /// the Jacobi denominator is `max(Σ_j A_ij, A_full)` with `A_full` the full-lattice value
+    /// [1/m²] (the analogue of WCSPH's density deficit at the surface).
+    Intrinsic { full_diagonal: f64 },
+}
+
+/// A scene's free-surface treatment for the ISPH schemes: its detector (none for the intrinsic
+/// treatment), the full-lattice PPE diagonal and the last normals.
+#[derive(Debug)]
+pub struct Treatment<const D: usize> {
+    detector: Option<Box<dyn Detector<D>>>,
+    full_diagonal: f64,
+    normal: Vec<Vector<D>>,
+}
+
+impl<const D: usize> Treatment<D> {
+    /// The treatment `spec` asks for, for `kernel` at spacing `dx` [m].
+    pub fn new(spec: FreeSurfaceDetector, kernel: &Kernel<D>, dx: f64) -> Result<Self, &'static str> {
+        let detector: Option<Box<dyn Detector<D>>> = match spec {
+            FreeSurfaceDetector::Density { threshold } => Some(Box::new(DensityThreshold::new(threshold, kernel, dx))),
+            FreeSurfaceDetector::PositionDivergence { threshold } => Some(Box::new(PositionDivergence {
+                threshold: threshold.unwrap_or_else(|| PositionDivergence::default_threshold(D)),
+            })),
+            FreeSurfaceDetector::Marrone { .. } => return Err("the marrone detector is not in this build yet"),
+            FreeSurfaceDetector::Intrinsic => None,
+        };
+        let volume = dx.powi(D as i32);
+        let full_diagonal =
+            full_lattice_sum(kernel, dx, |r| if r > 0.0 { -2.0 * volume * kernel.gradient_factor(r) } else { 0.0 });
+        Ok(Self { detector, full_diagonal, normal: Vec::new() })
+    }
+
+    /// Passes over the neighbour list of one detection.
+    pub fn passes(&self) -> u32 {
+        self.detector.as_ref().map(|d| d.passes()).unwrap_or(0)
+    }
+
+    /// The detector's name, or `intrinsic`.
+    pub fn name(&self) -> &'static str {
+        self.detector.as_ref().map(|d| d.name()).unwrap_or("intrinsic")
+    }
+
+    /// Whether particles are detected (every treatment but the intrinsic one).
+    pub fn detects(&self) -> bool {
+        self.detector.is_some()
+    }
+
+    /// Detects the surface among the rows of `sph` into `flags` (no-op for the intrinsic
+    /// treatment, which clears the surface bits).
+    pub fn detect(&mut self, sph: &Sph<'_, D>, mass: &[f64], flags: &mut [Flags]) {
+        let rows = sph.neighbours.len();
+        self.normal.resize(rows, Vector::<D>::zeros());
+        match &mut self.detector {
+            Some(detector) => detector.detect(sph, mass, &mut flags[..rows], &mut self.normal),
+            None => flags[..rows].par_iter_mut().for_each(|f| set_surface(f, false, false)),
+        }
+    }
+
+    /// The PPE condition given the current `flags`.
+    pub fn condition<'a>(&self, flags: &'a [Flags]) -> SurfaceCondition<'a> {
+        match self.detector {
+            Some(_) => SurfaceCondition::Dirichlet(flags),
+            None => SurfaceCondition::Intrinsic { full_diagonal: self.full_diagonal },
+        }
+    }
+
+    /// The outward unit normals of the last detection (zero off the surface).
+    pub fn normal(&self) -> &[Vector<D>] {
+        &self.normal
+    }
+}
 
 /// Classifies particles as free surface (or not) and gives their outward normal.
 pub trait Detector<const D: usize>: std::fmt::Debug + Send + Sync {
     /// A short name for tables and logs.
     fn name(&self) -> &'static str;
+
+    /// Passes over the neighbour list one detection makes.
+    fn passes(&self) -> u32;
 
     /// Classifies the rows `0..sph.neighbours.len()` of `sph`: writes `flags[i]` (the
     /// `FREE_SURFACE` and `ISOLATED` bits; other bits are kept) and `normal[i]` (outward unit
@@ -114,6 +197,10 @@ impl<const D: usize> Detector<D> for DensityThreshold {
         "density"
     }
 
+    fn passes(&self) -> u32 {
+        1
+    }
+
     fn detect(&mut self, sph: &Sph<'_, D>, mass: &[f64], flags: &mut [Flags], normal: &mut [Vector<D>]) {
         let self_weight = sph.kernel.value(0.0);
         let (threshold, lattice_weight) = (self.threshold, self.lattice_weight);
@@ -148,6 +235,10 @@ impl PositionDivergence {
 impl<const D: usize> Detector<D> for PositionDivergence {
     fn name(&self) -> &'static str {
         "position_divergence"
+    }
+
+    fn passes(&self) -> u32 {
+        1
     }
 
     fn detect(&mut self, sph: &Sph<'_, D>, _mass: &[f64], flags: &mut [Flags], normal: &mut [Vector<D>]) {

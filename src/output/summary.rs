@@ -113,6 +113,9 @@ pub struct RunSummary {
     pub stages: Vec<StageTiming>,
     /// Passes over the neighbour lists per time step.
     pub neighbour_passes_per_step: f64,
+    /// Fluid particles put back inside a wall they had crossed (impermeability, summed over
+    /// the steps).
+    pub wall_put_backs: u64,
     pub machine: Machine,
 }
 
@@ -139,6 +142,7 @@ impl RunSummary {
             particle_steps_per_second: 0.0,
             stages: Vec::new(),
             neighbour_passes_per_step: 0.0,
+            wall_put_backs: 0,
             machine: Machine::detect(),
         }
     }

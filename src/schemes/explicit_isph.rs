@@ -29,7 +29,9 @@
 //! Units: SI; `ρ0` kg/m³, `p` Pa, `V` m³ (m² in 2D).
 
 use crate::domain::Vector;
+use crate::free_surface::SurfaceCondition;
 use crate::operators::Sph;
+use crate::particles::Flags;
 use crate::scene::XsphTarget;
 use crate::schemes::jacobi_lag::{JacobiLag, JacobiLagError, LagMeter};
 use crate::simulation::{SimulationError, World};
@@ -40,17 +42,30 @@ use rayon::prelude::*;
 /// One Jacobi sweep of the PPE (eq 22) for the rows of `sph.neighbours`, fused in one pass:
 /// `p_i ← (Σ_j A_ij p_j − (ρ0/Δt) ∇·u_i) / Σ_j A_ij` with `A_ij = −2 V_j F_ij` and
 /// `∇·u_i = Σ_j V_j F_ij (u_j − u_i) · r_ij`. A particle with no neighbour (no PPE row) gets
-/// zero pressure. Pairs beyond the kernel support (the list's skin) are skipped.
+/// zero pressure. Pairs beyond the kernel support (the list's skin) are skipped. At a free
+/// surface, `surface` gives the dynamic condition: `p_i = 0` on detected surface particles
+/// (no pass over their neighbours), or the intrinsic denominator `max(Σ_j A_ij, A_full)`.
 pub fn jacobi_sweep<const D: usize>(
     sph: &Sph<'_, D>,
     velocity: &[Vector<D>],
     pressure: &[f64],
     rho0: f64,
     dt: f64,
+    surface: SurfaceCondition<'_>,
     out: &mut [f64],
 ) {
     let volume = sph.volume;
+    let floor = match surface {
+        SurfaceCondition::Intrinsic { full_diagonal } => full_diagonal,
+        SurfaceCondition::Closed | SurfaceCondition::Dirichlet(_) => 0.0,
+    };
     out[..sph.neighbours.len()].par_iter_mut().enumerate().for_each(|(i, out)| {
+        if let SurfaceCondition::Dirichlet(flags) = surface {
+            if flags[i].contains(Flags::FREE_SURFACE) {
+                *out = 0.0;
+                return;
+            }
+        }
         let u_i = velocity[i];
         // (∇·u_i, Σ_j A_ij, Σ_j A_ij p_j) in one pass.
         let sums = sph.sum(i, Vector3::zeros(), |j, r_ij, _, f| {
@@ -58,7 +73,7 @@ pub fn jacobi_sweep<const D: usize>(
             Vector3::new(vf * (velocity[j] - u_i).dot(&r_ij), -2.0 * vf, -2.0 * vf * pressure[j])
         });
         let (divergence, sum_a, sum_ap) = (sums[0], sums[1], sums[2]);
-        *out = if sum_a > 0.0 { (sum_ap - rho0 / dt * divergence) / sum_a } else { 0.0 };
+        *out = if sum_a > 0.0 { (sum_ap - rho0 / dt * divergence) / sum_a.max(floor) } else { 0.0 };
     });
 }
 
@@ -267,6 +282,24 @@ impl<const D: usize> Projection<D> {
         Ok(passes)
     }
 
+    /// Detects the free surface at `r*` into the fluid flags, if the scene has one and its
+    /// treatment detects. Returns the passes over the neighbour list (the detector's).
+    pub fn detect_free_surface(&self, world: &mut World<D>, timer: &mut StageTimer) -> u32 {
+        let Some(treatment) = world.free_surface.as_mut().filter(|t| t.detects()) else { return 0 };
+        timer.time(Stage::FreeSurface, || {
+            let particles = &mut world.particles;
+            let sph = Sph {
+                domain: &world.domain,
+                kernel: &world.kernel,
+                neighbours: &world.neighbours,
+                position: &self.position_star,
+                volume: &particles.volume,
+            };
+            treatment.detect(&sph, &particles.mass, &mut particles.flags);
+        });
+        treatment.passes()
+    }
+
     /// Steps 3–6 from the pressures `p^{n+1}` now in `world` (fluid and ghosts, at `r*`): the
     /// correction (eq 12 with eq 8), XSPH, the position update (eq 14) and shifting. Returns the
     /// passes over the neighbour list.
@@ -449,13 +482,19 @@ impl<const D: usize> ExplicitIsph<D> {
             _ => None,
         };
 
-        // PPE: k fused Jacobi sweeps at r* (eq 22).
+        // Free-surface detection at r*, then k fused Jacobi sweeps at r* (eq 22).
+        passes += self.projection.detect_free_surface(world, timer);
         let rho0 = world.rho0;
         timer.time(Stage::PressurePoisson, || {
             for _ in 0..self.jacobi_sweeps {
                 let sph = self.projection.at_star(world);
                 let velocity_star = self.projection.velocity_star();
-                jacobi_sweep(&sph, velocity_star, &world.particles.pressure, rho0, dt, &mut self.pressure_new);
+                let surface = match &world.free_surface {
+                    Some(treatment) => treatment.condition(&world.particles.flags),
+                    None => SurfaceCondition::Closed,
+                };
+                let pressure = &world.particles.pressure;
+                jacobi_sweep(&sph, velocity_star, pressure, rho0, dt, surface, &mut self.pressure_new);
                 if let Some(target) = self.mean_pressure {
                     pin_mean_pressure(&mut self.pressure_new, &world.particles.volume[..n_fluid], target);
                 }
