@@ -766,32 +766,53 @@ impl Scene {
             .collect()
     }
 
+    /// Whether the fluid blocks fill the domain (sum of their volumes; blocks do not overlap).
+    pub fn fluid_fills_domain(&self) -> bool {
+        let volume = |min: &[f64], max: &[f64]| min.iter().zip(max).map(|(lo, hi)| hi - lo).product::<f64>();
+        let fluid: f64 = self.fluid.blocks.iter().map(|Block::Box { min, max }| volume(min, max)).sum();
+        fluid >= (1.0 - 1e-9) * volume(&self.domain.min, &self.domain.max)
+    }
+
+    /// Whether the scene has a free surface: an open face, or fluid that leaves part of the
+    /// domain empty.
+    pub fn has_free_surface(&self) -> bool {
+        !self.open_faces().is_empty() || !self.fluid_fills_domain()
+    }
+
     fn validate_free_surface(&self) -> Result<(), SceneError> {
         let open = self.open_faces();
         let isph = !matches!(self.scheme, Scheme::Wcsph { .. });
-        match (&self.free_surface, open.is_empty()) {
-            (Some(_), true) => {
+        match (&self.free_surface, self.has_free_surface()) {
+            (Some(_), false) => {
                 return Err(invalid(
                     "free_surface",
-                    "every face of the domain is a wall or periodic: there is no free surface; remove the section",
+                    "the fluid fills a domain whose faces are all walls or periodic: there is no free surface; \
+                     remove the section",
                 ))
             }
-            (Some(_), false) if !isph => {
+            (Some(_), true) if !isph => {
                 return Err(invalid(
                     "free_surface",
                     "wcsph treats the free surface intrinsically (the density deficit of the continuity equation): \
                      remove the section",
                 ))
             }
-            (None, false) if isph => {
+            (None, true) if isph => {
+                let why = if open.is_empty() {
+                    "the fluid blocks leave part of the domain empty".to_string()
+                } else {
+                    format!(
+                        "the domain has open faces ({})",
+                        open.iter().map(|k| k.trim_start_matches("walls.")).collect::<Vec<_>>().join(", ")
+                    )
+                };
                 return Err(invalid(
                     "free_surface",
                     format!(
-                        "the domain has open faces ({}): an ISPH scene must declare its free surface, e.g. \
-                         [free_surface] detector = {{ kind = \"marrone\" }}",
-                        open.iter().map(|k| k.trim_start_matches("walls.")).collect::<Vec<_>>().join(", ")
+                        "{why}: an ISPH scene must declare its free surface, e.g. \
+                         [free_surface] detector = {{ kind = \"marrone\" }}"
                     ),
-                ))
+                ));
             }
             _ => {}
         }
@@ -1098,6 +1119,39 @@ mod tests {
             let e = error_of(&text);
             assert!(e.contains(&format!("`{key}`")), "expected key {key} in: {e}");
         }
+    }
+
+    #[test]
+    fn a_free_surface_is_declared_exactly_when_there_is_one() {
+        let walled = GOOD.replace("periodic = [true, true]", "").replace("max = [1.0, 1.0] }", "max = [1.0, 0.5] }")
+            + "\n[physics]\nbody_force = [0.0, -9.81]\n[walls]\nx_min = { condition = \"free_slip\" }\n\
+               x_max = { condition = \"free_slip\" }\ny_min = { condition = \"free_slip\" }\n";
+        // Half-filled tank with an open top, then with a roof: both have a free surface.
+        let e = error_of(&walled);
+        assert!(e.contains("`free_surface`") && e.contains("y_max"), "{e}");
+        let roofed = walled.clone() + "y_max = { condition = \"free_slip\" }\n";
+        let e = error_of(&roofed);
+        assert!(e.contains("`free_surface`") && e.contains("leave part of the domain empty"), "{e}");
+        let declared = "\n[free_surface]\ndetector = { kind = \"marrone\" }\n";
+        assert!(Scene::from_toml(&(roofed.clone() + declared)).unwrap().has_free_surface());
+        // A full closed box has none.
+        let full = roofed.replace("max = [1.0, 0.5] }", "max = [1.0, 1.0] }");
+        let e = error_of(&(full + declared));
+        assert!(e.contains("`free_surface`") && e.contains("no free surface"), "{e}");
+        // Impossible thresholds and combinations name their key.
+        let cases = [
+            ("{ kind = \"density\", threshold = 1.2 }", "free_surface.detector.threshold"),
+            ("{ kind = \"position_divergence\", threshold = 2.5 }", "free_surface.detector.threshold"),
+            ("{ kind = \"marrone\", isolated_below = 0.8 }", "free_surface.detector.interior_above"),
+        ];
+        for (detector, key) in cases {
+            let e = error_of(&format!("{roofed}\n[free_surface]\ndetector = {detector}\n"));
+            assert!(e.contains(&format!("`{key}`")), "{detector}: {e}");
+        }
+        let wcsph = format!("{roofed}{declared}\n[scheme]\nkind = \"wcsph\"\n");
+        assert!(error_of(&wcsph).contains("wcsph treats the free surface intrinsically"));
+        let semi = format!("{roofed}\n[free_surface]\ndetector = {{ kind = \"intrinsic\" }}\n[scheme]\nkind = \"semi_implicit_isph\"\n");
+        assert!(error_of(&semi).contains("`free_surface.detector`"));
     }
 
     #[test]

@@ -402,7 +402,7 @@ impl<const D: usize> Simulation<D> {
             let floor = initial.max(walls).max(gravity);
             (floor > 0.0).then_some(floor)
         });
-        let mean_pressure = world.closed().then(|| world.mean_fluid_pressure());
+        let mean_pressure = (world.closed() && world.free_surface.is_none()).then(|| world.mean_fluid_pressure());
         let xsph = scene.stabilisation.xsph_eps.map(|eps| (eps, scene.stabilisation.xsph_applies_to));
         let shifting =
             scene.stabilisation.shifting.map(|coefficient| Shifting { coefficient, dx: scene.resolution.dx });
@@ -414,24 +414,14 @@ impl<const D: usize> Simulation<D> {
                 shifting,
                 mean_pressure,
             )),
-            Scheme::SemiImplicitIsph { variant, solver } => {
-                let Some(mean_pressure) = mean_pressure else {
-                    return Err(SimulationError::Setup {
-                        key: "scheme.kind",
-                        message: "semi_implicit_isph needs a closed or periodic domain: with no free-surface \
-                                  (Dirichlet) condition its PPE fixes the pressure only up to a constant"
-                            .into(),
-                    });
-                };
-                SchemeState::SemiImplicitIsph(SemiImplicitIsph::new(
-                    variant,
-                    solver,
-                    xsph,
-                    scene.stabilisation.background_pressure,
-                    shifting,
-                    mean_pressure,
-                ))
-            }
+            Scheme::SemiImplicitIsph { variant, solver } => SchemeState::SemiImplicitIsph(SemiImplicitIsph::new(
+                variant,
+                solver,
+                xsph,
+                scene.stabilisation.background_pressure,
+                shifting,
+                mean_pressure,
+            )),
             Scheme::Wcsph { sound_speed, tait_exponent, integrator, artificial_viscosity, density_diffusion } => {
                 let Some(sound_speed) = sound_speed.or(velocity_floor.map(|speed| 10.0 * speed)) else {
                     return Err(SimulationError::Setup {

@@ -119,7 +119,7 @@ fn the_assembled_sweep_is_the_schemes_sweep() {
 
     let mut system = PressureSystem::new();
     let source = PpeSource::DivergenceFree { velocity, rho0: world.rho0, dt: info.dt };
-    system.assemble(&sph, source, PpeBoundary::of_ghosts(Some(ghosts)), true).unwrap();
+    system.assemble(&sph, source, PpeBoundary::of_ghosts(Some(ghosts), None), true).unwrap();
     let mut assembled = vec![0.0; n];
     system.jacobi_sweep(&pressure[..n], &mut assembled).unwrap();
     let scale = fused.iter().fold(0.0f64, |m, p| m.max(p.abs()));
@@ -128,6 +128,6 @@ fn the_assembled_sweep_is_the_schemes_sweep() {
     }
     assert!(system.jacobi_sweep(&pressure[..n - 1], &mut assembled).is_err(), "a short pressure is an error");
     let short = PpeSource::DivergenceFree { velocity: &velocity[..n], rho0: world.rho0, dt: info.dt };
-    let error = system.assemble(&sph, short, PpeBoundary::of_ghosts(Some(ghosts)), true).unwrap_err();
+    let error = system.assemble(&sph, short, PpeBoundary::of_ghosts(Some(ghosts), None), true).unwrap_err();
     assert!(error.to_string().contains("the velocity"), "{error}");
 }

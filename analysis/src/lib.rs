@@ -10,6 +10,7 @@
 //! * [`convergence`]: least-squares order fits with standard errors and Student-t confidence
 //!   intervals, pairwise orders, Richardson extrapolation and Roache's grid-convergence index.
 //! * [`table`]: tables written as CSV and GitHub Markdown.
+//! * [`signal`]: moving averages, peaks and high-pass noise of time series.
 //! * [`plot`]: log–log convergence charts and line charts, each written as PNG and SVG with an
 //!   embedded font.
 //!
@@ -33,6 +34,7 @@ pub mod convergence;
 pub mod error;
 pub mod norms;
 pub mod plot;
+pub mod signal;
 pub mod table;
 
 pub use convergence::{

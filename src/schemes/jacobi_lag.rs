@@ -120,7 +120,7 @@ impl LagMeter {
         let n = world.fluid_count();
         let sph = projection.at_star(world);
         let source = PpeSource::DivergenceFree { velocity: projection.velocity_star(), rho0: world.rho0, dt };
-        self.system.assemble(&sph, source, PpeBoundary::of_ghosts(world.ghosts.as_ref()), true)?;
+        self.system.assemble(&sph, source, PpeBoundary::of_ghosts(world.ghosts.as_ref(), None), true)?;
         let consistency_change = self.system.make_consistent(Consistency::Sweep);
         let explicit = &world.particles.pressure[..n];
         self.system.solve(&PpeSolver::Direct, explicit)?;

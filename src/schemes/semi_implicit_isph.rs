@@ -97,6 +97,7 @@ use crate::domain::Vector;
 use crate::ghosts::GhostWalls;
 use crate::neighbours::NeighbourList;
 use crate::operators::Sph;
+use crate::particles::Flags;
 use crate::scene::{PpeSolver, PpeVariant, XsphTarget};
 use crate::schemes::explicit_isph::{pin_mean_pressure, Projection, Shifting};
 use crate::simulation::{SimulationError, World};
@@ -188,19 +189,22 @@ impl<'a, const D: usize> PpeSource<'a, D> {
 #[derive(Debug, Clone, Copy)]
 pub enum PpeBoundary<'a, const D: usize> {
     /// Ghosts: particle `n + g` mirrors row `sources[g]`, `p_{n+g} = p_s + ρ0 F · (x_{n+g} − x_s)`
-    /// with `hydrostatic = ρ0 F` [Pa/m] (none without a body force). No row is fixed: every
-    /// constant is in the null space.
-    Mirrors { sources: &'a [u32], hydrostatic: Option<Vector<D>> },
+    /// with `hydrostatic = ρ0 F` [Pa/m] (none without a body force). With `surface`, the rows
+    /// flagged `FREE_SURFACE` there carry the dynamic condition `p_i = 0` (their unknowns move
+    /// to the right-hand side of the other rows); without, no row is fixed and every constant is
+    /// in the null space.
+    Mirrors { sources: &'a [u32], hydrostatic: Option<Vector<D>>, surface: Option<&'a [Flags]> },
     /// Fixed (Dirichlet) pressures: particle `n + b` holds `pressure[b]` [Pa].
     Dirichlet { pressure: &'a [f64] },
 }
 
 impl<'a, const D: usize> PpeBoundary<'a, D> {
-    /// The mirrors of a scene's ghost walls (none in a periodic box).
-    pub fn of_ghosts(ghosts: Option<&'a GhostWalls<D>>) -> Self {
+    /// The mirrors of a scene's ghost walls (none in a periodic box), with the free-surface
+    /// flags of the rows if the scene has a free surface.
+    pub fn of_ghosts(ghosts: Option<&'a GhostWalls<D>>, surface: Option<&'a [Flags]>) -> Self {
         match ghosts {
-            Some(g) => PpeBoundary::Mirrors { sources: g.sources(), hydrostatic: g.hydrostatic_gradient() },
-            None => PpeBoundary::Mirrors { sources: &[], hydrostatic: None },
+            Some(g) => PpeBoundary::Mirrors { sources: g.sources(), hydrostatic: g.hydrostatic_gradient(), surface },
+            None => PpeBoundary::Mirrors { sources: &[], hydrostatic: None, surface },
         }
     }
 }
@@ -424,6 +428,15 @@ impl PressureSystem {
                 return Err(PressureSolveError::Length { what, len, expected });
             }
         }
+        if let PpeBoundary::Mirrors { surface: Some(flags), .. } = boundary {
+            if flags.len() < n {
+                return Err(PressureSolveError::Length {
+                    what: "the free-surface flags",
+                    len: flags.len(),
+                    expected: n,
+                });
+            }
+        }
         if let PpeBoundary::Mirrors { sources, .. } = boundary {
             if let Some(ghost) = sources.iter().position(|&s| s as usize >= n) {
                 return Err(PressureSolveError::GhostSource { ghost, source_row: sources[ghost] as usize, rows: n });
@@ -444,7 +457,12 @@ impl PressureSystem {
         self.volume.clear();
         self.volume.extend_from_slice(&sph.volume[..n]);
         self.symmetric = symmetric;
-        self.singular = !dirichlet;
+        let surface = match boundary {
+            PpeBoundary::Mirrors { surface, .. } => surface,
+            PpeBoundary::Dirichlet { .. } => None,
+        };
+        let on_surface = |k: usize| surface.is_some_and(|flags| flags[k].contains(Flags::FREE_SURFACE));
+        self.singular = !dirichlet && !(0..n).any(on_surface);
 
         let (position, volume) = (sph.position, sph.volume);
         let self_weight = sph.kernel.value(0.0);
@@ -459,6 +477,11 @@ impl PressureSystem {
                 _ => Vector::<D>::zeros(),
             };
             values.fill(0.0);
+            if on_surface(i) {
+                values[diagonal_slots[i] - col_ptr[i]] = scale * isolated;
+                *row = Row::default();
+                return;
+            }
             let (mut diagonal, mut sweep_diagonal, mut sum, mut known) = (0.0, 0.0, 0.0, 0.0);
             sph.for_each_neighbour(i, |j, r_ij, w, f| {
                 let a = -2.0 * volume[j] * f;
@@ -472,7 +495,7 @@ impl PressureSystem {
                     Some(j)
                 } else {
                     match boundary {
-                        PpeBoundary::Mirrors { sources, hydrostatic } => {
+                        PpeBoundary::Mirrors { sources, hydrostatic, .. } => {
                             let s = sources[j - n] as usize;
                             if let Some(gradient) = &hydrostatic {
                                 known += a * gradient.dot(&(position[j] - position[s]));
@@ -488,6 +511,9 @@ impl PressureSystem {
                 match column {
                     // A particle's own mirror cancels out of its row.
                     Some(k) if k == i => {}
+                    // A surface particle's pressure is known (zero; its mirror's is the
+                    // hydrostatic offset, already in `known`).
+                    Some(k) if on_surface(k) => diagonal += a,
                     Some(k) => {
                         diagonal += a;
                         let slot = columns.binary_search(&k).expect("the pattern holds every column of the list");
@@ -694,8 +720,9 @@ impl PressureSystem {
 pub struct SemiImplicitIsph<const D: usize> {
     variant: PpeVariant,
     solver: PpeSolver,
-    /// The volume-weighted mean fluid pressure held fixed [Pa].
-    mean_pressure: f64,
+    /// The volume-weighted mean fluid pressure held fixed in a closed or periodic domain
+    /// [Pa]; `None` with a free surface, whose dynamic condition fixes the level.
+    mean_pressure: Option<f64>,
     projection: Projection<D>,
     /// Boxed to keep the scheme close in size to the explicit one (one `SchemeState` enum).
     system: Box<PressureSystem>,
@@ -703,15 +730,15 @@ pub struct SemiImplicitIsph<const D: usize> {
 }
 
 impl<const D: usize> SemiImplicitIsph<D> {
-    /// The scheme for a closed or periodic domain whose volume-weighted mean pressure is held
-    /// at `mean_pressure` [Pa].
+    /// The scheme; in a closed or periodic domain the volume-weighted mean pressure is held at
+    /// `mean_pressure` [Pa] (`None` for a free-surface flow).
     pub fn new(
         variant: PpeVariant,
         solver: PpeSolver,
         xsph: Option<(f64, XsphTarget)>,
         background_pressure: Option<f64>,
         shifting: Option<Shifting>,
-        mean_pressure: f64,
+        mean_pressure: Option<f64>,
     ) -> Self {
         Self {
             variant,
@@ -751,6 +778,7 @@ impl<const D: usize> SemiImplicitIsph<D> {
         time: f64,
     ) -> Result<u32, SimulationError> {
         let mut passes = self.projection.predict(world, timer, dt, step, time)?;
+        passes += self.projection.detect_free_surface(world, timer);
         timer.time(Stage::PressurePoisson, || self.solve_pressure(world, dt)).map_err(|e| e.at(step, time))?;
         passes += 1;
         passes += self.projection.correct(world, timer, dt);
@@ -765,13 +793,16 @@ impl<const D: usize> SemiImplicitIsph<D> {
         let sph = self.projection.at_star(world);
         let velocity = self.projection.velocity_star();
         let source = PpeSource::of_variant(self.variant, velocity, &world.particles.mass, world.rho0, dt);
-        self.system.assemble(&sph, source, PpeBoundary::of_ghosts(world.ghosts.as_ref()), symmetric)?;
+        let surface = world.free_surface.as_ref().map(|_| &world.particles.flags[..n]);
+        self.system.assemble(&sph, source, PpeBoundary::of_ghosts(world.ghosts.as_ref(), surface), symmetric)?;
         let consistency_change = self.system.make_consistent(Consistency::Diagonal);
         let (iterations, relative_residual) = self.system.solve(&self.solver, &world.particles.pressure[..n])?;
 
         let particles = &mut world.particles;
         particles.pressure[..n].copy_from_slice(self.system.solution());
-        pin_mean_pressure(&mut particles.pressure[..n], &particles.volume[..n], self.mean_pressure);
+        if let Some(mean) = self.mean_pressure {
+            pin_mean_pressure(&mut particles.pressure[..n], &particles.volume[..n], mean);
+        }
         if let Some(ghosts) = &world.ghosts {
             ghosts.update_pressures(&mut world.particles.pressure, self.projection.position_star(), n);
         }

@@ -147,6 +147,31 @@ pub fn read_reference(name: &str, columns: &[&str]) -> Result<Vec<Vec<f64>>> {
     Ok(out)
 }
 
+/// Reads a reference CSV whose columns are not all numbers: the named columns of each row as
+/// text.
+pub fn read_reference_text(name: &str, columns: &[&str]) -> Result<Vec<Vec<String>>> {
+    let path = repository_root().join("../shared/reference").join(name);
+    let text = std::fs::read_to_string(&path).with_context(|| format!("reading {}", path.display()))?;
+    let mut lines = text.lines().filter(|l| !l.starts_with('#') && !l.trim().is_empty());
+    let header: Vec<&str> = lines.next().context("reference file has no header")?.split(',').map(str::trim).collect();
+    let index: Vec<usize> = columns
+        .iter()
+        .map(|c| header.iter().position(|h| h == c).with_context(|| format!("{}: no column {c}", path.display())))
+        .collect::<Result<_>>()?;
+    lines
+        .enumerate()
+        .map(|(n, line)| {
+            let cells: Vec<&str> = line.split(',').map(str::trim).collect();
+            index
+                .iter()
+                .map(|&i| {
+                    cells.get(i).map(|c| c.to_string()).with_context(|| format!("{}: row {n} is short", path.display()))
+                })
+                .collect()
+        })
+        .collect()
+}
+
 /// Linear interpolation of `(x, y)` samples (x ascending) at `at`.
 pub fn interpolate_linear(x: &[f64], y: &[f64], at: f64) -> f64 {
     match x.iter().position(|&v| v >= at) {

@@ -6,6 +6,7 @@ mod box_at_rest;
 mod cavity;
 mod channel_flows;
 mod common;
+mod dam_break;
 mod jacobi_lag;
 mod operators;
 mod scheme_cost;
@@ -43,6 +44,8 @@ enum Study {
     SchemeCost(CommonArgs),
     /// The explicit scheme's pressure against the exact PPE solution, by CFL, Δx and sweeps.
     JacobiLag(CommonArgs),
+    /// 2D dam break against a wall: wall pressure against Buchner (2002), surge front against Martin & Moyce.
+    DamBreak(dam_break::DamBreakArgs),
 }
 
 /// Options of `study run`.
@@ -66,7 +69,7 @@ pub struct CommonArgs {
     pub results: PathBuf,
 }
 
-const STUDIES: [(&str, &str); 8] = [
+const STUDIES: [(&str, &str); 9] = [
     ("operators", "manufactured solutions: error and observed order of each SPH operator, 2D and 3D"),
     ("run", "run one scene file: snapshots, probes, run summary and stage timings"),
     ("taylor-green", "Taylor–Green vortex Re = 100: decay and L2 error against the exact solution, by resolution"),
@@ -77,6 +80,10 @@ const STUDIES: [(&str, &str); 8] = [
     (
         "jacobi-lag",
         "explicit pressure vs the exact PPE solution by CFL, dx, sweeps; PPE MMS and Jacobi spectral radius",
+    ),
+    (
+        "dam-break",
+        "2D dam break: wall pressure vs Buchner 2002 and surge front vs Martin & Moyce, per detector and scheme",
     ),
 ];
 
@@ -114,6 +121,7 @@ fn main() -> Result<()> {
         Study::BoxAtRest(args) => box_at_rest::run(&args)?,
         Study::SchemeCost(args) => scheme_cost::run(&args)?,
         Study::JacobiLag(args) => jacobi_lag::run(&args)?,
+        Study::DamBreak(args) => dam_break::run(&args)?,
     }
     println!("study finished in {:.1} s", start.elapsed().as_secs_f64());
     Ok(())

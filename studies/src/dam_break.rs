@@ -1,0 +1,464 @@
+//! `study dam-break`: the 2D dam break against a wall (paper section 8.1, Figure 6–9) against
+//! Buchner's (2002) wall pressures, and the collapse of an n² = 2 column against Martin & Moyce's
+//! (1952) surge front; explicit ISPH with each free-surface detector, semi-implicit ISPH and
+//! δ-SPH for comparison.
+//!
+//! Pressure sensors: point probes on the downstream wall at the sensor centres, each an SPH
+//! average over the kernel support around the point, fluid and ghosts (`Σ_j p_j W_ij V_j`, the
+//! Shepard weight not divided out so that a sensor only partly wetted reads less). The first
+//! impact is the largest value for `t √(g/H)` in [2, 4] of the signal averaged over a centred
+//! window of 0.1 in `t √(g/H)` (≈ 25 ms, to compare with the digitised record, which is smooth on
+//! that scale); the raw maximum is reported beside it. The RMS error is over the experimental
+//! record (TrixiParticles' digitisation, the one with both sensors) of the averaged signal.
+//!
+//! Surge front: Buchner's column is twice as wide as high (n² = 0.5), for which Martin & Moyce
+//! give no series, so the front is measured on a separate column a = 0.3 m wide and 0.6 m high
+//! (n² = 2) in the same tank, against their a = 2.25 in series (PySPH's transcription), up to
+//! `T = t √(2g/a) = 3.2` (the end of that series, before the front reaches the far wall). The
+//! front is the largest x of a fluid particle.
+
+use crate::common::{interpolate_linear, read_reference_text, run_scene, scene};
+use crate::CommonArgs;
+
+use anyhow::{Context, Result};
+use exisph::output::probes::ProbeSet;
+use exisph::particles::Kind;
+use exisph::runner::Observer;
+use exisph::scene::{FreeSurface, FreeSurfaceDetector, Scene, Scheme};
+use exisph::simulation::Simulation;
+use exisph::stages::Stage;
+use exisph_analysis::plot::{line_plot, LinePlotOptions, XySeries};
+use exisph_analysis::signal::{moving_average, peak_in};
+use exisph_analysis::table::{Cell, Table};
+use rayon::prelude::*;
+use std::path::Path;
+
+const GRAVITY: f64 = 9.81;
+/// Column height H [m].
+const HEIGHT: f64 = 0.6;
+/// Averaging window of the pressure signals, in `t √(g/H)`.
+const WINDOW: f64 = 0.1;
+/// Where the first impact is looked for, in `t √(g/H)`.
+const IMPACT_WINDOW: (f64, f64) = (2.0, 4.0);
+/// Width of the n² = 2 column of the surge-front runs [m].
+const FRONT_COLUMN: f64 = 0.3;
+/// The end of Martin & Moyce's a = 2.25 in series, in `T = t √(2g/a)`.
+const FRONT_END: f64 = 3.2;
+
+/// Options of `study dam-break`.
+#[derive(clap::Args, Debug, Clone)]
+pub struct DamBreakArgs {
+    #[command(flatten)]
+    pub common: CommonArgs,
+    /// Particle spacings of the full study [m] (the paper's: 0.01 and 0.005; the targets are
+    /// judged at 0.005).
+    #[arg(long, value_delimiter = ',', default_values_t = vec![0.01, 0.005])]
+    pub dx: Vec<f64>,
+    /// Leave out the semi-implicit ISPH and δ-SPH runs.
+    #[arg(long)]
+    pub explicit_only: bool,
+}
+
+/// One run of the study.
+#[derive(Debug, Clone)]
+struct Case {
+    dx: f64,
+    scheme: SchemeCase,
+}
+
+#[derive(Debug, Clone, Copy)]
+enum SchemeCase {
+    Explicit(FreeSurfaceDetector),
+    SemiImplicit(FreeSurfaceDetector),
+    DeltaSph,
+}
+
+impl SchemeCase {
+    fn scheme_name(self) -> &'static str {
+        match self {
+            SchemeCase::Explicit(_) => "explicit_isph",
+            SchemeCase::SemiImplicit(_) => "semi_implicit_isph",
+            SchemeCase::DeltaSph => "delta_sph",
+        }
+    }
+
+    fn detector_name(self) -> &'static str {
+        match self {
+            SchemeCase::Explicit(d) | SchemeCase::SemiImplicit(d) => detector_name(d),
+            SchemeCase::DeltaSph => "-",
+        }
+    }
+}
+
+fn detector_name(detector: FreeSurfaceDetector) -> &'static str {
+    match detector {
+        FreeSurfaceDetector::Density { .. } => "density",
+        FreeSurfaceDetector::PositionDivergence { .. } => "position_divergence",
+        FreeSurfaceDetector::Marrone { .. } => "marrone",
+        FreeSurfaceDetector::Intrinsic => "intrinsic",
+    }
+}
+
+fn detectors() -> [FreeSurfaceDetector; 4] {
+    [
+        FreeSurfaceDetector::Marrone { isolated_below: 0.2, interior_above: 0.75 },
+        FreeSurfaceDetector::Density { threshold: 0.99 },
+        FreeSurfaceDetector::PositionDivergence { threshold: None },
+        FreeSurfaceDetector::Intrinsic,
+    ]
+}
+
+impl Case {
+    fn label(&self) -> String {
+        format!("{}_{}_dx{}", self.scheme.scheme_name(), self.scheme.detector_name(), self.dx)
+    }
+
+    /// The scene of this case, from `base`.
+    fn scene(&self, base: &Scene) -> Scene {
+        let mut s = base.clone();
+        s.resolution.dx = self.dx;
+        match self.scheme {
+            SchemeCase::Explicit(detector) => {
+                s.free_surface = Some(FreeSurface { detector });
+            }
+            SchemeCase::SemiImplicit(detector) => {
+                s.free_surface = Some(FreeSurface { detector });
+                s.scheme = Scheme::SemiImplicitIsph { variant: Default::default(), solver: Default::default() };
+            }
+            SchemeCase::DeltaSph => {
+                // δ-SPH treats the surface intrinsically and its artificial viscosity replaces
+                // XSPH; Δt from c0 = 10 √(g L) with CFL 0.2 (its usual acoustic limit).
+                s.free_surface = None;
+                s.stabilisation.xsph_eps = None;
+                s.scheme = Scheme::Wcsph {
+                    sound_speed: None,
+                    tait_exponent: 7.0,
+                    integrator: Default::default(),
+                    artificial_viscosity: Some(0.02),
+                    density_diffusion: Some(0.1),
+                };
+                s.time.cfl = 0.2;
+            }
+        }
+        s
+    }
+}
+
+/// Records the sensors and the front at every probe sample.
+#[derive(Default)]
+struct Recorder {
+    /// `t √(g/H)`.
+    time: Vec<f64>,
+    /// `p/(ρ g H)` at p1 and p2.
+    p1: Vec<f64>,
+    p2: Vec<f64>,
+    /// Largest fluid x [m].
+    front: Vec<f64>,
+    rho0: f64,
+}
+
+impl Observer<2> for Recorder {
+    fn start(&mut self, simulation: &Simulation<2>) {
+        self.rho0 = simulation.world.rho0;
+    }
+
+    fn sample(&mut self, simulation: &Simulation<2>, probes: &ProbeSet<2>) {
+        let scale = self.rho0 * GRAVITY * HEIGHT;
+        let sensor = |name: &str| {
+            probes
+                .last_point(name)
+                .map(|s| if s.support_count > 0 { s.pressure * s.weight / scale } else { 0.0 })
+                .unwrap_or(f64::NAN)
+        };
+        let particles = &simulation.world.particles;
+        let front = particles.position[particles.range(Kind::Fluid)]
+            .par_iter()
+            .map(|x| x[0])
+            .reduce(|| f64::NEG_INFINITY, f64::max);
+        self.time.push(simulation.time * (GRAVITY / HEIGHT).sqrt());
+        self.p1.push(sensor("p1"));
+        self.p2.push(sensor("p2"));
+        self.front.push(front);
+    }
+}
+
+/// The experimental pressure record of `sensor` in TrixiParticles' digitisation, and the
+/// first-impact peak of P1 in all three, as `(t √(g/H), p/(ρ g H))`.
+struct Experiment {
+    p1: (Vec<f64>, Vec<f64>),
+    p2: (Vec<f64>, Vec<f64>),
+    /// The P1 first-impact peak of each digitisation: `(source, t, p)`.
+    p1_peaks: Vec<(String, f64, f64)>,
+}
+
+fn experiment() -> Result<Experiment> {
+    let rows = read_reference_text("dambreak2d_buchner2002_pressure.csv", &["source", "sensor", "t_nd", "p_nd"])?;
+    let series = |source: &str, sensor: &str| -> Result<(Vec<f64>, Vec<f64>)> {
+        let mut points: Vec<(f64, f64)> = rows
+            .iter()
+            .filter(|r| r[0] == source && r[1] == sensor)
+            .map(|r| Ok((r[2].parse::<f64>()?, r[3].parse::<f64>()?)))
+            .collect::<Result<_>>()?;
+        points.sort_by(|a, b| a.0.total_cmp(&b.0));
+        Ok(points.into_iter().unzip())
+    };
+    let mut p1_peaks = Vec::new();
+    for source in ["Buchner2002_Trixi", "Buchner2002_PySPH", "Buchner2002_JAXSPH"] {
+        let (t, p) = series(source, "P1")?;
+        let (tp, pp) = peak_in(&t, &p, IMPACT_WINDOW.0, IMPACT_WINDOW.1).context("no P1 point in the impact window")?;
+        p1_peaks.push((source.to_string(), tp, pp));
+    }
+    Ok(Experiment { p1: series("Buchner2002_Trixi", "P1")?, p2: series("Buchner2002_Trixi", "P2")?, p1_peaks })
+}
+
+/// RMS of `model(t) − reference(t)` over the reference points within the model's time range.
+fn rms_against(model_t: &[f64], model_p: &[f64], reference: &(Vec<f64>, Vec<f64>)) -> f64 {
+    let end = model_t.last().copied().unwrap_or(0.0);
+    let deviations: Vec<f64> = reference
+        .0
+        .iter()
+        .zip(&reference.1)
+        .filter(|(t, _)| **t <= end)
+        .map(|(t, p)| interpolate_linear(model_t, model_p, *t) - p)
+        .collect();
+    (deviations.iter().map(|d| d * d).sum::<f64>() / deviations.len().max(1) as f64).sqrt()
+}
+
+fn stage_share(outcome: &exisph::runner::RunOutcome<2>, stage: Stage) -> f64 {
+    outcome.summary.stages.iter().find(|s| s.stage == stage.name()).map(|s| s.share).unwrap_or(0.0)
+}
+
+pub fn run(args: &DamBreakArgs) -> Result<()> {
+    let dir = args.common.results.join("dam-break");
+    let base = scene("dam_break_2d.toml")?;
+    let experiment = experiment()?;
+    let quick = args.common.quick;
+    let spacings = if quick { vec![0.02] } else { args.dx.clone() };
+    let mut cases = Vec::new();
+    for &dx in &spacings {
+        cases.extend(detectors().into_iter().map(|d| Case { dx, scheme: SchemeCase::Explicit(d) }));
+    }
+    if !quick && !args.explicit_only {
+        let dx = spacings.iter().copied().fold(0.0, f64::max);
+        let marrone = detectors()[0];
+        cases.push(Case { dx, scheme: SchemeCase::SemiImplicit(marrone) });
+        cases.push(Case { dx, scheme: SchemeCase::DeltaSph });
+    }
+    // The quick version stops after the first impact.
+    let end = if quick { 4.0 * (HEIGHT / GRAVITY).sqrt() } else { base.time.end };
+
+    let (exp_t, exp_p) = (experiment.p1_peaks[0].1, experiment.p1_peaks[0].2);
+    for (source, t, p) in &experiment.p1_peaks {
+        println!("experiment {source}: P1 first impact {p:.3} at t√(g/H) = {t:.3}");
+    }
+    let mut table = Table::new([
+        "scheme",
+        "detector",
+        "dx",
+        "particles",
+        "t_end_nd",
+        "steps",
+        "wall_s",
+        "free_surface_share",
+        "p1_peak_raw",
+        "p1_peak",
+        "t_peak",
+        "peak_error_pct",
+        "t_peak_error",
+        "p1_rms",
+        "p2_rms",
+        "wall_put_backs",
+        "meets_target",
+    ]);
+    let mut series: Vec<(Case, Recorder)> = Vec::new();
+    for case in &cases {
+        let mut s = case.scene(&base);
+        s.time.end = end;
+        let label = case.label();
+        let mut recorder = Recorder::default();
+        let outcome = match run_scene::<2>(&s, &dir.join(&label), &label, &mut recorder) {
+            Ok(outcome) => outcome,
+            Err(e) => {
+                // A failing case is reported in the table and the study goes on.
+                println!("{label}: {e:#}");
+                table.push_row(vec![
+                    Cell::text(case.scheme.scheme_name()),
+                    Cell::text(case.scheme.detector_name()),
+                    Cell::sig(case.dx, 3),
+                    Cell::Empty,
+                    Cell::opt(recorder.time.last().copied(), |t| Cell::fixed(t, 2)),
+                    Cell::Empty,
+                    Cell::Empty,
+                    Cell::Empty,
+                    Cell::Empty,
+                    Cell::Empty,
+                    Cell::Empty,
+                    Cell::Empty,
+                    Cell::Empty,
+                    Cell::Empty,
+                    Cell::Empty,
+                    Cell::Empty,
+                    Cell::text("failed"),
+                ])?;
+                continue;
+            }
+        };
+        let smooth_p1 = moving_average(&recorder.time, &recorder.p1, WINDOW)?;
+        let smooth_p2 = moving_average(&recorder.time, &recorder.p2, WINDOW)?;
+        let (_, raw_p) = peak_in(&recorder.time, &recorder.p1, IMPACT_WINDOW.0, IMPACT_WINDOW.1).unwrap_or((0.0, 0.0));
+        let (t_peak, p_peak) =
+            peak_in(&recorder.time, &smooth_p1, IMPACT_WINDOW.0, IMPACT_WINDOW.1).unwrap_or((0.0, 0.0));
+        let peak_error = (p_peak - exp_p) / exp_p;
+        let t_error = t_peak - exp_t;
+        let judged = (case.dx - 0.005).abs() < 1e-12 && matches!(case.scheme, SchemeCase::Explicit(_));
+        let meets = peak_error.abs() <= 0.15 && t_error.abs() <= 0.1;
+        table.push_row(vec![
+            Cell::text(case.scheme.scheme_name()),
+            Cell::text(case.scheme.detector_name()),
+            Cell::sig(case.dx, 3),
+            Cell::Int(outcome.summary.particles as i64),
+            Cell::fixed(recorder.time.last().copied().unwrap_or(0.0), 2),
+            Cell::Int(outcome.summary.steps as i64),
+            Cell::fixed(outcome.summary.wall_seconds, 1),
+            Cell::fixed(stage_share(&outcome, Stage::FreeSurface), 3),
+            Cell::fixed(raw_p, 3),
+            Cell::fixed(p_peak, 3),
+            Cell::fixed(t_peak, 3),
+            Cell::fixed(100.0 * peak_error, 1),
+            Cell::fixed(t_error, 3),
+            Cell::fixed(rms_against(&recorder.time, &smooth_p1, &experiment.p1), 3),
+            Cell::fixed(rms_against(&recorder.time, &smooth_p2, &experiment.p2), 3),
+            Cell::Int(outcome.summary.wall_put_backs as i64),
+            Cell::text(match (judged, meets) {
+                (true, true) => "yes",
+                (true, false) => "no",
+                (false, _) => "-",
+            }),
+        ])?;
+        println!(
+            "{label}: p1 first impact {p_peak:.3} at t√(g/H) = {t_peak:.3} (raw max {raw_p:.3}; experiment \
+             {exp_p:.3} at {exp_t:.3})"
+        );
+        recorder.p1 = smooth_p1;
+        recorder.p2 = smooth_p2;
+        series.push((case.clone(), recorder));
+    }
+    let tag = if quick { "quick".to_string() } else { "full".to_string() };
+    for name in ["table".to_string(), format!("table_{tag}")] {
+        table.write_csv(dir.join(format!("{name}.csv")))?;
+        table.write_markdown(dir.join(format!("{name}.md")))?;
+    }
+    pressure_plots(&dir.join("plots"), &series, &experiment)?;
+    surge_front(&dir, &base, &spacings, quick)?;
+    println!("wrote {}", dir.display());
+    Ok(())
+}
+
+fn pressure_plots(plots: &Path, series: &[(Case, Recorder)], experiment: &Experiment) -> Result<()> {
+    let mut spacings: Vec<f64> = series.iter().map(|(c, _)| c.dx).collect();
+    spacings.sort_by(f64::total_cmp);
+    spacings.dedup();
+    for dx in spacings {
+        for (sensor, reference) in [("p1", &experiment.p1), ("p2", &experiment.p2)] {
+            let lines: Vec<XySeries> = series
+                .iter()
+                .filter(|(c, _)| c.dx == dx)
+                .map(|(c, r)| {
+                    let values = if sensor == "p1" { &r.p1 } else { &r.p2 };
+                    XySeries::new(
+                        format!("{} ({})", c.scheme.scheme_name(), c.scheme.detector_name()),
+                        r.time.clone(),
+                        values.clone(),
+                    )
+                })
+                .collect();
+            line_plot(
+                plots,
+                &format!("{sensor}_dx{dx}"),
+                &lines,
+                &[XySeries::new(
+                    "Buchner 2002 (TrixiParticles digitisation)",
+                    reference.0.clone(),
+                    reference.1.clone(),
+                )],
+                &LinePlotOptions::new(
+                    format!("Dam break, sensor {sensor}, Δx = {dx} m (SPH averaged over Δt √(g/H) = {WINDOW})"),
+                    "t √(g/H)",
+                    "p / (ρ g H)",
+                ),
+            )?;
+        }
+    }
+    Ok(())
+}
+
+/// The n² = 2 column's surge front against Martin & Moyce, one run per spacing (explicit
+/// ISPH with Marrone's detector).
+fn surge_front(dir: &Path, base: &Scene, spacings: &[f64], quick: bool) -> Result<()> {
+    let reference = read_reference_text("dambreak2d_martin_moyce_surge_front.csv", &["series", "T", "Z"])?;
+    let reference_series = |name: &str| -> Result<(Vec<f64>, Vec<f64>)> {
+        let points: Vec<(f64, f64)> = reference
+            .iter()
+            .filter(|r| r[0] == name)
+            .map(|r| Ok((r[1].parse::<f64>()?, r[2].parse::<f64>()?)))
+            .collect::<Result<_>>()?;
+        Ok(points.into_iter().unzip())
+    };
+    let (ref_t, ref_z) = reference_series("MM1952_n2_a2.25in_PySPH")?;
+    let time_scale = (2.0 * GRAVITY / FRONT_COLUMN).sqrt();
+    let mut table = Table::new(["dx", "particles", "steps", "wall_s", "max_rel_error", "mean_rel_error", "meets_5pct"]);
+    let mut lines = Vec::new();
+    for &dx in spacings {
+        let mut s = base.clone();
+        s.name = Some("surge-front".into());
+        s.resolution.dx = dx;
+        let exisph::scene::Block::Box { min, max } = &mut s.fluid.blocks[0];
+        max[0] = min[0] + FRONT_COLUMN;
+        s.time.end = FRONT_END / time_scale;
+        s.output.snapshot_interval = None;
+        let label = format!("surge_front_dx{dx}");
+        let mut recorder = Recorder::default();
+        let outcome = run_scene::<2>(&s, &dir.join(&label), &label, &mut recorder)?;
+        // Recorder time is t √(g/H) with H = 0.6: back to t, then T = t √(2g/a).
+        let t: Vec<f64> = recorder.time.iter().map(|t| t / (GRAVITY / HEIGHT).sqrt() * time_scale).collect();
+        let z: Vec<f64> = recorder.front.iter().map(|x| x / FRONT_COLUMN).collect();
+        let errors: Vec<f64> = ref_t
+            .iter()
+            .zip(&ref_z)
+            .filter(|(tr, _)| **tr <= FRONT_END)
+            .map(|(tr, zr)| ((interpolate_linear(&t, &z, *tr) - zr) / zr).abs())
+            .collect();
+        let max_error = errors.iter().copied().fold(0.0, f64::max);
+        let mean_error = errors.iter().sum::<f64>() / errors.len().max(1) as f64;
+        table.push_row(vec![
+            Cell::sig(dx, 3),
+            Cell::Int(outcome.summary.particles as i64),
+            Cell::Int(outcome.summary.steps as i64),
+            Cell::fixed(outcome.summary.wall_seconds, 1),
+            Cell::fixed(max_error, 3),
+            Cell::fixed(mean_error, 3),
+            Cell::text(if max_error <= 0.05 { "yes" } else { "no" }),
+        ])?;
+        println!(
+            "{label}: surge front within {:.1} % of Martin & Moyce (mean {:.1} %)",
+            100.0 * max_error,
+            100.0 * mean_error
+        );
+        lines.push(XySeries::new(format!("explicit ISPH (Marrone), Δx = {dx}"), t, z));
+    }
+    let mut references = vec![XySeries::new("Martin & Moyce 1952, a = 2.25 in", ref_t, ref_z)];
+    if !quick {
+        let (t, z) = reference_series("MM1952_n2_a1.125in_PySPH")?;
+        references.push(XySeries::new("Martin & Moyce 1952, a = 1.125 in", t, z));
+    }
+    line_plot(
+        dir.join("plots"),
+        "surge_front",
+        &lines,
+        &references,
+        &LinePlotOptions::new("Collapse of an n² = 2 column: surge front", "T = t √(2g/a)", "Z = x / a"),
+    )?;
+    table.write_csv(dir.join("surge_front.csv"))?;
+    table.write_markdown(dir.join("surge_front.md"))?;
+    Ok(())
+}
