@@ -13,7 +13,7 @@ fn check(time: &[f64], values: &[f64], window: f64) -> Result<()> {
     if !(window.is_finite() && window >= 0.0) {
         return Err(AnalysisError::InvalidArgument(format!("window must be finite and ≥ 0, got {window}")));
     }
-    if time.windows(2).any(|w| !(w[1] >= w[0])) {
+    if time.iter().any(|t| !t.is_finite()) || time.windows(2).any(|w| w[1] < w[0]) {
         return Err(AnalysisError::InvalidArgument("time must be ascending and finite".into()));
     }
     Ok(())
