@@ -629,6 +629,13 @@ impl PressureSystem {
             work.f[i] = scale * row.rhs;
         }
         work.x.copy_from_slice(guess);
+        // A row without an equation (no neighbour, or a free-surface particle) is decoupled
+        // from the others: started at its value 0 it stays there exactly.
+        for (x, row) in work.x.iter_mut().zip(rows) {
+            if row.diagonal == 0.0 {
+                *x = 0.0;
+            }
+        }
         let Some(pattern) = &mut self.pattern else {
             return Ok((0, 0.0));
         };

@@ -1,0 +1,136 @@
+//! Free-surface flows at small sizes: the dynamic condition `p = 0` on detected particles
+//! (explicit and semi-implicit schemes), the stage a detector adds, a tank at rest that stays
+//! at rest, and a short dam break that stays bounded and keeps its mass.
+
+use exisph::particles::{Flags, Kind};
+use exisph::scene::{FreeSurface, FreeSurfaceDetector, Scene, Scheme};
+use exisph::simulation::Simulation;
+use exisph::stages::Stage;
+
+fn repository_scene(name: &str) -> Scene {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("studies/scenes").join(name);
+    Scene::from_file(&path).unwrap()
+}
+
+fn with_detector(mut scene: Scene, detector: FreeSurfaceDetector) -> Scene {
+    scene.free_surface = Some(FreeSurface { detector });
+    scene
+}
+
+const DENSITY: FreeSurfaceDetector = FreeSurfaceDetector::Density { threshold: 0.99 };
+const DIVERGENCE: FreeSurfaceDetector = FreeSurfaceDetector::PositionDivergence { threshold: None };
+
+/// The tank of `tank_at_rest.toml` at spacing `dx`, run to `end`.
+fn tank(dx: f64, end: f64, detector: FreeSurfaceDetector) -> Scene {
+    let mut scene = with_detector(repository_scene("tank_at_rest.toml"), detector);
+    scene.resolution.dx = dx;
+    scene.time.end = end;
+    scene.output.probes.clear();
+    scene
+}
+
+#[test]
+fn detected_surface_particles_get_zero_pressure_in_both_isph_schemes() {
+    for semi_implicit in [false, true] {
+        let mut scene = tank(0.05, 1.0, DIVERGENCE);
+        if semi_implicit {
+            scene.scheme = Scheme::SemiImplicitIsph { variant: Default::default(), solver: Default::default() };
+        }
+        let mut sim = Simulation::<2>::new(&scene).unwrap();
+        assert!(sim.stages().contains(&Stage::FreeSurface), "{:?}", sim.stages());
+        for _ in 0..3 {
+            sim.advance().unwrap();
+        }
+        let p = &sim.world.particles;
+        let fluid = p.range(Kind::Fluid);
+        let surface: Vec<usize> = fluid.clone().filter(|&i| p.flags[i].contains(Flags::FREE_SURFACE)).collect();
+        assert!(!surface.is_empty(), "semi-implicit {semi_implicit}: nothing detected");
+        // The top layer (centre 0.475) is surface, the bottom half of the tank is not.
+        for i in fluid.clone() {
+            let y = p.position[i][1];
+            if y > 0.47 {
+                assert!(p.flags[i].contains(Flags::FREE_SURFACE), "semi-implicit {semi_implicit}: {i} at y = {y}");
+            }
+            if y < 0.25 {
+                assert!(!p.flags[i].contains(Flags::FREE_SURFACE), "semi-implicit {semi_implicit}: {i} at y = {y}");
+                assert!(p.pressure[i] > 0.0, "semi-implicit {semi_implicit}: interior pressure {}", p.pressure[i]);
+            }
+        }
+        // The PPE ran after the detection, so the flagged particles hold p = 0 exactly.
+        for i in surface {
+            assert_eq!(p.pressure[i], 0.0, "semi-implicit {semi_implicit}: surface particle {i}");
+        }
+    }
+}
+
+#[test]
+fn the_intrinsic_treatment_detects_nothing_and_adds_no_stage() {
+    let sim = Simulation::<2>::new(&tank(0.05, 1.0, FreeSurfaceDetector::Intrinsic)).unwrap();
+    assert!(!sim.stages().contains(&Stage::FreeSurface), "{:?}", sim.stages());
+    let sim = Simulation::<2>::new(&tank(0.05, 1.0, DENSITY)).unwrap();
+    assert!(sim.stages().contains(&Stage::FreeSurface));
+}
+
+/// Runs a tank at rest and returns (largest speed over the run / √(gH), largest pressure
+/// deviation from ρ g (H − y) at the end over the particles below 0.9 H / ρ g H).
+fn tank_at_rest(detector: FreeSurfaceDetector) -> (f64, f64) {
+    let (g, depth, rho) = (9.81, 0.5, 1000.0);
+    let mut sim = Simulation::<2>::new(&tank(0.025, 2.0, detector)).unwrap();
+    let mut fastest: f64 = 0.0;
+    while !sim.finished() {
+        let info = sim.advance().unwrap();
+        fastest = fastest.max(info.max_speed);
+    }
+    let p = &sim.world.particles;
+    let deviation = p
+        .range(Kind::Fluid)
+        .filter(|&i| p.position[i][1] < 0.9 * depth)
+        .map(|i| (p.pressure[i] - rho * g * (depth - p.position[i][1])).abs() / (rho * g * depth))
+        .fold(0.0, f64::max);
+    (fastest / (g * depth).sqrt(), deviation)
+}
+
+// At this small size (Δx = 0.025, 20 particles deep, 2 s) the measured values were: intrinsic,
+// speed 0.0035 √(gH) and pressure 0.023 ρgH below hydrostatic at the bottom (a slope error that
+// grows with depth); position divergence, 0.009 √(gH) and 0.020 ρgH (p = 0 on the top layer,
+// Δx/2 below the true surface: 0.025 ρgH of offset). The 2 % is judged on the 20 s
+// full-size tank of `study dam-break`; these bounds guard the small case against regressions.
+#[test]
+fn a_tank_at_rest_stays_at_rest_with_the_intrinsic_treatment() {
+    let (speed, deviation) = tank_at_rest(FreeSurfaceDetector::Intrinsic);
+    assert!(speed < 0.01, "largest speed {speed} √(gH)");
+    assert!(deviation < 0.03, "pressure off hydrostatic by {deviation} ρgH");
+}
+
+#[test]
+fn a_tank_at_rest_stays_at_rest_with_the_position_divergence_detector() {
+    let (speed, deviation) = tank_at_rest(DIVERGENCE);
+    assert!(speed < 0.01, "largest speed {speed} √(gH)");
+    assert!(deviation < 0.03, "pressure off hydrostatic by {deviation} ρgH");
+}
+
+#[test]
+fn a_short_dam_break_stays_bounded_and_keeps_its_mass() {
+    for detector in [DENSITY, DIVERGENCE, FreeSurfaceDetector::Intrinsic] {
+        let mut scene = with_detector(repository_scene("dam_break_2d.toml"), detector);
+        scene.resolution.dx = 0.04;
+        scene.time.end = 0.4;
+        scene.output.probes.clear();
+        let mut sim = Simulation::<2>::new(&scene).unwrap();
+        let n = sim.world.fluid_count();
+        let mass: f64 = sim.world.particles.mass[..n].iter().sum();
+        // The surge front cannot outrun the shallow-water bound 2 √(gH) by much.
+        let bound = 2.0 * 1.5 * (9.81f64 * 0.6).sqrt();
+        while !sim.finished() {
+            let info = sim.advance().unwrap_or_else(|e| panic!("{detector:?}: {e}"));
+            assert!(info.max_speed < bound, "{detector:?}: step {} speed {}", info.step, info.max_speed);
+        }
+        assert_eq!(sim.world.fluid_count(), n);
+        let after: f64 = sim.world.particles.mass[..n].iter().sum();
+        assert_eq!(after, mass, "{detector:?}: the mass changed");
+        // The front has left the column (1.2 m) and not reached the far wall.
+        let p = &sim.world.particles;
+        let front = p.position[..n].iter().map(|x| x[0]).fold(f64::MIN, f64::max);
+        assert!(front > 1.5 && front < 3.22, "{detector:?}: front at {front}");
+    }
+}
