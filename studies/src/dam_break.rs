@@ -57,6 +57,14 @@ pub struct DamBreakArgs {
     /// Leave out the semi-implicit ISPH and δ-SPH runs.
     #[arg(long)]
     pub explicit_only: bool,
+    /// Only these detectors (marrone, density, position_divergence, intrinsic); default all.
+    #[arg(long, value_delimiter = ',')]
+    pub detector: Vec<String>,
+}
+
+/// The detectors `names` selects (all when empty).
+fn selected(names: &[String]) -> Vec<FreeSurfaceDetector> {
+    detectors().into_iter().filter(|d| names.is_empty() || names.iter().any(|n| n == detector_name(*d))).collect()
 }
 
 /// One run of the study.
@@ -236,7 +244,7 @@ pub fn run(args: &DamBreakArgs) -> Result<()> {
     let spacings = if quick { vec![0.02] } else { args.dx.clone() };
     let mut cases = Vec::new();
     for &dx in &spacings {
-        cases.extend(detectors().into_iter().map(|d| Case { dx, scheme: SchemeCase::Explicit(d) }));
+        cases.extend(selected(&args.detector).into_iter().map(|d| Case { dx, scheme: SchemeCase::Explicit(d) }));
     }
     if !quick && !args.explicit_only {
         let dx = spacings.iter().copied().fold(0.0, f64::max);
@@ -349,7 +357,9 @@ pub fn run(args: &DamBreakArgs) -> Result<()> {
         table.write_markdown(dir.join(format!("{name}.md")))?;
     }
     pressure_plots(&dir.join("plots"), &series, &experiment)?;
-    surge_front(&dir, &base, &spacings, quick)?;
+    let front_detector = selected(&args.detector).first().copied().unwrap_or(detectors()[0]);
+    surge_front(&dir, &base, &spacings, quick, front_detector)?;
+    tank_at_rest(&dir, quick, &args.detector)?;
     println!("wrote {}", dir.display());
     Ok(())
 }
@@ -393,8 +403,8 @@ fn pressure_plots(plots: &Path, series: &[(Case, Recorder)], experiment: &Experi
 }
 
 /// The n² = 2 column's surge front against Martin & Moyce, one run per spacing (explicit
-/// ISPH with Marrone's detector).
-fn surge_front(dir: &Path, base: &Scene, spacings: &[f64], quick: bool) -> Result<()> {
+/// ISPH with `detector`, Marrone's unless the study is restricted to others).
+fn surge_front(dir: &Path, base: &Scene, spacings: &[f64], quick: bool, detector: FreeSurfaceDetector) -> Result<()> {
     let reference = read_reference_text("dambreak2d_martin_moyce_surge_front.csv", &["series", "T", "Z"])?;
     let reference_series = |name: &str| -> Result<(Vec<f64>, Vec<f64>)> {
         let points: Vec<(f64, f64)> = reference
@@ -412,11 +422,12 @@ fn surge_front(dir: &Path, base: &Scene, spacings: &[f64], quick: bool) -> Resul
         let mut s = base.clone();
         s.name = Some("surge-front".into());
         s.resolution.dx = dx;
+        s.free_surface = Some(FreeSurface { detector });
         let exisph::scene::Block::Box { min, max } = &mut s.fluid.blocks[0];
         max[0] = min[0] + FRONT_COLUMN;
         s.time.end = FRONT_END / time_scale;
         s.output.snapshot_interval = None;
-        let label = format!("surge_front_dx{dx}");
+        let label = format!("surge_front_{}_dx{dx}", detector_name(detector));
         let mut recorder = Recorder::default();
         let outcome = run_scene::<2>(&s, &dir.join(&label), &label, &mut recorder)?;
         // Recorder time is t √(g/H) with H = 0.6: back to t, then T = t √(2g/a).
@@ -444,7 +455,7 @@ fn surge_front(dir: &Path, base: &Scene, spacings: &[f64], quick: bool) -> Resul
             100.0 * max_error,
             100.0 * mean_error
         );
-        lines.push(XySeries::new(format!("explicit ISPH (Marrone), Δx = {dx}"), t, z));
+        lines.push(XySeries::new(format!("explicit ISPH ({}), Δx = {dx}", detector_name(detector)), t, z));
     }
     let mut references = vec![XySeries::new("Martin & Moyce 1952, a = 2.25 in", ref_t, ref_z)];
     if !quick {
@@ -460,5 +471,119 @@ fn surge_front(dir: &Path, base: &Scene, spacings: &[f64], quick: bool) -> Resul
     )?;
     table.write_csv(dir.join("surge_front.csv"))?;
     table.write_markdown(dir.join("surge_front.md"))?;
+    Ok(())
+}
+
+/// Watches a tank at rest: the largest speed, and the number of surface particles at each
+/// probe sample (with how many changed flag since the previous one).
+#[derive(Default)]
+struct TankRecorder {
+    fastest: f64,
+    surface_counts: Vec<usize>,
+    flag_changes: Vec<usize>,
+    last_flags: Vec<bool>,
+}
+
+impl Observer<2> for TankRecorder {
+    fn step(&mut self, _simulation: &Simulation<2>, info: &exisph::simulation::StepInfo) {
+        self.fastest = self.fastest.max(info.max_speed);
+    }
+
+    fn sample(&mut self, simulation: &Simulation<2>, _probes: &ProbeSet<2>) {
+        let p = &simulation.world.particles;
+        // The store is re-sorted by cell whenever the list is rebuilt, so flags are compared
+        // particle by particle through the lattice cell each particle sits in (a tank at rest
+        // moves by far less than Δx/2).
+        let fluid = p.range(Kind::Fluid);
+        let dx = simulation.scene.resolution.dx;
+        let mut flags: Vec<(i64, i64, bool)> = fluid
+            .map(|i| {
+                let key = |c: f64| (c / dx).floor() as i64;
+                (
+                    key(p.position[i][0]),
+                    key(p.position[i][1]),
+                    p.flags[i].contains(exisph::particles::Flags::FREE_SURFACE),
+                )
+            })
+            .collect();
+        flags.sort_unstable();
+        let current: Vec<bool> = flags.into_iter().map(|f| f.2).collect();
+        self.surface_counts.push(current.iter().filter(|&&f| f).count());
+        if self.last_flags.len() == current.len() {
+            self.flag_changes.push(current.iter().zip(&self.last_flags).filter(|(a, b)| a != b).count());
+        }
+        self.last_flags = current;
+    }
+}
+
+/// The tank of `tank_at_rest.toml` (20 s at rest) with each detector: spurious speed, the
+/// pressure against ρ g (H − y), particles put back by a wall, and the surface flags over time.
+fn tank_at_rest(dir: &Path, quick: bool, names: &[String]) -> Result<()> {
+    let base = scene("tank_at_rest.toml")?;
+    let (g, rho) = (GRAVITY, base.fluid.density);
+    let depth = match &base.fluid.blocks[0] {
+        exisph::scene::Block::Box { max, .. } => max[1],
+    };
+    let mut table = Table::new([
+        "detector",
+        "dx",
+        "particles",
+        "t_end",
+        "steps",
+        "wall_s",
+        "free_surface_share",
+        "max_speed_over_sqrt_gH",
+        "max_pressure_dev",
+        "mean_pressure_dev",
+        "wall_put_backs",
+        "surface_count_min",
+        "surface_count_max",
+        "max_flag_changes",
+        "meets",
+    ]);
+    for detector in selected(names) {
+        let mut s = base.clone();
+        s.free_surface = Some(FreeSurface { detector });
+        if quick {
+            s.time.end = 2.0;
+        }
+        let label = format!("tank_at_rest_{}", detector_name(detector));
+        let mut recorder = TankRecorder::default();
+        let outcome = run_scene::<2>(&s, &dir.join(&label), &label, &mut recorder)?;
+        let p = &outcome.simulation.world.particles;
+        let deviations: Vec<f64> = p
+            .range(Kind::Fluid)
+            .filter(|&i| p.position[i][1] < 0.9 * depth)
+            .map(|i| (p.pressure[i] - rho * g * (depth - p.position[i][1])) / (rho * g * depth))
+            .collect();
+        let max_dev = deviations.iter().fold(0.0, |m: f64, d| m.max(d.abs()));
+        let mean_dev = deviations.iter().sum::<f64>() / deviations.len().max(1) as f64;
+        let speed = recorder.fastest / (g * depth).sqrt();
+        // Flags after the first second (the initial transient).
+        let settled = recorder.surface_counts.len().min(2);
+        let counts = &recorder.surface_counts[settled..];
+        let changes = recorder.flag_changes.iter().skip(settled).copied().max().unwrap_or(0);
+        let meets = speed < 0.01 && max_dev <= 0.02 && outcome.summary.wall_put_backs == 0;
+        table.push_row(vec![
+            Cell::text(detector_name(detector)),
+            Cell::sig(s.resolution.dx, 3),
+            Cell::Int(outcome.summary.particles as i64),
+            Cell::fixed(outcome.summary.simulated_time, 1),
+            Cell::Int(outcome.summary.steps as i64),
+            Cell::fixed(outcome.summary.wall_seconds, 1),
+            Cell::fixed(stage_share(&outcome, Stage::FreeSurface), 3),
+            Cell::sci(speed, 2),
+            Cell::fixed(max_dev, 4),
+            Cell::fixed(mean_dev, 4),
+            Cell::Int(outcome.summary.wall_put_backs as i64),
+            Cell::Int(counts.iter().copied().min().unwrap_or(0) as i64),
+            Cell::Int(counts.iter().copied().max().unwrap_or(0) as i64),
+            Cell::Int(changes as i64),
+            Cell::text(if meets { "yes" } else { "no" }),
+        ])?;
+        println!("{label}: speed {speed:.2e} √(gH), pressure within {max_dev:.4} ρgH (mean {mean_dev:+.4})");
+    }
+    table.write_csv(dir.join("tank_at_rest.csv"))?;
+    table.write_markdown(dir.join("tank_at_rest.md"))?;
     Ok(())
 }
