@@ -26,6 +26,9 @@ use crate::operators::Sph;
 use crate::particles::Flags;
 use rayon::prelude::*;
 
+pub mod marrone;
+pub use marrone::{Marrone, MarroneParams};
+
 /// Classifies particles as free surface (or not) and gives their outward normal.
 pub trait Detector<const D: usize>: std::fmt::Debug + Send + Sync {
     /// A short name for tables and logs.
