@@ -10,8 +10,8 @@
 //! * [`convergence`]: least-squares order fits with standard errors and Student-t confidence
 //!   intervals, pairwise orders, Richardson extrapolation and Roache's grid-convergence index.
 //! * [`table`]: tables written as CSV and GitHub Markdown.
-//! * [`plot`]: log–log convergence charts and line charts, each written as PNG and SVG with an
-//!   embedded font.
+//! * [`plot`]: log–log convergence charts, line charts and scatter charts, each written as PNG
+//!   and SVG with an embedded font.
 //!
 //! Bad input (mismatched lengths, NaN, too few points, non-positive values where a logarithm
 //! is taken, I/O failures, …) is reported as an [`AnalysisError`]; nothing here panics on it.
@@ -45,7 +45,7 @@ pub use norms::{
     relative_vector_error_norms_flat, vector_error_norms, vector_error_norms_flat, ErrorNorms, Norm,
 };
 pub use plot::{
-    line_plot, loglog_convergence, ConvergencePlotOptions, ConvergenceSeries, FitLine, LegendPosition, LinePlotOptions,
-    PlotFiles, XySeries,
+    line_plot, loglog_convergence, scatter_plot, ConvergencePlotOptions, ConvergenceSeries, FitLine, LegendPosition,
+    LinePlotOptions, PlotFiles, ScatterPlotOptions, XySeries,
 };
 pub use table::{Cell, CsvFloats, FloatFormat, Table};

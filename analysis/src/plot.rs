@@ -9,6 +9,8 @@
 //!   fitted power law and order in the legend, plus optional dashed reference slopes.
 //! * [`line_plot`]: x–y lines plus scatter reference data (e.g. Ghia et al. profiles or
 //!   experimental time series), linear axes with an optional log y axis.
+//! * [`scatter_plot`]: point clouds as filled dots, one colour per group (e.g. particles by
+//!   classification), linear axes with an optional equal aspect ratio.
 //!
 //! Invalid input (no series, empty or mismatched series, NaN, non-positive values on a log
 //! axis, an empty range) is reported as an [`AnalysisError`]; nothing is written in that case.
@@ -300,6 +302,84 @@ impl LinePlotOptions {
     }
 }
 
+/// Options of [`scatter_plot`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct ScatterPlotOptions {
+    /// Chart title (empty for none).
+    pub title: String,
+    /// x-axis label.
+    pub x_label: String,
+    /// y-axis label.
+    pub y_label: String,
+    /// Dot radius in base pixels (scaled with the image).
+    pub radius: f64,
+    /// One unit on x as long as one unit on y (the data ranges are widened to fit the plot).
+    pub equal_aspect: bool,
+    /// Colour of each group as `[r, g, b]`; groups beyond the list take the default palette.
+    pub colors: Vec<[u8; 3]>,
+    /// Legend placement.
+    pub legend: LegendPosition,
+    /// Image size in pixels (the SVG has the same nominal size).
+    pub size: (u32, u32),
+}
+
+impl Default for ScatterPlotOptions {
+    fn default() -> Self {
+        ScatterPlotOptions {
+            title: String::new(),
+            x_label: "x".to_string(),
+            y_label: "y".to_string(),
+            radius: 3.0,
+            equal_aspect: false,
+            colors: Vec::new(),
+            legend: LegendPosition::Auto,
+            size: (1000, 700),
+        }
+    }
+}
+
+impl ScatterPlotOptions {
+    /// Options with this title and axis labels (linear axes, 1000 × 700 px, dots of radius 3).
+    pub fn new(title: impl Into<String>, x_label: impl Into<String>, y_label: impl Into<String>) -> Self {
+        ScatterPlotOptions {
+            title: title.into(),
+            x_label: x_label.into(),
+            y_label: y_label.into(),
+            ..Default::default()
+        }
+    }
+
+    /// Sets the dot radius in base pixels.
+    pub fn radius(mut self, radius: f64) -> Self {
+        self.radius = radius;
+        self
+    }
+
+    /// Makes one unit on x as long as one unit on y.
+    pub fn equal_aspect(mut self, equal: bool) -> Self {
+        self.equal_aspect = equal;
+        self
+    }
+
+    /// Sets the group colours (`[r, g, b]`, in group order).
+    pub fn colors(mut self, colors: &[[u8; 3]]) -> Self {
+        self.colors = colors.to_vec();
+        self
+    }
+
+    /// Sets the legend position.
+    pub fn legend(mut self, legend: LegendPosition) -> Self {
+        self.legend = legend;
+        self
+    }
+
+    /// Sets the image size in pixels.
+    pub fn size(mut self, width: u32, height: u32) -> Self {
+        self.size = (width, height);
+        self
+    }
+}
+
 // ---------------------------------------------------------------------------------------------
 // Public chart functions
 // ---------------------------------------------------------------------------------------------
@@ -338,6 +418,22 @@ pub fn line_plot(
     write_chart(dir.as_ref(), name, &spec)
 }
 
+/// Scatter chart: each group of `groups` as filled dots of one colour (from
+/// [`ScatterPlotOptions::colors`], else the palette), drawn in order (later groups on top),
+/// with the group's label and point count in the legend. Empty groups are left out, legend
+/// included; at least one group must have points.
+///
+/// Writes `<dir>/<name>.png` and `<dir>/<name>.svg`.
+pub fn scatter_plot(
+    dir: impl AsRef<Path>,
+    name: &str,
+    groups: &[XySeries],
+    options: &ScatterPlotOptions,
+) -> Result<PlotFiles> {
+    let spec = scatter_spec(groups, options)?;
+    write_chart(dir.as_ref(), name, &spec)
+}
+
 // ---------------------------------------------------------------------------------------------
 // Chart description (backend independent)
 // ---------------------------------------------------------------------------------------------
@@ -345,6 +441,8 @@ pub fn line_plot(
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 enum Marker {
     Circle,
+    /// A filled circle without the white rim (for dense point clouds).
+    Dot,
     Square,
     TriangleUp,
     Diamond,
@@ -679,6 +777,70 @@ fn line_spec(lines: &[XySeries], refs: &[XySeries], opt: &LinePlotOptions) -> Re
     })
 }
 
+fn scatter_spec(groups: &[XySeries], opt: &ScatterPlotOptions) -> Result<Spec> {
+    check_size(opt.size)?;
+    if !(opt.radius.is_finite() && opt.radius > 0.0) {
+        return Err(AnalysisError::InvalidArgument(format!("dot radius {} must be positive", opt.radius)));
+    }
+    let mut items = Vec::new();
+    let mut legend = Vec::new();
+    for (i, g) in groups.iter().enumerate() {
+        if g.x.is_empty() && g.y.is_empty() {
+            continue;
+        }
+        check_xy(&format!("group {i} (\"{}\")", g.label), &g.x, &g.y, false, false)?;
+        let color = opt.colors.get(i).map(|&[r, g, b]| RGBColor(r, g, b)).unwrap_or(PALETTE[i % PALETTE.len()]);
+        let style = MarkerStyle { kind: Marker::Dot, color, filled: true, radius: opt.radius };
+        items.push(Item::Markers { pts: g.x.iter().copied().zip(g.y.iter().copied()).collect(), style });
+        if !g.label.is_empty() {
+            let legend_dot = MarkerStyle { radius: opt.radius.max(4.0), ..style };
+            legend.push(LegendEntry {
+                text: format!("{} ({})", g.label, g.x.len()),
+                line: None,
+                marker: Some(legend_dot),
+            });
+        }
+    }
+    if items.is_empty() {
+        return Err(AnalysisError::Empty("no points to plot".to_string()));
+    }
+    let all = || groups.iter().flat_map(|g| g.x.iter().copied().zip(g.y.iter().copied()));
+    let (xlo, xhi) = extent(all().map(|p| p.0));
+    let (ylo, yhi) = extent(all().map(|p| p.1));
+    let mut x_range = padded_range(xlo, xhi, false);
+    let mut y_range = padded_range(ylo, yhi, false);
+    let mut spec = Spec {
+        title: opt.title.clone(),
+        x_label: opt.x_label.clone(),
+        y_label: opt.y_label.clone(),
+        x_log: false,
+        y_log: false,
+        x_range,
+        y_range,
+        items,
+        legend,
+        legend_pos: opt.legend,
+        size: opt.size,
+        x_ticks_at: None,
+    };
+    if opt.equal_aspect {
+        // Widen the range that is short for its side of the plotting area (the layout of the
+        // widened ranges differs from this one only by the width of the y tick labels).
+        let (w, h) = layout(&spec).plot_size;
+        let (dx, dy) = (x_range.1 - x_range.0, y_range.1 - y_range.0);
+        if dx / w < dy / h {
+            let grow = 0.5 * (dy / h * w - dx);
+            x_range = (x_range.0 - grow, x_range.1 + grow);
+        } else {
+            let grow = 0.5 * (dx / w * h - dy);
+            y_range = (y_range.0 - grow, y_range.1 + grow);
+        }
+        spec.x_range = x_range;
+        spec.y_range = y_range;
+    }
+    Ok(spec)
+}
+
 // ---------------------------------------------------------------------------------------------
 // Axes and ticks
 // ---------------------------------------------------------------------------------------------
@@ -989,6 +1151,9 @@ struct Layout {
     y_area: u32,
     x_axis: Axis,
     y_axis: Axis,
+    /// Width and height of the plotting area in pixels (as laid out; plotters' caption
+    /// spacing can move the height by a few pixels).
+    plot_size: (f64, f64),
 }
 
 /// Tick mark length in pixels at scale `s` (plotters puts labels at twice this distance).
@@ -1051,6 +1216,7 @@ fn layout(spec: &Spec) -> Layout {
         y_area: y_area.round() as u32,
         x_axis,
         y_axis,
+        plot_size: (plot_w.max(50.0), plot_h.max(50.0)),
     }
 }
 
@@ -1180,6 +1346,7 @@ fn draw_marker<DB: DrawingBackend>(
     let stroke = (1.8 * s).round().max(1.0) as u32;
     let outline = m.color.stroke_width(stroke);
     match m.kind {
+        Marker::Dot => area.draw(&Circle::new(ipt(c), r.round().max(1.0) as i32, m.color.filled())),
         Marker::Circle => {
             let rr = r.round() as i32;
             if m.filled {
@@ -1523,6 +1690,40 @@ mod tests {
         )
         .unwrap();
         assert_files(&f);
+        cleanup(&dir);
+    }
+
+    #[test]
+    fn scatter_plot_writes_png_and_svg_and_skips_empty_groups() {
+        let dir = temp_dir("scatter");
+        let ring: Vec<(f64, f64)> = (0..200)
+            .map(|k| {
+                let a = k as f64 * std::f64::consts::TAU / 200.0;
+                (2.0 * a.cos(), 0.5 * a.sin())
+            })
+            .collect();
+        let inside = XySeries::from_points("interior", &[(0.0, 0.0), (0.5, 0.1), (-0.5, -0.1)]);
+        let opts = ScatterPlotOptions::new("Particles by flag", "x", "y")
+            .equal_aspect(true)
+            .colors(&[[200, 200, 200], [31, 119, 180]]);
+        let f = scatter_plot(
+            &dir,
+            "particles",
+            &[inside, XySeries::from_points("surface", &ring), XySeries::new("missed", vec![], vec![])],
+            &opts,
+        )
+        .unwrap();
+        assert_files(&f);
+        let svg = std::fs::read_to_string(&f.svg).unwrap();
+        assert!(svg.contains("surface (200)") && !svg.contains("missed"));
+        // Equal aspect: the short axis was widened so a unit has the same pixel length.
+        let spec = scatter_spec(&[XySeries::from_points("surface", &ring)], &opts).unwrap();
+        let (w, h) = layout(&spec).plot_size;
+        let x_scale = w / (spec.x_range.1 - spec.x_range.0);
+        let y_scale = h / (spec.y_range.1 - spec.y_range.0);
+        assert!((x_scale / y_scale - 1.0).abs() < 0.02, "{x_scale} px/unit on x, {y_scale} on y");
+        let empty = XySeries::new("e", vec![], vec![]);
+        assert!(matches!(scatter_plot(&dir, "x", &[empty], &opts), Err(AnalysisError::Empty(_))));
         cleanup(&dir);
     }
 
