@@ -6,6 +6,7 @@ mod box_at_rest;
 mod cavity;
 mod channel_flows;
 mod common;
+mod free_surface;
 mod jacobi_lag;
 mod operators;
 mod scheme_cost;
@@ -43,6 +44,8 @@ enum Study {
     SchemeCost(CommonArgs),
     /// The explicit scheme's pressure against the exact PPE solution, by CFL, Δx and sweeps.
     JacobiLag(CommonArgs),
+    /// The three free-surface detectors against particle sets whose surface is known.
+    FreeSurface(CommonArgs),
 }
 
 /// Options of `study run`.
@@ -66,7 +69,7 @@ pub struct CommonArgs {
     pub results: PathBuf,
 }
 
-const STUDIES: [(&str, &str); 8] = [
+const STUDIES: [(&str, &str); 9] = [
     ("operators", "manufactured solutions: error and observed order of each SPH operator, 2D and 3D"),
     ("run", "run one scene file: snapshots, probes, run summary and stage timings"),
     ("taylor-green", "Taylor–Green vortex Re = 100: decay and L2 error against the exact solution, by resolution"),
@@ -78,6 +81,7 @@ const STUDIES: [(&str, &str); 8] = [
         "jacobi-lag",
         "explicit pressure vs the exact PPE solution by CFL, dx, sweeps; PPE MMS and Jacobi spectral radius",
     ),
+    ("free-surface", "free-surface detectors on known surfaces: precision, recall, normal error, time per particle"),
 ];
 
 /// `study run <scene>`: dispatches on the scene's dimension.
@@ -114,6 +118,7 @@ fn main() -> Result<()> {
         Study::BoxAtRest(args) => box_at_rest::run(&args)?,
         Study::SchemeCost(args) => scheme_cost::run(&args)?,
         Study::JacobiLag(args) => jacobi_lag::run(&args)?,
+        Study::FreeSurface(args) => free_surface::run(&args)?,
     }
     println!("study finished in {:.1} s", start.elapsed().as_secs_f64());
     Ok(())
