@@ -20,7 +20,10 @@
 //! `n_i = ν_i/|ν_i|` with `ν_i = −L_iᵀ Σ_j V_j ∇W_ij` and `L_i = M_i⁻¹` (the transpose as in
 //! [`Sph::gradient_renormalised`]; `M_i` is symmetric here since `∇W_ij ∥ r_ij`). Where `M_i` is
 //! singular (`λ_i ≤` [`SINGULAR_EIGENVALUE`]: a one-particle filament, a lone particle) the plain
-//! colour gradient `−Σ_j V_j ∇W_ij` is used instead.
+//! colour gradient `−Σ_j V_j ∇W_ij` is used instead. Between that cutoff and the `E` threshold
+//! the inverse amplifies the transverse part by `1/λ_i`: on a perturbed jet one particle thick
+//! (`λ ≈ 5·10⁻³`) the normals at the jet's ends come out nearly perpendicular to the truth
+//! (`study free-surface`), where the plain colour gradient is within a few degrees.
 //!
 //! **Step 2 (umbrella scan) for `B`.** With `T = x_i + h n_i`, the particle is on the free
 //! surface if and only if no neighbour `j` (within the kernel support) lies in the "umbrella"

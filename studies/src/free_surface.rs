@@ -16,6 +16,21 @@
 //! `--quick` runs one resolution (about 5,000 particles per 2D set, 17³ lattice in 3D); the full
 //! study adds 200 particles per unit length in 2D (40,000 in the square) and 50 in 3D (125,000 in
 //! the cube).
+//!
+//! Measured (full study, 2 threads; see `notes.md` for the mechanisms): on regular lattices
+//! the three detectors find every particle of the square's and cube's outer layer, the density
+//! test with a few second-layer corner particles more (precision 0.995 in 2D, 0.963 in 3D). On
+//! perturbed lattices (0.2 Δx) the density test collapses (precision 0.05–0.09 in 2D, 0.3 in
+//! 3D) while the position divergence and Marrone keep precision 1; Marrone has the best F1 on
+//! the perturbed 2D square, disc and square with hole (1.000, 0.950, 0.988 at 1/Δx = 200), but
+//! not on the perturbed sphere (recall 0.902 against the divergence's 0.920 at 1/Δx = 50; 0.923
+//! against 0.977 at 17): its misses there are second-layer particles of the lattice staircase,
+//! within Δx of the true sphere but covered by an outer particle inside their umbrella, which
+//! the scan rejects by construction. Marrone's normals are the most accurate wherever M is
+//! well conditioned (mean error 4.1° against 6.2° on the perturbed square), and the worst on a
+//! perturbed jet one particle thick (79° at the jet ends, λ ≈ 5·10⁻³ amplified by M⁻¹). Cost per
+//! particle: 105–430 ns in 2D and 0.9–2.4 µs in 3D; Marrone 1.1–1.5× the divergence in 2D and
+//! 1.7–2.3× in 3D (the eigenvalue, the inverse and the scan of the B set).
 
 pub mod cases;
 
