@@ -66,7 +66,7 @@ struct Row {
     detector: &'static str,
     particles: usize,
     score: Score,
-    /// Median detection time per particle [ns].
+    /// Median detection time per particle \[ns\].
     ns_per_particle: f64,
 }
 

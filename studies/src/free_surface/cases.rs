@@ -35,11 +35,11 @@ pub const H_OVER_DX: f64 = 1.3;
 pub const PERTURBATION: f64 = 0.2;
 /// Seed of the perturbation.
 pub const SEED: u64 = 2010;
-/// Radius of the disc and sphere [m] (centred in the unit box).
+/// Radius of the disc and sphere \[m\] (centred in the unit box).
 pub const BALL_RADIUS: f64 = 0.45;
-/// Radius of the void in [`Shape::BoxWithHole`] [m].
+/// Radius of the void in [`Shape::BoxWithHole`] \[m\].
 pub const HOLE_RADIUS: f64 = 0.25;
-/// Reference density [kg/m³].
+/// Reference density \[kg/m³\].
 const RHO0: f64 = 1000.0;
 
 /// The geometry of a set.
@@ -63,7 +63,7 @@ impl Shape {
         }
     }
 
-    /// Centre-to-centre distance of two jets [m].
+    /// Centre-to-centre distance of two jets \[m\].
     fn jet_pitch(thickness: usize, dx: f64) -> f64 {
         (thickness + 4) as f64 * dx
     }
@@ -92,7 +92,7 @@ impl Case {
 /// What the truth says of one particle.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Truth<const D: usize> {
-    /// Distance to the nearest piece of the boundary [m].
+    /// Distance to the nearest piece of the boundary \[m\].
     pub distance: f64,
     /// True outward unit normal (zero where undefined).
     pub normal: Vector<D>,
@@ -312,7 +312,7 @@ pub struct Score {
     pub precision: Option<f64>,
     /// `TP/(TP + FN)`; `None` without surface particles.
     pub recall: Option<f64>,
-    /// Mean and largest angle [degrees] between the detector's and the true normal over the
+    /// Mean and largest angle \[degrees\] between the detector's and the true normal over the
     /// true positives where both are defined.
     pub angle_mean: Option<f64>,
     pub angle_max: Option<f64>,
