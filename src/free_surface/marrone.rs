@@ -1,6 +1,6 @@
 //! Detector 3: Marrone, Colagrossi, Le Touzé & Graziani, "Fast free-surface detection and
 //! level-set function definition in SPH solvers", J. Comput. Phys. 229 (2010) 3652–3663
-//! (the detector of the paper, section 6.1, its reference [20]).
+//! (the detector of the paper, section 6.1, its reference \[20\]).
 //!
 //! **Step 1 (eigenvalue).** The renormalisation moment (dimensionless)
 //!

@@ -9,7 +9,7 @@
 //!    included) below `threshold · ρ_full`, the classic ISPH/MPS test `ρ*_i < 0.99 ρ0`;
 //! 2. [`PositionDivergence`] (Lee et al. 2008): `∇·r_i = −Σ_j V_j (r_ij · ∇W_ij)` below a
 //!    threshold (about 1.5 in 2D, 2.4 in 3D, against `D` inside the fluid);
-//! 3. [`Marrone`](marrone::Marrone) (Marrone et al. 2010): the smallest eigenvalue of the
+//! 3. [`Marrone`] (Marrone et al. 2010): the smallest eigenvalue of the
 //!    renormalisation moment, then the geometric "umbrella" scan of the near-surface set.
 //!
 //! `ρ_full` is the summation density of a complete regular lattice of spacing Δx with the
