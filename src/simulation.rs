@@ -132,9 +132,7 @@ impl<const D: usize> World<D> {
             wall_put_backs: 0,
         };
         if let Some(free_surface) = &scene.free_surface {
-            let treatment = Treatment::new(free_surface.detector, &world.kernel, scene.resolution.dx)
-                .map_err(|message| SimulationError::Setup { key: "free_surface.detector", message: message.into() })?;
-            world.free_surface = Some(treatment);
+            world.free_surface = Some(Treatment::new(free_surface.detector, &world.kernel, scene.resolution.dx));
         }
         if let Some(ghosts) = &world.ghosts {
             if let Some((particle, wall)) = ghosts.penetration(&world.particles.position) {

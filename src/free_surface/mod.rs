@@ -9,7 +9,7 @@
 //!    included) below `threshold · ρ_full`, the classic ISPH/MPS test `ρ*_i < 0.99 ρ0`;
 //! 2. [`PositionDivergence`] (Lee et al. 2008): `∇·r_i = −Σ_j V_j (r_ij · ∇W_ij)` below a
 //!    threshold (about 1.5 in 2D, 2.4 in 3D, against `D` inside the fluid);
-//! 3. [`Marrone`](marrone::Marrone) (Marrone et al. 2010): the smallest eigenvalue of the
+//! 3. [`Marrone`] (Marrone et al. 2010): the smallest eigenvalue of the
 //!    renormalisation moment, then the geometric "umbrella" scan of the near-surface set.
 //!
 //! `ρ_full` is the summation density of a complete regular lattice of spacing Δx with the
@@ -19,6 +19,9 @@
 //!
 //! The two simple detectors return the normal of the colour-function gradient,
 //! `n_i ∝ −Σ_j V_j ∇W_ij`; Marrone's renormalises it.
+
+pub mod marrone;
+pub use marrone::{Marrone, MarroneParams};
 
 use crate::domain::Vector;
 use crate::kernel::Kernel;
@@ -51,19 +54,21 @@ pub struct Treatment<const D: usize> {
 
 impl<const D: usize> Treatment<D> {
     /// The treatment `spec` asks for, for `kernel` at spacing `dx` [m].
-    pub fn new(spec: FreeSurfaceDetector, kernel: &Kernel<D>, dx: f64) -> Result<Self, &'static str> {
+    pub fn new(spec: FreeSurfaceDetector, kernel: &Kernel<D>, dx: f64) -> Self {
         let detector: Option<Box<dyn Detector<D>>> = match spec {
             FreeSurfaceDetector::Density { threshold } => Some(Box::new(DensityThreshold::new(threshold, kernel, dx))),
             FreeSurfaceDetector::PositionDivergence { threshold } => Some(Box::new(PositionDivergence {
                 threshold: threshold.unwrap_or_else(|| PositionDivergence::default_threshold(D)),
             })),
-            FreeSurfaceDetector::Marrone { .. } => return Err("the marrone detector is not in this build yet"),
+            FreeSurfaceDetector::Marrone { isolated_below, interior_above } => {
+                Some(Box::new(Marrone::<D>::new(MarroneParams { isolated_below, interior_above })))
+            }
             FreeSurfaceDetector::Intrinsic => None,
         };
         let volume = dx.powi(D as i32);
         let full_diagonal =
             full_lattice_sum(kernel, dx, |r| if r > 0.0 { -2.0 * volume * kernel.gradient_factor(r) } else { 0.0 });
-        Ok(Self { detector, full_diagonal, normal: Vec::new() })
+        Self { detector, full_diagonal, normal: Vec::new() }
     }
 
     /// Passes over the neighbour list of one detection.

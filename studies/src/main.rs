@@ -7,6 +7,7 @@ mod cavity;
 mod channel_flows;
 mod common;
 mod dam_break;
+mod free_surface;
 mod jacobi_lag;
 mod operators;
 mod scheme_cost;
@@ -46,6 +47,8 @@ enum Study {
     JacobiLag(CommonArgs),
     /// 2D dam break against a wall: wall pressure against Buchner (2002), surge front against Martin & Moyce.
     DamBreak(dam_break::DamBreakArgs),
+    /// The three free-surface detectors against particle sets whose surface is known.
+    FreeSurface(CommonArgs),
 }
 
 /// Options of `study run`.
@@ -69,7 +72,7 @@ pub struct CommonArgs {
     pub results: PathBuf,
 }
 
-const STUDIES: [(&str, &str); 9] = [
+const STUDIES: [(&str, &str); 10] = [
     ("operators", "manufactured solutions: error and observed order of each SPH operator, 2D and 3D"),
     ("run", "run one scene file: snapshots, probes, run summary and stage timings"),
     ("taylor-green", "Taylor–Green vortex Re = 100: decay and L2 error against the exact solution, by resolution"),
@@ -85,6 +88,7 @@ const STUDIES: [(&str, &str); 9] = [
         "dam-break",
         "2D dam break: wall pressure vs Buchner 2002 and surge front vs Martin & Moyce, per detector and scheme",
     ),
+    ("free-surface", "free-surface detectors on known surfaces: precision, recall, normal error, time per particle"),
 ];
 
 /// `study run <scene>`: dispatches on the scene's dimension.
@@ -122,6 +126,7 @@ fn main() -> Result<()> {
         Study::SchemeCost(args) => scheme_cost::run(&args)?,
         Study::JacobiLag(args) => jacobi_lag::run(&args)?,
         Study::DamBreak(args) => dam_break::run(&args)?,
+        Study::FreeSurface(args) => free_surface::run(&args)?,
     }
     println!("study finished in {:.1} s", start.elapsed().as_secs_f64());
     Ok(())
