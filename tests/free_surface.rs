@@ -111,7 +111,8 @@ fn a_tank_at_rest_stays_at_rest_with_the_position_divergence_detector() {
 
 #[test]
 fn a_short_dam_break_stays_bounded_and_keeps_its_mass() {
-    for detector in [DENSITY, DIVERGENCE, FreeSurfaceDetector::Intrinsic] {
+    let marrone = FreeSurfaceDetector::Marrone { isolated_below: 0.2, interior_above: 0.75 };
+    for detector in [marrone, DENSITY, DIVERGENCE, FreeSurfaceDetector::Intrinsic] {
         let mut scene = with_detector(repository_scene("dam_break_2d.toml"), detector);
         scene.resolution.dx = 0.04;
         scene.time.end = 0.4;

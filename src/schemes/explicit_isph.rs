@@ -20,6 +20,12 @@
 //!    capped at 0.2 Δx (without the cap the cavity at Re = 1000, Δx = 0.005 lost a particle
 //!    through the lid at t = 2.7 s; with it, it ran on past t = 4 s).
 //!
+//! Walls are impermeable: a predicted position `r*` or an end-of-step position past a wall is
+//! put back at its mirror image with its normal velocity zeroed
+//! ([`crate::ghosts::GhostWalls::put_back`]); a predicted position left past a wall would put
+//! its ghost on the fluid side (the 2D dam break at Δx = 0.02 with Marrone's detector blew up
+//! that way where the surge hits the far wall).
+//!
 //! Steps 1 and 3–6 are [`Projection::predict`] and [`Projection::correct`], shared with the
 //! semi-implicit reference scheme ([`crate::schemes::semi_implicit_isph`]), which differs only in
 //! step 2. [`ExplicitIsph::measure_lag`] switches on the Jacobi-lag measurement
@@ -266,6 +272,14 @@ impl<const D: usize> Projection<D> {
                 *r_star = domain.wrap(&(particles.position[i] + velocity_star[i] * dt));
             });
         });
+        // A predicted position past a wall would put its ghost on the fluid side: it is put
+        // back (and its normal velocity zeroed) as the end-of-step positions are.
+        if let Some(ghosts) = &world.ghosts {
+            let put_back = timer.time(Stage::Predict, || {
+                ghosts.put_back(&mut self.position_star[..n_fluid], &mut self.velocity_star[..n_fluid])
+            });
+            world.wall_put_backs += put_back as u64;
+        }
         if !world.list_valid_for(&self.position_star[..n_fluid]) {
             timer.time(Stage::NeighbourSearch, || world.rebuild_at(&mut self.position_star, step, time))?;
             self.size_arrays(n_fluid, world.particles.len());
