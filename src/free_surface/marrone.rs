@@ -16,14 +16,14 @@
 //! `I` (`λ_i > 0.75`: interior, no flag, zero normal) and
 //! `B` (the rest: candidates for step 2).
 //!
-//! **Normal.** For `E` and `B` the renormalised gradient of the colour function,
+//! **Normal.** For `B` the renormalised gradient of the colour function,
 //! `n_i = ν_i/|ν_i|` with `ν_i = −L_iᵀ Σ_j V_j ∇W_ij` and `L_i = M_i⁻¹` (the transpose as in
-//! [`Sph::gradient_renormalised`]; `M_i` is symmetric here since `∇W_ij ∥ r_ij`). Where `M_i` is
-//! singular (`λ_i ≤` [`SINGULAR_EIGENVALUE`]: a one-particle filament, a lone particle) the plain
-//! colour gradient `−Σ_j V_j ∇W_ij` is used instead. Between that cutoff and the `E` threshold
-//! the inverse amplifies the transverse part by `1/λ_i`: on a perturbed jet one particle thick
-//! (`λ ≈ 5·10⁻³`) the normals at the jet's ends come out nearly perpendicular to the truth
-//! (`study free-surface`), where the plain colour gradient is within a few degrees.
+//! [`Sph::gradient_renormalised`]; `M_i` is symmetric here since `∇W_ij ∥ r_ij`), falling back to
+//! the plain colour gradient `−Σ_j V_j ∇W_ij` where `M_i` is singular (`λ_i ≤`
+//! [`SINGULAR_EIGENVALUE`]). For `E` the plain colour gradient: there `M_i` is nearly singular
+//! and its inverse amplifies the transverse part by `1/λ_i` — on a perturbed jet one particle
+//! thick (`λ ≈ 5·10⁻³`) the renormalised normals at the jet's ends came out 79° off the truth
+//! (`study free-surface`), the plain colour gradient within 7°.
 //!
 //! **Step 2 (umbrella scan) for `B`.** With `T = x_i + h n_i`, the particle is on the free
 //! surface if and only if no neighbour `j` (within the kernel support) lies in the "umbrella"
@@ -163,7 +163,7 @@ impl<const D: usize> Detector<D> for Marrone<D> {
                 }
                 let colour = sph.sum(i, Vector::<D>::zeros(), |j, r_ij, _, f| r_ij * (sph.volume[j] * f));
                 let renormalised = match m.try_inverse() {
-                    Some(l) if *lambda > SINGULAR_EIGENVALUE => l.transpose() * colour,
+                    Some(l) if *lambda > isolated_below.max(SINGULAR_EIGENVALUE) => l.transpose() * colour,
                     _ => colour,
                 };
                 *n = unit_or_zero(-renormalised);

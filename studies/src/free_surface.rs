@@ -27,8 +27,9 @@
 //! against 0.977 at 17): its misses there are second-layer particles of the lattice staircase,
 //! within Δx of the true sphere but covered by an outer particle inside their umbrella, which
 //! the scan rejects by construction. Marrone's normals are the most accurate wherever M is
-//! well conditioned (mean error 4.1° against 6.2° on the perturbed square), and the worst on a
-//! perturbed jet one particle thick (79° at the jet ends, λ ≈ 5·10⁻³ amplified by M⁻¹). Cost per
+//! well conditioned (mean error 4.1° against 6.2° on the perturbed square); in the jets and drops
+//! (set E) it uses the plain colour gradient, since there M⁻¹ amplified λ ≈ 5·10⁻³ into 79° errors
+//! at the ends of a perturbed one-particle jet. Cost per
 //! particle: 105–430 ns in 2D and 0.9–2.4 µs in 3D; Marrone 1.1–1.5× the divergence in 2D and
 //! 1.7–2.3× in 3D (the eigenvalue, the inverse and the scan of the B set).
 
@@ -248,10 +249,10 @@ const NOTES: &str = "# Free-surface detectors against known surfaces: notes
   although their eigenvalue (B set) and normal are fine. A truth based on exposure rather than
   distance would not count them. This is what costs Marrone recall on the sphere, where the
   staircase is coarsest relative to the radius.
-- Marrone's normal in set E: on a perturbed jet one particle thick the smallest eigenvalue of
-  M is small but above the singular cutoff, and L = M^-1 amplifies the transverse component by
-  1/lambda: the normals at the jet ends are then nearly perpendicular to the truth. The plain
-  colour gradient (the other two detectors) does not have this problem.
+- Marrone's normal in set E is the plain colour gradient: on a perturbed jet one particle thick
+  the smallest eigenvalue of M is small (about 5e-3) and L = M^-1 amplified the transverse
+  component by 1/lambda, putting the renormalised normals at the jet ends nearly perpendicular
+  to the truth (79 degrees).
 - Timing: one detect() call on the whole set, neighbour list built beforehand, median of the
   repetitions, divided by the number of particles; rayon over the machine's threads.
 ";
