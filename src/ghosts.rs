@@ -331,6 +331,28 @@ mod tests {
     }
 
     #[test]
+    fn particles_past_a_wall_are_put_back_with_no_normal_velocity() {
+        // Floor y = 0 and right wall x = 1; one particle inside, one under the floor, one past
+        // the corner.
+        let walls = vec![
+            wall(1, 0.0, false, WallCondition::FreeSlip, [0.0, 0.0]),
+            wall(0, 1.0, true, WallCondition::NoSlip, [0.0, 0.5]),
+        ];
+        let ghosts = GhostWalls::new(walls, NoSlipTreatment::ViscousOnly, None);
+        let mut position =
+            vec![Vector::<2>::new(0.5, 0.5), Vector::<2>::new(0.3, -0.01), Vector::<2>::new(1.02, -0.03)];
+        let mut velocity = vec![Vector::<2>::new(1.0, -1.0), Vector::<2>::new(2.0, -3.0), Vector::<2>::new(4.0, -5.0)];
+        assert_eq!(ghosts.put_back(&mut position, &mut velocity), 2);
+        assert_eq!(
+            position,
+            vec![Vector::<2>::new(0.5, 0.5), Vector::<2>::new(0.3, 0.01), Vector::<2>::new(0.98, 0.03)]
+        );
+        // The tangential velocity is kept; the normal one becomes the wall's (zero).
+        assert_eq!(velocity, vec![Vector::<2>::new(1.0, -1.0), Vector::<2>::new(2.0, 0.0), Vector::<2>::new(0.0, 0.0)]);
+        assert!(ghosts.penetration(&position).is_none());
+    }
+
+    #[test]
     fn single_mirror_positions_and_velocities() {
         // Bottom no-slip wall at y = 0, lid at y = 1 moving at (1, 0).
         let walls = vec![
