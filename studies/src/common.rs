@@ -126,29 +126,20 @@ pub fn run_scene<const D: usize>(
 }
 
 /// Reads a reference CSV (lines starting with `#` are comments, then a header): the named
-/// columns as numbers.
+/// columns as numbers, column by column.
 pub fn read_reference(name: &str, columns: &[&str]) -> Result<Vec<Vec<f64>>> {
-    let path = repository_root().join("../shared/reference").join(name);
-    let text = std::fs::read_to_string(&path).with_context(|| format!("reading {}", path.display()))?;
-    let mut lines = text.lines().filter(|l| !l.starts_with('#') && !l.trim().is_empty());
-    let header: Vec<&str> = lines.next().context("reference file has no header")?.split(',').map(str::trim).collect();
-    let index: Vec<usize> = columns
-        .iter()
-        .map(|c| header.iter().position(|h| h == c).with_context(|| format!("{}: no column {c}", path.display())))
-        .collect::<Result<_>>()?;
-    let mut out = vec![Vec::new(); columns.len()];
-    for (n, line) in lines.enumerate() {
-        let cells: Vec<&str> = line.split(',').map(str::trim).collect();
-        for (k, &i) in index.iter().enumerate() {
-            let cell = cells.get(i).with_context(|| format!("{}: row {n} is short", path.display()))?;
-            out[k].push(cell.parse().with_context(|| format!("{}: row {n}: {cell:?}", path.display()))?);
+    let rows = read_reference_text(name, columns)?;
+    let mut out = vec![Vec::with_capacity(rows.len()); columns.len()];
+    for (n, row) in rows.iter().enumerate() {
+        for (column, cell) in out.iter_mut().zip(row) {
+            column.push(cell.parse().with_context(|| format!("{name}: row {n}: {cell:?}"))?);
         }
     }
     Ok(out)
 }
 
-/// Reads a reference CSV whose columns are not all numbers: the named columns of each row as
-/// text.
+/// Reads a reference CSV (lines starting with `#` are comments, then a header): the named
+/// columns of each row, as text.
 pub fn read_reference_text(name: &str, columns: &[&str]) -> Result<Vec<Vec<String>>> {
     let path = repository_root().join("../shared/reference").join(name);
     let text = std::fs::read_to_string(&path).with_context(|| format!("reading {}", path.display()))?;
