@@ -206,3 +206,20 @@ pub fn read_line_samples(path: &Path, axis: usize, component: usize) -> Result<V
     }
     Ok(samples)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn reference_tables_read_as_numbers_and_as_text() {
+        let ghia = read_reference("ghia1982_u_centerline.csv", &["y", "u_Re100"]).unwrap();
+        assert_eq!(ghia[0].len(), 17);
+        assert_eq!((ghia[0][0], ghia[0][16]), (0.0, 1.0));
+        assert_eq!(ghia[1][16], 1.0, "the lid");
+        let rows = read_reference_text("dambreak2d_buchner2002_pressure.csv", &["source", "sensor"]).unwrap();
+        assert!(rows.iter().any(|r| r[0] == "Buchner2002_Trixi" && r[1] == "P2"));
+        assert!(read_reference("dambreak2d_buchner2002_pressure.csv", &["source"]).is_err(), "text is not a number");
+        assert!(read_reference("ghia1982_u_centerline.csv", &["no_such_column"]).is_err());
+    }
+}
