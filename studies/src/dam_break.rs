@@ -14,8 +14,8 @@
 //! Surge front: Buchner's column is twice as wide as high (n² = 0.5), for which Martin & Moyce
 //! give no series, so the front is measured on a separate column a = 0.3 m wide and 0.6 m high
 //! (n² = 2) in the same tank, against their a = 2.25 in series (PySPH's transcription), up to
-//! `T = t √(2g/a) = 3.2` (the end of that series, before the front reaches the far wall). The
-//! front is the largest x of a fluid particle.
+//! the front reaching the far wall (`T = t √(2g/a) ≈ 7`). The front is the largest x of a fluid
+//! particle; `surge_front_<case>.csv` holds the SPH front at every reference time with its error.
 
 use crate::common::{interpolate_linear, read_reference_text, run_scene, scene};
 use crate::CommonArgs;
@@ -42,8 +42,9 @@ const WINDOW: f64 = 0.1;
 const IMPACT_WINDOW: (f64, f64) = (2.0, 4.0);
 /// Width of the n² = 2 column of the surge-front runs [m].
 const FRONT_COLUMN: f64 = 0.3;
-/// The end of Martin & Moyce's a = 2.25 in series, in `T = t √(2g/a)`.
-const FRONT_END: f64 = 3.2;
+/// The end of the surge-front runs, in `T = t √(2g/a)`: Martin & Moyce's a = 2.25 in series has
+/// its last point before the far wall (3.22 m, Z = 10.7) at T = 6.82, Z = 9.99.
+const FRONT_END: f64 = 7.0;
 
 /// Options of `study dam-break`.
 #[derive(clap::Args, Debug, Clone)]
@@ -60,6 +61,20 @@ pub struct DamBreakArgs {
     /// Only these detectors (marrone, density, position_divergence, intrinsic); default all.
     #[arg(long, value_delimiter = ',')]
     pub detector: Vec<String>,
+    /// Only these parts of the study (default all).
+    #[arg(long, value_enum, value_delimiter = ',')]
+    pub part: Vec<Part>,
+}
+
+/// The parts of `study dam-break`.
+#[derive(clap::ValueEnum, Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Part {
+    /// The dam break against a wall: pressure at the sensors.
+    Pressure,
+    /// The n² = 2 column's surge front.
+    Front,
+    /// The free-surface tank at rest.
+    Tank,
 }
 
 /// The detectors `names` selects (all when empty).
@@ -239,11 +254,29 @@ fn stage_share(outcome: &exisph::runner::RunOutcome<2>, stage: Stage) -> f64 {
 pub fn run(args: &DamBreakArgs) -> Result<()> {
     let dir = args.common.results.join("dam-break");
     let base = scene("dam_break_2d.toml")?;
-    let experiment = experiment()?;
     let quick = args.common.quick;
     let spacings = if quick { vec![0.02] } else { args.dx.clone() };
+    let wanted = |part: Part| args.part.is_empty() || args.part.contains(&part);
+    if wanted(Part::Pressure) {
+        pressure_study(args, &dir, &base, &spacings)?;
+    }
+    if wanted(Part::Front) {
+        let front_detector = selected(&args.detector).first().copied().unwrap_or(detectors()[0]);
+        surge_front(&dir, &base, &spacings, quick, front_detector)?;
+    }
+    if wanted(Part::Tank) {
+        tank_at_rest(&dir, quick, &args.detector)?;
+    }
+    println!("wrote {}", dir.display());
+    Ok(())
+}
+
+/// The dam break against a wall with each case: sensor pressures against Buchner's record.
+fn pressure_study(args: &DamBreakArgs, dir: &Path, base: &Scene, spacings: &[f64]) -> Result<()> {
+    let experiment = experiment()?;
+    let quick = args.common.quick;
     let mut cases = Vec::new();
-    for &dx in &spacings {
+    for &dx in spacings {
         cases.extend(selected(&args.detector).into_iter().map(|d| Case { dx, scheme: SchemeCase::Explicit(d) }));
     }
     if !quick && !args.explicit_only {
@@ -280,7 +313,7 @@ pub fn run(args: &DamBreakArgs) -> Result<()> {
     ]);
     let mut series: Vec<(Case, Recorder)> = Vec::new();
     for case in &cases {
-        let mut s = case.scene(&base);
+        let mut s = case.scene(base);
         s.time.end = end;
         let label = case.label();
         let mut recorder = Recorder::default();
@@ -356,12 +389,7 @@ pub fn run(args: &DamBreakArgs) -> Result<()> {
         table.write_csv(dir.join(format!("{name}.csv")))?;
         table.write_markdown(dir.join(format!("{name}.md")))?;
     }
-    pressure_plots(&dir.join("plots"), &series, &experiment)?;
-    let front_detector = selected(&args.detector).first().copied().unwrap_or(detectors()[0]);
-    surge_front(&dir, &base, &spacings, quick, front_detector)?;
-    tank_at_rest(&dir, quick, &args.detector)?;
-    println!("wrote {}", dir.display());
-    Ok(())
+    pressure_plots(&dir.join("plots"), &series, &experiment)
 }
 
 fn pressure_plots(plots: &Path, series: &[(Case, Recorder)], experiment: &Experiment) -> Result<()> {
@@ -433,12 +461,24 @@ fn surge_front(dir: &Path, base: &Scene, spacings: &[f64], quick: bool, detector
         // Recorder time is t √(g/H) with H = 0.6: back to t, then T = t √(2g/a).
         let t: Vec<f64> = recorder.time.iter().map(|t| t / (GRAVITY / HEIGHT).sqrt() * time_scale).collect();
         let z: Vec<f64> = recorder.front.iter().map(|x| x / FRONT_COLUMN).collect();
-        let errors: Vec<f64> = ref_t
-            .iter()
-            .zip(&ref_z)
-            .filter(|(tr, _)| **tr <= FRONT_END)
-            .map(|(tr, zr)| ((interpolate_linear(&t, &z, *tr) - zr) / zr).abs())
-            .collect();
+        // The reference points the run covers, before the front reaches the far wall.
+        let far_wall = (s.domain.max[0] - s.domain.min[0]) / FRONT_COLUMN;
+        let simulated = t.last().copied().unwrap_or(0.0);
+        let mut points = Table::new(["T", "Z_reference", "Z_sph", "rel_error"]);
+        let mut errors = Vec::new();
+        for (tr, zr) in ref_t.iter().zip(&ref_z).filter(|(tr, zr)| **tr <= simulated && **zr < far_wall) {
+            let z_sph = interpolate_linear(&t, &z, *tr);
+            let error = (z_sph - zr) / zr;
+            points.push_row(vec![
+                Cell::fixed(*tr, 3),
+                Cell::fixed(*zr, 3),
+                Cell::fixed(z_sph, 3),
+                Cell::fixed(error, 3),
+            ])?;
+            errors.push(error.abs());
+        }
+        points.write_csv(dir.join(format!("{label}.csv")))?;
+        points.write_markdown(dir.join(format!("{label}.md")))?;
         let max_error = errors.iter().copied().fold(0.0, f64::max);
         let mean_error = errors.iter().sum::<f64>() / errors.len().max(1) as f64;
         table.push_row(vec![
