@@ -546,13 +546,24 @@ impl<const D: usize> Simulation<D> {
         dt
     }
 
-    /// Advances one step (the last step is shortened to end exactly at `time.end`).
+    /// Advances one step (the last two steps are adjusted to end exactly at `time.end`).
     pub fn advance(&mut self) -> Result<StepInfo, SimulationError> {
         let step = self.step + 1;
         let start = std::time::Instant::now();
         let mut dt = self.time_step();
         self.timer.add(Stage::TimeStep, start.elapsed().as_secs_f64());
-        dt = dt.min(self.scene.time.end - self.time);
+        // The run ends exactly at `time.end`. A remainder between one and two steps is split
+        // into two equal steps rather than a full step and a sliver: a step much shorter than
+        // the others is not harmless (the ISPH_DI source scales as 1/Δt², and a last step 67×
+        // shorter than the rest put 10⁷ Pa into a tank at rest).
+        let remaining = self.scene.time.end - self.time;
+        dt = if remaining <= dt {
+            remaining
+        } else if remaining < 2.0 * dt {
+            0.5 * remaining
+        } else {
+            dt
+        };
         if !dt.is_finite() || dt <= 1e-14 * self.scene.time.end.max(1.0) {
             return Err(SimulationError::TimeStepCollapsed { step, time: self.time, dt });
         }

@@ -196,3 +196,23 @@ fn a_3d_box_at_rest_stays_at_rest() {
         assert!(info.max_speed < bound, "step {}: spurious speed {}", info.step, info.max_speed);
     }
 }
+
+#[test]
+fn a_run_ends_exactly_at_its_end_without_a_sliver_of_a_step() {
+    let mut scene = repository_scene("cavity_re100.toml");
+    scene.resolution.dx = 0.05;
+    scene.time.dt = Some(0.003);
+    scene.time.end = 0.01;
+    let mut sim = Simulation::<2>::new(&scene).unwrap();
+    let mut steps = Vec::new();
+    while !sim.finished() {
+        steps.push(sim.advance().unwrap().dt);
+    }
+    // 0.003 + 0.003, then the remaining 0.004 (less than two steps) as two equal halves.
+    let expected = [0.003, 0.003, 0.002, 0.002];
+    assert_eq!(steps.len(), expected.len(), "{steps:?}");
+    for (dt, want) in steps.iter().zip(expected) {
+        assert!((dt - want).abs() < 1e-12, "{steps:?}");
+    }
+    assert!((sim.time - 0.01).abs() < 1e-15, "ends at {}", sim.time);
+}
