@@ -14,7 +14,7 @@
 //! Surge front: Buchner's column is twice as wide as high (n² = 0.5), for which Martin & Moyce
 //! give no series, so the front is measured on a separate column a = 0.3 m wide and 0.6 m high
 //! (n² = 2) in the same tank, against their a = 2.25 in series (PySPH's transcription), up to
-//! the front reaching the far wall (`T = t √(2g/a) ≈ 7`). The front is the largest x of a fluid
+//! `T = t √(2g/a) = 6.5`, before the front reaches the far wall. The front is the largest x of a fluid
 //! particle; `surge_front_<case>.csv` holds the SPH front at every reference time with its error.
 
 use crate::common::{interpolate_linear, read_reference_text, run_scene, scene};
@@ -42,9 +42,10 @@ const WINDOW: f64 = 0.1;
 const IMPACT_WINDOW: (f64, f64) = (2.0, 4.0);
 /// Width of the n² = 2 column of the surge-front runs [m].
 const FRONT_COLUMN: f64 = 0.3;
-/// The end of the surge-front runs, in `T = t √(2g/a)`: Martin & Moyce's a = 2.25 in series has
-/// its last point before the far wall (3.22 m, Z = 10.7) at T = 6.82, Z = 9.99.
-const FRONT_END: f64 = 7.0;
+/// The end of the surge-front runs, in `T = t √(2g/a)`: before the SPH front (ahead of Martin &
+/// Moyce's by ~5 %) reaches the far wall (3.22 m, Z = 10.7); at Δx = 0.005 a run to T = 7 blew
+/// up there at T = 6.81.
+const FRONT_END: f64 = 6.5;
 
 /// Options of `study dam-break`.
 #[derive(clap::Args, Debug, Clone)]
@@ -444,7 +445,8 @@ fn surge_front(dir: &Path, base: &Scene, spacings: &[f64], quick: bool, detector
     };
     let (ref_t, ref_z) = reference_series("MM1952_n2_a2.25in_PySPH")?;
     let time_scale = (2.0 * GRAVITY / FRONT_COLUMN).sqrt();
-    let mut table = Table::new(["dx", "particles", "steps", "wall_s", "max_rel_error", "mean_rel_error", "meets_5pct"]);
+    let mut table =
+        Table::new(["dx", "particles", "steps", "wall_s", "T_end", "max_rel_error", "mean_rel_error", "meets_5pct"]);
     let mut lines = Vec::new();
     for &dx in spacings {
         let mut s = base.clone();
@@ -457,7 +459,9 @@ fn surge_front(dir: &Path, base: &Scene, spacings: &[f64], quick: bool, detector
         s.output.snapshot_interval = None;
         let label = format!("surge_front_{}_dx{dx}", detector_name(detector));
         let mut recorder = Recorder::default();
-        let outcome = run_scene::<2>(&s, &dir.join(&label), &label, &mut recorder)?;
+        // A run that fails is compared up to where it stopped, and marked.
+        let outcome =
+            run_scene::<2>(&s, &dir.join(&label), &label, &mut recorder).map_err(|e| println!("{label}: {e:#}")).ok();
         // Recorder time is t √(g/H) with H = 0.6: back to t, then T = t √(2g/a).
         let t: Vec<f64> = recorder.time.iter().map(|t| t / (GRAVITY / HEIGHT).sqrt() * time_scale).collect();
         let z: Vec<f64> = recorder.front.iter().map(|x| x / FRONT_COLUMN).collect();
@@ -481,14 +485,20 @@ fn surge_front(dir: &Path, base: &Scene, spacings: &[f64], quick: bool, detector
         points.write_markdown(dir.join(format!("{label}.md")))?;
         let max_error = errors.iter().copied().fold(0.0, f64::max);
         let mean_error = errors.iter().sum::<f64>() / errors.len().max(1) as f64;
+        let summary = outcome.as_ref().map(|o| &o.summary);
         table.push_row(vec![
             Cell::sig(dx, 3),
-            Cell::Int(outcome.summary.particles as i64),
-            Cell::Int(outcome.summary.steps as i64),
-            Cell::fixed(outcome.summary.wall_seconds, 1),
+            Cell::opt(summary, |s| Cell::Int(s.particles as i64)),
+            Cell::opt(summary, |s| Cell::Int(s.steps as i64)),
+            Cell::opt(summary, |s| Cell::fixed(s.wall_seconds, 1)),
+            Cell::fixed(simulated, 3),
             Cell::fixed(max_error, 3),
             Cell::fixed(mean_error, 3),
-            Cell::text(if max_error <= 0.05 { "yes" } else { "no" }),
+            Cell::text(match (&outcome, max_error <= 0.05) {
+                (None, _) => "failed",
+                (Some(_), true) => "yes",
+                (Some(_), false) => "no",
+            }),
         ])?;
         println!(
             "{label}: surge front within {:.1} % of Martin & Moyce (mean {:.1} %)",
