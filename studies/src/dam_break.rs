@@ -14,7 +14,8 @@
 //! Surge front: Buchner's column is twice as wide as high (n² = 0.5), for which Martin & Moyce
 //! give no series, so the front is measured on a separate column a = 0.3 m wide and 0.6 m high
 //! (n² = 2) in the same tank, against their a = 2.25 in series (PySPH's transcription), up to
-//! `T = t √(2g/a) = 6.5`, before the front reaches the far wall. The front is the largest x of a fluid
+//! `T = t √(2g/a) = 6.5`, before the front reaches the far wall, and against Koshizuka & Oka's
+//! (1996) MPS simulation of the same collapse as a numerical cross-check. The front is the largest x of a fluid
 //! particle; `surge_front_<case>.csv` holds the SPH front at every reference time with its error.
 
 use crate::common::{interpolate_linear, read_reference_text, run_scene, scene};
@@ -444,9 +445,20 @@ fn surge_front(dir: &Path, base: &Scene, spacings: &[f64], quick: bool, detector
         Ok(points.into_iter().unzip())
     };
     let (ref_t, ref_z) = reference_series("MM1952_n2_a2.25in_PySPH")?;
+    // Koshizuka & Oka's MPS simulation of the same collapse: a numerical cross-check.
+    let (mps_t, mps_z) = reference_series("KO1996_MPS_numerical_PySPH")?;
     let time_scale = (2.0 * GRAVITY / FRONT_COLUMN).sqrt();
-    let mut table =
-        Table::new(["dx", "particles", "steps", "wall_s", "T_end", "max_rel_error", "mean_rel_error", "meets_5pct"]);
+    let mut table = Table::new([
+        "dx",
+        "particles",
+        "steps",
+        "wall_s",
+        "T_end",
+        "max_rel_error",
+        "mean_rel_error",
+        "max_rel_error_vs_mps",
+        "meets_5pct",
+    ]);
     let mut lines = Vec::new();
     for &dx in spacings {
         let mut s = base.clone();
@@ -484,6 +496,12 @@ fn surge_front(dir: &Path, base: &Scene, spacings: &[f64], quick: bool, detector
         points.write_csv(dir.join(format!("{label}.csv")))?;
         points.write_markdown(dir.join(format!("{label}.md")))?;
         let max_error = errors.iter().copied().fold(0.0, f64::max);
+        let mps_error = mps_t
+            .iter()
+            .zip(&mps_z)
+            .filter(|(tm, zm)| **tm > 0.0 && **tm <= simulated && **zm < far_wall)
+            .map(|(tm, zm)| ((interpolate_linear(&t, &z, *tm) - zm) / zm).abs())
+            .fold(0.0, f64::max);
         let mean_error = errors.iter().sum::<f64>() / errors.len().max(1) as f64;
         let summary = outcome.as_ref().map(|o| &o.summary);
         table.push_row(vec![
@@ -494,6 +512,7 @@ fn surge_front(dir: &Path, base: &Scene, spacings: &[f64], quick: bool, detector
             Cell::fixed(simulated, 3),
             Cell::fixed(max_error, 3),
             Cell::fixed(mean_error, 3),
+            Cell::fixed(mps_error, 3),
             Cell::text(match (&outcome, max_error <= 0.05) {
                 (None, _) => "failed",
                 (Some(_), true) => "yes",
@@ -501,13 +520,18 @@ fn surge_front(dir: &Path, base: &Scene, spacings: &[f64], quick: bool, detector
             }),
         ])?;
         println!(
-            "{label}: surge front within {:.1} % of Martin & Moyce (mean {:.1} %)",
+            "{label}: surge front within {:.1} % of Martin & Moyce (mean {:.1} %), within {:.1} % of Koshizuka & \
+             Oka's MPS",
             100.0 * max_error,
-            100.0 * mean_error
+            100.0 * mean_error,
+            100.0 * mps_error
         );
         lines.push(XySeries::new(format!("explicit ISPH ({}), Δx = {dx}", detector_name(detector)), t, z));
     }
-    let mut references = vec![XySeries::new("Martin & Moyce 1952, a = 2.25 in", ref_t, ref_z)];
+    let mut references = vec![
+        XySeries::new("Martin & Moyce 1952, a = 2.25 in", ref_t, ref_z),
+        XySeries::new("Koshizuka & Oka 1996, MPS (numerical)", mps_t, mps_z),
+    ];
     if !quick {
         let (t, z) = reference_series("MM1952_n2_a1.125in_PySPH")?;
         references.push(XySeries::new("Martin & Moyce 1952, a = 1.125 in", t, z));
