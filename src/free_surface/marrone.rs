@@ -181,6 +181,7 @@ impl<const D: usize> Detector<D> for Marrone<D> {
 mod tests {
     use super::*;
     use crate::domain::Domain;
+    use crate::free_surface::test_geometry::{box_depth, box_outward};
     use crate::kernel::{Kernel, KernelKind};
     use crate::lattice;
     use crate::neighbours::{NeighbourList, NeighbourSearch};
@@ -284,24 +285,6 @@ mod tests {
                 assert_eq!(normal[i], Vector::<D>::zeros());
             }
         }
-    }
-
-    /// Distance to the nearest face of the unit box.
-    fn box_depth<const D: usize>(x: &Vector<D>) -> f64 {
-        x.iter().map(|&c| c.min(1.0 - c)).fold(f64::INFINITY, f64::min)
-    }
-
-    /// Out through the nearest faces of the unit box (the diagonal at edges and corners).
-    fn box_outward<const D: usize>(x: &Vector<D>, dx: f64) -> Vector<D> {
-        Vector::<D>::from_fn(|a, _| {
-            if x[a] < dx {
-                -1.0
-            } else if x[a] > 1.0 - dx {
-                1.0
-            } else {
-                0.0
-            }
-        })
     }
 
     #[test]

@@ -258,8 +258,34 @@ impl<const D: usize> Detector<D> for PositionDivergence {
     }
 }
 
+/// Geometry of the unit box the detector tests classify.
+#[cfg(test)]
+pub(crate) mod test_geometry {
+    use crate::domain::Vector;
+
+    /// Distance to the nearest face of the unit box.
+    pub fn box_depth<const D: usize>(x: &Vector<D>) -> f64 {
+        x.iter().map(|&c| c.min(1.0 - c)).fold(f64::INFINITY, f64::min)
+    }
+
+    /// Out through the nearest faces of the unit box (the diagonal at edges and corners), not
+    /// normalised.
+    pub fn box_outward<const D: usize>(x: &Vector<D>, dx: f64) -> Vector<D> {
+        Vector::<D>::from_fn(|a, _| {
+            if x[a] < dx {
+                -1.0
+            } else if x[a] > 1.0 - dx {
+                1.0
+            } else {
+                0.0
+            }
+        })
+    }
+}
+
 #[cfg(test)]
 mod tests {
+    use super::test_geometry::{box_depth, box_outward};
     use super::*;
     use crate::domain::Domain;
     use crate::kernel::KernelKind;
@@ -278,11 +304,6 @@ mod tests {
         let mut list = NeighbourList::new();
         search.build(&position, position.len(), &mut list).unwrap();
         (domain, kernel, position, list, dx)
-    }
-
-    fn outer_ring(x: &Vector<2>, dx: f64) -> bool {
-        let edge = x.iter().map(|&c| c.min(1.0 - c)).fold(f64::INFINITY, f64::min);
-        edge < dx
     }
 
     #[test]
@@ -310,20 +331,11 @@ mod tests {
             for (i, x) in position.iter().enumerate() {
                 let surface = flags[i].contains(Flags::FREE_SURFACE);
                 // The outer ring is surface; two layers in is certainly interior.
-                let edge = x.iter().map(|&c| c.min(1.0 - c)).fold(f64::INFINITY, f64::min);
-                if outer_ring(x, dx) {
+                let edge = box_depth(x);
+                if edge < dx {
                     assert!(surface, "{}: particle {i} at {x:?} on the edge not flagged", detector.name());
                     // The normal points out through the nearest side (diagonal at corners).
-                    let outward = (0..2).map(|a| {
-                        if x[a] < dx {
-                            -1.0
-                        } else if x[a] > 1.0 - dx {
-                            1.0
-                        } else {
-                            0.0
-                        }
-                    });
-                    let outward = unit_or_zero(Vector::<2>::from_iterator(outward));
+                    let outward = unit_or_zero(box_outward(x, dx));
                     assert!(normal[i].dot(&outward) > 0.9, "{}: normal {:?} at {x:?}", detector.name(), normal[i]);
                 } else if edge > 2.0 * dx {
                     assert!(!surface, "{}: interior particle {i} at {x:?} flagged", detector.name());
