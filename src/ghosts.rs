@@ -177,15 +177,20 @@ impl<const D: usize> GhostWalls<D> {
     }
 
     /// Chooses the ghosts (source and mirror set) for fluid particles at `fluid_positions`.
+    ///
+    /// A particle on a wall (closer than `1e-9` of the layer) is not mirrored across it: it is
+    /// its own image, and a ghost would put a second particle at its position — a pair at
+    /// distance zero and twice the mass there, which the PPE reads as compression.
     pub fn select(&mut self, fluid_positions: &[Vector<D>], layer: f64) {
         self.sources.clear();
         self.masks.clear();
+        let on_wall = 1e-9 * layer;
         for (i, x) in fluid_positions.iter().enumerate() {
             let near: u8 = self
                 .walls
                 .iter()
                 .enumerate()
-                .filter(|(_, wall)| wall.distance(x) < layer)
+                .filter(|(_, wall)| (on_wall..layer).contains(&wall.distance(x)))
                 .fold(0, |mask, (w, _)| mask | (1 << w));
             // Every non-empty subset of the nearby walls with at most one wall per axis.
             let mut subset = near;

@@ -7,6 +7,7 @@
 //! One code path serves 2D and 3D: every type is generic over the dimension `D`
 //! (a const generic, with positions as [`nalgebra::SVector<f64, D>`]).
 
+pub mod checkpoint;
 pub mod domain;
 pub mod free_surface;
 pub mod ghosts;
@@ -20,6 +21,7 @@ pub mod runner;
 pub mod scene;
 pub mod schemes;
 pub mod simulation;
+pub mod stability;
 pub mod stages;
 pub mod verification;
 

@@ -47,6 +47,10 @@ impl Flags {
     pub fn bits(self) -> u8 {
         self.0
     }
+    /// The flags whose bits are `bits` (as [`Flags::bits`] gave them).
+    pub fn from_bits(bits: u8) -> Self {
+        Flags(bits)
+    }
     pub fn contains(self, other: Flags) -> bool {
         self.0 & other.0 == other.0
     }

@@ -6,6 +6,7 @@
 //! (CSV). A run that fails writes a last snapshot and a summary marked `failed` naming the
 //! step, particle and field, so what it wrote stays readable.
 
+use crate::checkpoint::Checkpoint;
 use crate::output::probes::ProbeSet;
 use crate::output::summary::{RunStatus, RunSummary, StageTiming};
 use crate::output::vtk::SnapshotWriter;
@@ -50,7 +51,14 @@ pub struct RunOptions {
     pub out_dir: PathBuf,
     /// The git revision of the code, if known (the caller finds it).
     pub git_revision: Option<String>,
+    /// A checkpoint to continue from (written by a run of the same scene; see
+    /// [`Simulation::restore`]).
+    pub restart: Option<PathBuf>,
 }
+
+/// How many of a run's newest checkpoints are kept in `checkpoints/` (older ones are removed
+/// as new ones are written).
+pub const CHECKPOINTS_KEPT: usize = 2;
 
 /// The end state of a run: its summary, the simulation as it stopped, and the error that
 /// stopped it if it failed.
@@ -88,7 +96,16 @@ pub fn run<const D: usize>(
     write_text(&dir.join("scene.toml"), &resolved)?;
 
     let start = Instant::now();
-    let mut simulation = Simulation::<D>::new(scene)?;
+    let (mut simulation, earlier_wall_seconds) = match &options.restart {
+        Some(path) => {
+            let checkpoint = Checkpoint::read(path).map_err(SimulationError::from)?;
+            (Simulation::<D>::restore(scene, &checkpoint)?, checkpoint.counters.wall_seconds)
+        }
+        None => (Simulation::<D>::new(scene)?, 0.0),
+    };
+    let checkpoint_dir = dir.join("checkpoints");
+    let (mut kept_checkpoints, mut checkpoints_written): (Vec<PathBuf>, u64) = (Vec::new(), 0);
+    let mut next_checkpoint = scene.output.checkpoint_interval.map(|interval| next_output(simulation.time, interval));
     let mut snapshots = match scene.output.snapshot_interval {
         Some(_) => Some(SnapshotWriter::new(&dir.join("snapshots"))?),
         None => None,
@@ -120,6 +137,24 @@ pub fn run<const D: usize>(
         if simulation.finished() {
             break;
         }
+        if let (Some(due), Some(interval)) = (next_checkpoint, scene.output.checkpoint_interval) {
+            if simulation.time >= due * (1.0 - 1e-12) {
+                let output_start = Instant::now();
+                std::fs::create_dir_all(&checkpoint_dir)
+                    .map_err(|source| RunError::Io { path: checkpoint_dir.clone(), source })?;
+                let path = checkpoint_dir.join(format!("step{:09}.exck", simulation.step));
+                let wall = earlier_wall_seconds + start.elapsed().as_secs_f64();
+                simulation.checkpoint(wall).write(&path).map_err(SimulationError::from)?;
+                kept_checkpoints.push(path);
+                checkpoints_written += 1;
+                if kept_checkpoints.len() > CHECKPOINTS_KEPT {
+                    let oldest = kept_checkpoints.remove(0);
+                    std::fs::remove_file(&oldest).map_err(|source| RunError::Io { path: oldest, source })?;
+                }
+                next_checkpoint = Some(next_output(simulation.time, interval));
+                simulation.timer.add(Stage::Output, output_start.elapsed().as_secs_f64());
+            }
+        }
         match simulation.advance() {
             Ok(info) => observer.step(&simulation, &info),
             Err(error) => {
@@ -132,7 +167,7 @@ pub fn run<const D: usize>(
         }
     }
 
-    let wall_seconds = start.elapsed().as_secs_f64();
+    let wall_seconds = earlier_wall_seconds + start.elapsed().as_secs_f64();
     let mut summary = RunSummary::new(scene.clone());
     summary.git_revision = options.git_revision.clone();
     summary.status = RunStatus::Completed;
@@ -152,6 +187,10 @@ pub fn run<const D: usize>(
         StageTiming::from_totals(simulation.timer.report().iter().map(|t| (t.stage.name(), t.seconds, t.calls)));
     summary.neighbour_passes_per_step = simulation.passes_per_step();
     summary.wall_put_backs = simulation.world.wall_put_backs;
+    summary.restarted_from = options.restart.as_ref().map(|path| path.display().to_string());
+    summary.checkpoints_written = checkpoints_written;
+    summary.health_check_share =
+        simulation.timer.report().iter().find(|t| t.stage == Stage::HealthCheck).map(|t| t.share).unwrap_or(0.0);
     summary.write_json(&dir.join("summary.json"))?;
     write_text(&dir.join("stages.txt"), &simulation.timer.table())?;
     Ok(RunOutcome { summary, simulation, failure })

@@ -90,9 +90,12 @@ pub struct Scene {
     /// Time-step control and end time.
     #[serde(default)]
     pub time: Time,
-    /// Snapshots and probes.
+    /// Snapshots, probes and checkpoints.
     #[serde(default)]
     pub output: Output,
+    /// The health guards that stop a failing run (always on; their bounds can be set).
+    #[serde(default)]
+    pub guards: Guards,
 }
 
 fn default_kernel() -> KernelKind {
@@ -504,6 +507,53 @@ pub struct Output {
     pub probe_interval: Option<f64>,
     #[serde(default)]
     pub probes: Vec<Probe>,
+    /// Interval between restart checkpoints [s]; absent for none.
+    #[serde(default)]
+    pub checkpoint_interval: Option<f64>,
+}
+
+/// The bounds of the health check run after every step (see
+/// [`crate::simulation::World::check_health`]). Non-finite values, particles out of the
+/// domain or through a wall always stop a run; these two bounds say when a run that is still
+/// finite has failed.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Guards {
+    /// The run stops when the fluid's kinetic energy exceeds this multiple of `½ M u_ref²`,
+    /// with `M` the fluid mass and `u_ref` the reference speed of the time step (the
+    /// `time.velocity_floor`, or its default); no bound when the scene has no reference
+    /// speed. The default 100 allows speeds about ten times `u_ref` everywhere.
+    #[serde(default = "default_kinetic_energy_factor")]
+    pub kinetic_energy_factor: f64,
+    /// The run stops when a fluid particle moves faster than this multiple of `u_ref` (a
+    /// local blow-up — a few particles shot out of a clump — long before it shows in the
+    /// total energy); no bound when the scene has no reference speed.
+    #[serde(default = "default_speed_factor")]
+    pub speed_factor: f64,
+    /// The run stops when the time step falls below this fraction of the first step's
+    /// (the last step, cut to end at `time.end`, is exempt).
+    #[serde(default = "default_dt_floor_fraction")]
+    pub dt_floor_fraction: f64,
+}
+
+fn default_kinetic_energy_factor() -> f64 {
+    100.0
+}
+fn default_speed_factor() -> f64 {
+    10.0
+}
+fn default_dt_floor_fraction() -> f64 {
+    1e-3
+}
+
+impl Default for Guards {
+    fn default() -> Self {
+        Guards {
+            kinetic_energy_factor: default_kinetic_energy_factor(),
+            speed_factor: default_speed_factor(),
+            dt_floor_fraction: default_dt_floor_fraction(),
+        }
+    }
 }
 
 /// A point probe or a line profile, sampled by SPH interpolation.
@@ -933,6 +983,12 @@ impl Scene {
         if let Some(v) = t.velocity_floor {
             positive("time.velocity_floor", v)?;
         }
+        positive("guards.kinetic_energy_factor", self.guards.kinetic_energy_factor)?;
+        positive("guards.speed_factor", self.guards.speed_factor)?;
+        let floor = self.guards.dt_floor_fraction;
+        if !(floor > 0.0 && floor < 1.0) {
+            return Err(invalid("guards.dt_floor_fraction", format!("must be in (0, 1), got {floor}")));
+        }
         Ok(())
     }
 
@@ -940,6 +996,7 @@ impl Scene {
         for (key, value) in [
             ("output.snapshot_interval", self.output.snapshot_interval),
             ("output.probe_interval", self.output.probe_interval),
+            ("output.checkpoint_interval", self.output.checkpoint_interval),
         ] {
             if let Some(v) = value {
                 if !(v.is_finite() && v > 0.0) {

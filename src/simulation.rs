@@ -9,12 +9,13 @@
 //! went beyond it. Pair loops skip pairs beyond the support, so results do not depend on the
 //! skin.
 
+use crate::checkpoint::{Checkpoint, CheckpointError, Counters, FluidState};
 use crate::domain::{Domain, Vector};
 use crate::free_surface::Treatment;
 use crate::ghosts::{GhostWalls, PlanarWall};
 use crate::kernel::Kernel;
 use crate::neighbours::{NeighbourError, NeighbourList, NeighbourSearch};
-use crate::particles::{Kind, ParticleError, Particles};
+use crate::particles::{Flags, Kind, ParticleError, Particles};
 use crate::scene::{Scene, SceneError, Scheme};
 use crate::schemes::explicit_isph::{ExplicitIsph, Shifting};
 use crate::schemes::jacobi_lag::JacobiLag;
@@ -42,10 +43,16 @@ pub enum SimulationError {
     WallPenetration { step: u64, time: f64, particle: usize, wall: String, position: Vec<f64> },
     #[error("step {step} (t = {time:.6} s): particle {particle} left the domain (position {position:?})")]
     LeftDomain { step: u64, time: f64, particle: usize, position: Vec<f64> },
-    #[error("step {step} (t = {time:.6} s): the time step collapsed to {dt:e} s")]
-    TimeStepCollapsed { step: u64, time: f64, dt: f64 },
+    #[error("step {step} (t = {time:.6} s): the time step collapsed to {dt:e} s, below the floor {floor:e} s (guards.dt_floor_fraction of the first step's)")]
+    TimeStepCollapsed { step: u64, time: f64, dt: f64, floor: f64 },
+    #[error("step {step} (t = {time:.6} s): the kinetic energy {energy:e} J exceeds the bound {bound:e} J (guards.kinetic_energy_factor × ½ M u_ref²); fastest particle {particle} at {speed:e} m/s")]
+    EnergyBound { step: u64, time: f64, energy: f64, bound: f64, particle: usize, speed: f64 },
+    #[error("step {step} (t = {time:.6} s): particle {particle} has a velocity of {speed:e} m/s, above the bound {bound:e} m/s (guards.speed_factor × u_ref) at position {position:?}")]
+    SpeedBound { step: u64, time: f64, particle: usize, speed: f64, bound: f64, position: Vec<f64> },
     #[error("`{key}`: {message}")]
     Setup { key: &'static str, message: String },
+    #[error(transparent)]
+    Checkpoint(#[from] CheckpointError),
     #[error("step {step} (t = {time:.6} s): pressure Poisson solve failed: {source}")]
     PressureSolve { step: u64, time: f64, source: PressureSolveError },
 }
@@ -143,6 +150,15 @@ impl<const D: usize> World<D> {
             }
         }
         world.rebuild(0, 0.0)?;
+        if let Some((i, j)) = world.coincident_pair(scene.resolution.dx) {
+            let x: Vec<f64> = world.particles.position[i].iter().copied().collect();
+            return Err(SimulationError::Setup {
+                key: "fluid.blocks",
+                message: format!(
+                    "fluid particles {i} and {j} start at the same position {x:?} (do two blocks overlap?)"
+                ),
+            });
+        }
         Ok(world)
     }
 
@@ -240,6 +256,51 @@ impl<const D: usize> World<D> {
         Ok(())
     }
 
+    /// Sets the fluid to `fluid` and rebuilds the ghosts and the neighbour list as they were
+    /// built at `position_at_build` (both flattened, `D` values per particle), without
+    /// reordering: the state a checkpoint was taken in.
+    fn restore(&mut self, fluid: &FluidState, position_at_build: &[f64]) -> Result<(), SimulationError> {
+        let n_fluid = self.fluid_count();
+        let vectors =
+            |values: &[f64]| -> Vec<Vector<D>> { values.chunks_exact(D).map(Vector::<D>::from_column_slice).collect() };
+        let lengths = [
+            fluid.position.len() / D,
+            fluid.velocity.len() / D,
+            fluid.mass.len(),
+            fluid.density.len(),
+            fluid.volume.len(),
+            fluid.pressure.len(),
+            fluid.flags.len(),
+            position_at_build.len() / D,
+        ];
+        if lengths.iter().any(|&n| n != n_fluid) || fluid.position.len() % D != 0 {
+            return Err(CheckpointError::Mismatch {
+                message: format!("the scene builds {n_fluid} fluid particles; the checkpoint holds {lengths:?}"),
+            }
+            .into());
+        }
+        self.particles.clear_ghosts();
+        let p = &mut self.particles;
+        p.position[..n_fluid].copy_from_slice(&vectors(&fluid.position));
+        p.velocity[..n_fluid].copy_from_slice(&vectors(&fluid.velocity));
+        p.mass[..n_fluid].copy_from_slice(&fluid.mass);
+        p.density[..n_fluid].copy_from_slice(&fluid.density);
+        p.volume[..n_fluid].copy_from_slice(&fluid.volume);
+        p.pressure[..n_fluid].copy_from_slice(&fluid.pressure);
+        for (flags, &bits) in p.flags[..n_fluid].iter_mut().zip(&fluid.flags) {
+            *flags = Flags::from_bits(bits);
+        }
+        let mut at_build = vectors(position_at_build);
+        if let Some(ghosts) = &mut self.ghosts {
+            ghosts.select(&at_build, self.kernel.support() + self.skin);
+            ghosts.attach(&mut self.particles).map_err(|source| SimulationError::Particles { step: 0, source })?;
+            let first = self.particles.range(Kind::Ghost).start;
+            at_build.resize(self.particles.len(), Vector::<D>::zeros());
+            ghosts.update_positions(&mut at_build, first);
+        }
+        self.build_list(0, 0.0, Some(&at_build))
+    }
+
     /// Whether the list is still valid for fluid positions `positions`: every particle has
     /// moved less than half the skin since the build.
     pub fn list_valid_for(&self, positions: &[Vector<D>]) -> bool {
@@ -270,46 +331,86 @@ impl<const D: usize> World<D> {
         }
     }
 
-    /// Checks the fluid after a step: finite values, inside the domain, not through a wall.
-    pub fn check_health(&self, step: u64, time: f64) -> Result<(), SimulationError> {
+    /// The health check after a step, one parallel pass over the fluid: every position,
+    /// velocity and pressure finite, every particle inside the search box and on the fluid
+    /// side of every wall. Returns the fluid's kinetic energy `Σ ½ m |u|²` [J] (per unit depth
+    /// in 2D) and its largest speed [m/s], which the caller bounds and the next time step uses.
+    pub fn check_health(&self, step: u64, time: f64) -> Result<Health, SimulationError> {
         let fluid = self.particles.range(Kind::Fluid);
         let p = &self.particles;
-        let bad = fluid.clone().into_par_iter().find_first(|&i| {
-            !(p.position[i].iter().all(|v| v.is_finite())
+        let walls = self.ghosts.as_ref().map(|g| g.walls()).unwrap_or(&[]);
+        let healthy = |i: usize| {
+            p.position[i].iter().all(|v| v.is_finite())
                 && p.velocity[i].iter().all(|v| v.is_finite())
-                && p.pressure[i].is_finite())
-        });
-        if let Some(i) = bad {
-            let (field, value) = if let Some(v) = p.position[i].iter().find(|v| !v.is_finite()) {
-                ("position", *v)
-            } else if let Some(v) = p.velocity[i].iter().find(|v| !v.is_finite()) {
-                ("velocity", *v)
-            } else {
-                ("pressure", p.pressure[i])
-            };
-            return Err(SimulationError::NonFinite { step, time, particle: i, field, value });
+                && p.pressure[i].is_finite()
+                && self.search_domain.contains(&p.position[i])
+                && walls.iter().all(|wall| wall.distance(&p.position[i]) >= 0.0)
+        };
+        let (energy, speed_sq, bad) = fluid
+            .clone()
+            .into_par_iter()
+            .fold(
+                || (0.0, 0.0f64, usize::MAX),
+                |(energy, speed_sq, bad), i| {
+                    let u2 = p.velocity[i].norm_squared();
+                    let bad = if bad == usize::MAX && !healthy(i) { i } else { bad };
+                    (energy + 0.5 * p.mass[i] * u2, speed_sq.max(u2), bad)
+                },
+            )
+            .reduce(|| (0.0, 0.0, usize::MAX), |a, b| (a.0 + b.0, a.1.max(b.1), a.2.min(b.2)));
+        if bad != usize::MAX {
+            return Err(self.diagnose(bad, step, time));
         }
-        if let Some(ghosts) = &self.ghosts {
-            if let Some((i, w)) = ghosts.penetration(&p.position[fluid.clone()]) {
-                return Err(SimulationError::WallPenetration {
-                    step,
-                    time,
-                    particle: i,
-                    wall: self.wall_names[w].to_string(),
-                    position: p.position[i].iter().copied().collect(),
-                });
-            }
+        Ok(Health { kinetic_energy: energy, max_speed: speed_sq.sqrt() })
+    }
+
+    /// What is wrong with fluid particle `i`, which failed the health check.
+    fn diagnose(&self, i: usize, step: u64, time: f64) -> SimulationError {
+        let p = &self.particles;
+        let position = || p.position[i].iter().copied().collect::<Vec<f64>>();
+        let non_finite = [
+            ("position", p.position[i].iter().copied().find(|v| !v.is_finite())),
+            ("velocity", p.velocity[i].iter().copied().find(|v| !v.is_finite())),
+            ("pressure", Some(p.pressure[i]).filter(|v| !v.is_finite())),
+        ];
+        if let Some((field, Some(value))) = non_finite.into_iter().find(|(_, v)| v.is_some()) {
+            return SimulationError::NonFinite { step, time, particle: i, field, value };
         }
-        if let Some(i) = fluid.into_par_iter().find_first(|&i| !self.search_domain.contains(&p.position[i])) {
-            return Err(SimulationError::LeftDomain {
+        let walls = self.ghosts.as_ref().map(|g| g.walls()).unwrap_or(&[]);
+        if let Some(w) = walls.iter().position(|wall| wall.distance(&p.position[i]) < 0.0) {
+            return SimulationError::WallPenetration {
                 step,
                 time,
                 particle: i,
-                position: p.position[i].iter().copied().collect(),
-            });
+                wall: self.wall_names[w].to_string(),
+                position: position(),
+            };
         }
-        Ok(())
+        SimulationError::LeftDomain { step, time, particle: i, position: position() }
     }
+
+    /// The first pair of fluid particles closer than `1e-6 Δx` (two particles at one
+    /// position: every pair term of SPH divides by their distance).
+    fn coincident_pair(&self, dx: f64) -> Option<(usize, usize)> {
+        let n_fluid = self.fluid_count();
+        let limit_sq = (1e-6 * dx) * (1e-6 * dx);
+        let p = &self.particles.position;
+        (0..n_fluid).into_par_iter().find_map_first(|i| {
+            self.neighbours.of(i).iter().map(|&j| j as usize).find_map(|j| {
+                (j != i && j < n_fluid && self.domain.displacement(&p[i], &p[j]).norm_squared() < limit_sq)
+                    .then_some((i.min(j), i.max(j)))
+            })
+        })
+    }
+}
+
+/// What the health check measured (see [`World::check_health`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Health {
+    /// `Σ ½ m |u|²` over the fluid [J] (per unit depth in 2D).
+    pub kinetic_energy: f64,
+    /// Largest fluid speed [m/s].
+    pub max_speed: f64,
 }
 
 /// What one step did.
@@ -371,6 +472,14 @@ pub struct Simulation<const D: usize> {
     pub time: f64,
     pub step: u64,
     velocity_floor: Option<f64>,
+    /// The kinetic-energy guard `guards.kinetic_energy_factor × ½ M u_ref²` [J] and the speed
+    /// guard `guards.speed_factor × u_ref` [m/s], when the scene has a reference speed.
+    energy_bound: Option<f64>,
+    speed_bound: Option<f64>,
+    /// What the health check measured after the last step (`None` before the first).
+    health: Option<Health>,
+    /// Δt of the first step [s] (the time-step floor is a fraction of it).
+    first_dt: Option<f64>,
     /// Sum, min and max of Δt over the steps so far.
     dt_sum: f64,
     dt_min: f64,
@@ -484,6 +593,9 @@ impl<const D: usize> Simulation<D> {
                 message: "the fluid starts at rest with no wall speed, body force or viscosity: give time.velocity_floor or time.dt".into(),
             });
         }
+        let fluid_mass: f64 = world.particles.mass[world.particles.range(Kind::Fluid)].iter().sum();
+        let energy_bound = velocity_floor.map(|u| scene.guards.kinetic_energy_factor * 0.5 * fluid_mass * u * u);
+        let speed_bound = velocity_floor.map(|u| scene.guards.speed_factor * u);
         Ok(Self {
             scene: scene.clone(),
             world,
@@ -493,6 +605,10 @@ impl<const D: usize> Simulation<D> {
             time: 0.0,
             step: 0,
             velocity_floor,
+            energy_bound,
+            speed_bound,
+            health: None,
+            first_dt: None,
             dt_sum: 0.0,
             dt_min: f64::INFINITY,
             dt_max: 0.0,
@@ -515,8 +631,21 @@ impl<const D: usize> Simulation<D> {
         &self.stages
     }
 
-    /// Largest fluid speed [m/s].
+    /// What the health check measured after the last step (`None` before the first step).
+    pub fn health(&self) -> Option<&Health> {
+        self.health.as_ref()
+    }
+
+    /// The kinetic-energy bound of the health check [J], if the scene has a reference speed.
+    pub fn energy_bound(&self) -> Option<f64> {
+        self.energy_bound
+    }
+
+    /// Largest fluid speed [m/s] (measured by the last step's health check).
     pub fn max_speed(&self) -> f64 {
+        if let Some(health) = &self.health {
+            return health.max_speed;
+        }
         let p = &self.world.particles;
         p.velocity[p.range(Kind::Fluid)].par_iter().map(|u| u.norm_squared()).reduce(|| 0.0, f64::max).sqrt()
     }
@@ -556,6 +685,11 @@ impl<const D: usize> Simulation<D> {
         // into two equal steps rather than a full step and a sliver: a step much shorter than
         // the others is not harmless (the ISPH_DI source scales as 1/Δt², and a last step 67×
         // shorter than the rest put 10⁷ Pa into a tank at rest).
+        let floor = self.first_dt.map(|first| first * self.scene.guards.dt_floor_fraction).unwrap_or(0.0);
+        if !dt.is_finite() || dt <= floor {
+            return Err(SimulationError::TimeStepCollapsed { step, time: self.time, dt, floor });
+        }
+        self.first_dt.get_or_insert(dt);
         let remaining = self.scene.time.end - self.time;
         dt = if remaining <= dt {
             remaining
@@ -564,9 +698,6 @@ impl<const D: usize> Simulation<D> {
         } else {
             dt
         };
-        if !dt.is_finite() || dt <= 1e-14 * self.scene.time.end.max(1.0) {
-            return Err(SimulationError::TimeStepCollapsed { step, time: self.time, dt });
-        }
         let passes = match &mut self.scheme {
             SchemeState::ExplicitIsph(scheme) => scheme.step(&mut self.world, &mut self.timer, dt, step, self.time)?,
             SchemeState::SemiImplicitIsph(scheme) => {
@@ -589,14 +720,123 @@ impl<const D: usize> Simulation<D> {
             });
             world.wall_put_backs += put_back as u64;
         }
-        self.timer.time(Stage::HealthCheck, || world.check_health(step, time))?;
+        self.health = None;
+        let health = self.timer.time(Stage::HealthCheck, || world.check_health(step, time))?;
+        let fastest = || {
+            let p = &world.particles;
+            p.range(Kind::Fluid).max_by(|&a, &b| p.velocity[a].norm().total_cmp(&p.velocity[b].norm())).unwrap_or(0)
+        };
+        if let Some(bound) = self.speed_bound.filter(|&bound| health.max_speed > bound) {
+            let particle = fastest();
+            return Err(SimulationError::SpeedBound {
+                step,
+                time,
+                particle,
+                speed: health.max_speed,
+                bound,
+                position: world.particles.position[particle].iter().copied().collect(),
+            });
+        }
+        if let Some(bound) = self.energy_bound.filter(|&bound| health.kinetic_energy > bound) {
+            return Err(SimulationError::EnergyBound {
+                step,
+                time,
+                energy: health.kinetic_energy,
+                bound,
+                particle: fastest(),
+                speed: health.max_speed,
+            });
+        }
+        self.health = Some(health);
         self.timer.time(Stage::NeighbourSearch, || world.refresh(step, time))?;
-        Ok(StepInfo { step, time: self.time, dt, max_speed: self.max_speed(), passes })
+        Ok(StepInfo { step, time: self.time, dt, max_speed: health.max_speed, passes })
     }
 
     /// Whether the run has reached `time.end`.
     pub fn finished(&self) -> bool {
         self.time >= self.scene.time.end * (1.0 - 1e-12)
+    }
+
+    /// The state to continue this run from; `wall_seconds` is the run's wall time so far.
+    pub fn checkpoint(&self, wall_seconds: f64) -> Checkpoint {
+        let p = &self.world.particles;
+        let fluid = p.range(Kind::Fluid);
+        let flatten = |values: &[Vector<D>]| values.iter().flat_map(|v| v.iter().copied()).collect::<Vec<f64>>();
+        let (stage_seconds, stage_calls) = self.timer.totals();
+        Checkpoint {
+            exisph_version: env!("CARGO_PKG_VERSION").to_string(),
+            dimension: D,
+            scene: toml::to_string(&self.scene).unwrap_or_default(),
+            counters: Counters {
+                step: self.step,
+                time: self.time,
+                dt_sum: self.dt_sum,
+                dt_min: self.dt_min,
+                dt_max: self.dt_max,
+                first_dt: self.first_dt,
+                passes: self.passes,
+                rebuilds: self.world.rebuilds,
+                wall_put_backs: self.world.wall_put_backs,
+                wall_seconds,
+                stage_seconds,
+                stage_calls,
+            },
+            fluid: FluidState {
+                position: flatten(&p.position[fluid.clone()]),
+                velocity: flatten(&p.velocity[fluid.clone()]),
+                mass: p.mass[fluid.clone()].to_vec(),
+                density: p.density[fluid.clone()].to_vec(),
+                volume: p.volume[fluid.clone()].to_vec(),
+                pressure: p.pressure[fluid.clone()].to_vec(),
+                flags: p.flags[fluid].iter().map(|f| f.bits()).collect(),
+            },
+            position_at_build: flatten(&self.world.position_at_build),
+        }
+    }
+
+    /// The simulation of `scene` continued from `checkpoint`. `scene` may differ from the
+    /// checkpoint's only in `time.end`, `output` and `guards` (a run is continued further, or
+    /// with other outputs); any other difference is an error naming the section.
+    pub fn restore(scene: &Scene, checkpoint: &Checkpoint) -> Result<Self, SimulationError> {
+        let mismatch = |message: String| SimulationError::Checkpoint(CheckpointError::Mismatch { message });
+        if checkpoint.dimension != D {
+            return Err(mismatch(format!("it is {}D, the scene {D}D", checkpoint.dimension)));
+        }
+        let mut written: Scene = toml::from_str(&checkpoint.scene)
+            .map_err(|e| mismatch(format!("its scene does not parse as a scene of this version: {e}")))?;
+        written.time.end = scene.time.end;
+        written.output = scene.output.clone();
+        written.guards = scene.guards;
+        if &written != scene {
+            let sections = |s: &Scene| match toml::Value::try_from(s) {
+                Ok(toml::Value::Table(table)) => table,
+                _ => toml::Table::new(),
+            };
+            let (ours, theirs) = (sections(scene), sections(&written));
+            let differing: Vec<&str> = ours
+                .keys()
+                .chain(theirs.keys())
+                .filter(|k| ours.get(*k) != theirs.get(*k))
+                .map(|k| k.as_str())
+                .collect();
+            return Err(mismatch(format!(
+                "it was written for another scene (differing: {}); only time.end, output and guards may change",
+                differing.join(", ")
+            )));
+        }
+        let mut simulation = Self::new(scene)?;
+        simulation.world.restore(&checkpoint.fluid, &checkpoint.position_at_build)?;
+        let c = &checkpoint.counters;
+        simulation.step = c.step;
+        simulation.time = c.time;
+        (simulation.dt_sum, simulation.dt_min, simulation.dt_max) = (c.dt_sum, c.dt_min, c.dt_max);
+        simulation.first_dt = c.first_dt;
+        simulation.passes = c.passes;
+        simulation.world.rebuilds = c.rebuilds;
+        simulation.world.wall_put_backs = c.wall_put_backs;
+        simulation.timer = StageTimer::from_totals(&c.stage_seconds, &c.stage_calls)
+            .ok_or_else(|| mismatch("its stage timings are not one per stage of this version".into()))?;
+        Ok(simulation)
     }
 
     /// Mean, smallest and largest Δt so far [s].

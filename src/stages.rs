@@ -141,6 +141,17 @@ impl StageTimer {
         self.calls[stage as usize] += 1;
     }
 
+    /// Each stage's seconds and calls, in the order of [`Stage::ALL`] (for a checkpoint).
+    pub fn totals(&self) -> (Vec<f64>, Vec<u64>) {
+        (self.seconds.to_vec(), self.calls.to_vec())
+    }
+
+    /// A timer that continues from `seconds` and `calls` given as [`StageTimer::totals`]
+    /// gave them; `None` if their lengths are not one per stage.
+    pub fn from_totals(seconds: &[f64], calls: &[u64]) -> Option<Self> {
+        Some(Self { seconds: seconds.try_into().ok()?, calls: calls.try_into().ok()? })
+    }
+
     /// Total wall time of all stages [s].
     pub fn total(&self) -> f64 {
         self.seconds.iter().sum()

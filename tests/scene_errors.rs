@@ -75,6 +75,14 @@ fn impossible_combinations_name_their_keys() {
         "fluid.initial_pressure",
     );
     error_naming(&CAVITY.replace("[walls]", "[walls]\nz_min = { condition = \"free_slip\" }"), "walls.z_min");
+    error_naming(
+        &CAVITY.replace("[time]", "[free_surface]\ndetector = { kind = \"marrone\" }\n[time]"),
+        "free_surface",
+    );
+    error_naming(&format!("{CAVITY}\n[guards]\nspeed_factor = 0.0\n"), "guards.speed_factor");
+    error_naming(&format!("{CAVITY}\n[guards]\nkinetic_energy_factor = -1.0\n"), "guards.kinetic_energy_factor");
+    error_naming(&format!("{CAVITY}\n[guards]\ndt_floor_fraction = 1.5\n"), "guards.dt_floor_fraction");
+    error_naming(&CAVITY.replace("[output]", "[output]\ncheckpoint_interval = 0.0"), "output.checkpoint_interval");
 }
 
 #[test]

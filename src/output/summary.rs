@@ -116,6 +116,12 @@ pub struct RunSummary {
     /// Fluid particles put back inside a wall they had crossed (impermeability, summed over
     /// the steps).
     pub wall_put_backs: u64,
+    /// The checkpoint this run continued from, with its step and time.
+    pub restarted_from: Option<String>,
+    /// Checkpoints this run wrote.
+    pub checkpoints_written: u64,
+    /// The health check's share of the step (wall time of `health_check` over all stages).
+    pub health_check_share: f64,
     pub machine: Machine,
 }
 
@@ -143,6 +149,9 @@ impl RunSummary {
             stages: Vec::new(),
             neighbour_passes_per_step: 0.0,
             wall_put_backs: 0,
+            restarted_from: None,
+            checkpoints_written: 0,
+            health_check_share: 0.0,
             machine: Machine::detect(),
         }
     }

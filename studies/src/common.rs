@@ -93,6 +93,21 @@ pub fn run_scene<const D: usize>(
     label: &str,
     recorder: &mut dyn Observer<D>,
 ) -> Result<RunOutcome<D>> {
+    run_scene_with(
+        scene,
+        &RunOptions { out_dir: dir.to_path_buf(), git_revision: git_revision(), restart: None },
+        label,
+        recorder,
+    )
+}
+
+/// [`run_scene`] with every run option (a restart, say).
+pub fn run_scene_with<const D: usize>(
+    scene: &Scene,
+    options: &RunOptions,
+    label: &str,
+    recorder: &mut dyn Observer<D>,
+) -> Result<RunOutcome<D>> {
     struct Both<'a, const D: usize>(Progress, &'a mut dyn Observer<D>);
     impl<const D: usize> Observer<D> for Both<'_, D> {
         fn start(&mut self, s: &Simulation<D>) {
@@ -106,9 +121,9 @@ pub fn run_scene<const D: usize>(
             self.1.sample(s, p);
         }
     }
-    let options = RunOptions { out_dir: dir.to_path_buf(), git_revision: git_revision() };
+    let dir = &options.out_dir;
     let mut observer = Both(Progress::new(label, scene.time.end), recorder);
-    let outcome = runner::run::<D>(scene, &options, &mut observer)?;
+    let outcome = runner::run::<D>(scene, options, &mut observer)?;
     drop(observer);
     let stages: Vec<&str> = outcome.simulation.stages().iter().map(|s| s.name()).collect();
     println!(

@@ -8,6 +8,7 @@ mod channel_flows;
 mod common;
 mod dam_break;
 mod free_surface;
+mod hard_cases;
 mod jacobi_lag;
 mod operators;
 mod scheme_cost;
@@ -49,13 +50,24 @@ enum Study {
     DamBreak(dam_break::DamBreakArgs),
     /// The three free-surface detectors against particle sets whose surface is known.
     FreeSurface(CommonArgs),
+    /// The stability suite: hard cases at full size against their criteria, with wall times.
+    HardCases(CommonArgs),
 }
 
 /// Options of `study run`.
 #[derive(Args, Debug, Clone)]
 pub struct RunArgs {
-    /// The scene file (TOML).
-    pub scene: PathBuf,
+    /// The scene file (TOML); with `--restart`, optional (the checkpoint holds its scene), and
+    /// it may change only `time.end`, `output` and `guards`.
+    #[arg(required_unless_present = "restart")]
+    pub scene: Option<PathBuf>,
+    /// Continue from this checkpoint (written under `<run>/checkpoints/` when the scene sets
+    /// `output.checkpoint_interval`); the continuation is written to `<run>-restart-step<N>/`.
+    #[arg(long)]
+    pub restart: Option<PathBuf>,
+    /// With `--restart`: run to this end time [s] instead of the scene's `time.end`.
+    #[arg(long, requires = "restart")]
+    pub end: Option<f64>,
     /// Directory under which `run/<scene name>/` is written.
     #[arg(long, default_value = "results")]
     pub results: PathBuf,
@@ -72,7 +84,7 @@ pub struct CommonArgs {
     pub results: PathBuf,
 }
 
-const STUDIES: [(&str, &str); 10] = [
+const STUDIES: [(&str, &str); 11] = [
     ("operators", "manufactured solutions: error and observed order of each SPH operator, 2D and 3D"),
     ("run", "run one scene file: snapshots, probes, run summary and stage timings"),
     ("taylor-green", "Taylor–Green vortex Re = 100: decay and L2 error against the exact solution, by resolution"),
@@ -89,19 +101,43 @@ const STUDIES: [(&str, &str); 10] = [
         "2D dam break: wall pressure vs Buchner 2002 and surge front vs Martin & Moyce, per detector and scheme",
     ),
     ("free-surface", "free-surface detectors on known surfaces: precision, recall, normal error, time per particle"),
+    (
+        "hard-cases",
+        "stability suite: long tank at rest, dam break to 8 s, cavity Re 1000/3200, jets, drops, corners; pass/fail",
+    ),
 ];
 
-/// `study run <scene>`: dispatches on the scene's dimension.
+/// `study run <scene>` or `study run --restart <checkpoint>`: dispatches on the scene's
+/// dimension.
 fn run_scene_file(args: &RunArgs) -> Result<()> {
-    let scene = exisph::scene::Scene::from_file(&args.scene)?;
-    let name = scene.name.clone().unwrap_or_else(|| {
-        args.scene.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "scene".into())
-    });
-    let dir = args.results.join("run").join(&name);
+    let checkpoint = match &args.restart {
+        Some(path) => Some(exisph::checkpoint::Checkpoint::read(path)?),
+        None => None,
+    };
+    let mut scene = match (&args.scene, &checkpoint) {
+        (Some(path), _) => exisph::scene::Scene::from_file(path)?,
+        (None, Some(checkpoint)) => exisph::scene::Scene::from_toml(&checkpoint.scene)?,
+        (None, None) => anyhow::bail!("give a scene file or --restart <checkpoint>"),
+    };
+    if let Some(end) = args.end {
+        scene.time.end = end;
+        scene.validate()?;
+    }
+    let stem = args.scene.as_ref().and_then(|p| p.file_stem()).map(|s| s.to_string_lossy().into_owned());
+    let name = scene.name.clone().or(stem).unwrap_or_else(|| "scene".into());
+    let dir = match &checkpoint {
+        Some(checkpoint) => args.results.join("run").join(format!("{name}-restart-step{}", checkpoint.counters.step)),
+        None => args.results.join("run").join(&name),
+    };
+    let options = exisph::runner::RunOptions {
+        out_dir: dir.clone(),
+        git_revision: common::git_revision(),
+        restart: args.restart.clone(),
+    };
     let mut silent = exisph::runner::Silent;
     let outcome = match scene.dimension {
-        2 => common::run_scene::<2>(&scene, &dir, &name, &mut silent).map(|o| o.simulation.timer.table()),
-        _ => common::run_scene::<3>(&scene, &dir, &name, &mut silent).map(|o| o.simulation.timer.table()),
+        2 => common::run_scene_with::<2>(&scene, &options, &name, &mut silent).map(|o| o.simulation.timer.table()),
+        _ => common::run_scene_with::<3>(&scene, &options, &name, &mut silent).map(|o| o.simulation.timer.table()),
     }?;
     println!("{outcome}wrote {}", dir.display());
     Ok(())
@@ -127,6 +163,7 @@ fn main() -> Result<()> {
         Study::JacobiLag(args) => jacobi_lag::run(&args)?,
         Study::DamBreak(args) => dam_break::run(&args)?,
         Study::FreeSurface(args) => free_surface::run(&args)?,
+        Study::HardCases(args) => hard_cases::run(&args)?,
     }
     println!("study finished in {:.1} s", start.elapsed().as_secs_f64());
     Ok(())

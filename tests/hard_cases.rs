@@ -1,0 +1,105 @@
+//! The stability suite at small size: every hard case of `studies/scenes/hard/cases.toml` runs
+//! at its `small` size and must meet each of its criteria (bounded energy, no NaN, no particle
+//! out of the domain or through a wall, mass kept, pressure within its band), or, for a scene
+//! that must be refused, fail at setup with the stated error. `study hard-cases` runs the same
+//! cases at full size.
+
+use exisph::runner::Observer;
+use exisph::scene::Scene;
+use exisph::simulation::Simulation;
+use exisph::stability::{HardCase, HardCases, StabilityRecorder};
+use std::path::{Path, PathBuf};
+
+fn manifest_dir() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("studies/scenes/hard")
+}
+
+fn case(name: &str) -> HardCase {
+    let text = std::fs::read_to_string(manifest_dir().join("cases.toml")).unwrap();
+    let cases: HardCases = toml::from_str(&text).unwrap();
+    cases.case.into_iter().find(|c| c.name == name).unwrap_or_else(|| panic!("no hard case {name}"))
+}
+
+/// Runs `name` at its small size and asserts every criterion.
+fn check(name: &str) {
+    let case = case(name);
+    let scene = Scene::from_file(&manifest_dir().join(&case.scene)).unwrap();
+    let scene = case.sized(scene, case.small);
+    if let Some(phrase) = &case.refused_with {
+        let error = Simulation::<2>::new(&scene).expect_err("the scene must be refused").to_string();
+        assert!(error.contains(phrase.as_str()), "{name}: {error}");
+        return;
+    }
+    let mut simulation = Simulation::<2>::new(&scene).unwrap();
+    let mut recorder = StabilityRecorder::new(1);
+    recorder.start(&simulation);
+    let mut failure = None;
+    while !simulation.finished() {
+        match simulation.advance() {
+            Ok(info) => recorder.step(&simulation, &info),
+            Err(error) => {
+                failure = Some(error.to_string());
+                break;
+            }
+        }
+    }
+    recorder.finish(&simulation);
+    let verdicts: Vec<_> =
+        case.criteria.iter().map(|c| c.judge(&recorder, failure.is_none(), simulation.world.wall_put_backs)).collect();
+    let failed: Vec<String> = verdicts
+        .iter()
+        .filter(|v| !v.passed)
+        .map(|v| format!("{}: measured {:e}, bound {}", v.criterion.name(), v.measured, v.bound))
+        .collect();
+    let stopped = failure.as_ref().map(|f| format!(", stopped: {f}")).unwrap_or_default();
+    if let Some(reason) = &case.known_failure {
+        assert!(
+            !failed.is_empty(),
+            "{name} now meets every criterion: remove its known_failure ({reason}) from cases.toml"
+        );
+        eprintln!("{name}: known failure ({reason}): {}{stopped}", failed.join("; "));
+        return;
+    }
+    assert!(
+        failed.is_empty(),
+        "{name} after {} steps (t = {:.3} s){}: {}",
+        simulation.step,
+        simulation.time,
+        stopped,
+        failed.join("; ")
+    );
+}
+
+macro_rules! hard_cases {
+    ($($test:ident => $name:literal),* $(,)?) => {
+        $(#[test]
+        fn $test() {
+            check($name);
+        })*
+
+        #[test]
+        fn every_case_of_the_manifest_has_a_test() {
+            let text = std::fs::read_to_string(manifest_dir().join("cases.toml")).unwrap();
+            let cases: HardCases = toml::from_str(&text).unwrap();
+            let tested = [$($name),*];
+            for case in &cases.case {
+                assert!(tested.contains(&case.name.as_str()), "hard case {} has no test", case.name);
+            }
+        }
+    };
+}
+
+hard_cases! {
+    tank_at_rest_for_a_hundred_thousand_steps => "tank-long",
+    dam_break_through_impact_to_eight_seconds => "dam-break-8s",
+    cavity_re1000_with_background_pressure => "cavity-re1000-background",
+    cavity_re1000_without_background_pressure => "cavity-re1000-no-background",
+    cavity_re3200 => "cavity-re3200",
+    taylor_green_with_xsph => "taylor-green-xsph",
+    taylor_green_without_xsph => "taylor-green-no-xsph",
+    falling_drop => "falling-drop",
+    thin_jet => "thin-jet",
+    corner_impact => "corner-impact",
+    particle_started_on_a_wall => "particle-on-wall",
+    coincident_particles_are_refused_at_setup => "coincident-particles",
+}
