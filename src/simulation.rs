@@ -339,16 +339,18 @@ impl<const D: usize> World<D> {
         let fluid = self.particles.range(Kind::Fluid);
         let p = &self.particles;
         let walls = self.ghosts.as_ref().map(|g| g.walls()).unwrap_or(&[]);
+        let (lo, hi) = (self.search_domain.min(), self.search_domain.max());
+        // A NaN or an infinity anywhere makes the sum non-finite: one test for all fields.
         let healthy = |i: usize| {
-            p.position[i].iter().all(|v| v.is_finite())
-                && p.velocity[i].iter().all(|v| v.is_finite())
-                && p.pressure[i].is_finite()
-                && self.search_domain.contains(&p.position[i])
-                && walls.iter().all(|wall| wall.distance(&p.position[i]) >= 0.0)
+            let (x, u) = (&p.position[i], &p.velocity[i]);
+            (x.sum() + u.sum() + p.pressure[i]).is_finite()
+                && (0..D).all(|a| x[a] >= lo[a] && x[a] < hi[a])
+                && walls.iter().all(|wall| wall.distance(x) >= 0.0)
         };
         let (energy, speed_sq, bad) = fluid
             .clone()
             .into_par_iter()
+            .with_min_len(4096)
             .fold(
                 || (0.0, 0.0f64, usize::MAX),
                 |(energy, speed_sq, bad), i| {
