@@ -3,8 +3,9 @@
 //!
 //! Everything a run writes goes under one directory: `scene.toml` (the resolved scene),
 //! `summary.json`, `stages.txt`, `snapshots/` (VTK, with a `.pvd` collection) and `probes/`
-//! (CSV). A run that fails writes a last snapshot and a summary marked `failed` naming the
-//! step, particle and field, so what it wrote stays readable.
+//! (CSV). A run that fails writes a last snapshot (whether or not the scene asked for
+//! snapshots) and a summary marked `failed` naming the step, particle and field, so what it
+//! wrote stays readable.
 
 use crate::checkpoint::Checkpoint;
 use crate::output::probes::ProbeSet;
@@ -158,9 +159,12 @@ pub fn run<const D: usize>(
         match simulation.advance() {
             Ok(info) => observer.step(&simulation, &info),
             Err(error) => {
-                if let Some(writer) = &mut snapshots {
-                    writer.write(&simulation.world.particles, simulation.time)?;
-                }
+                // The state the run failed in, whether or not the scene asked for snapshots.
+                let writer = match &mut snapshots {
+                    Some(writer) => writer,
+                    None => snapshots.insert(SnapshotWriter::new(&dir.join("snapshots"))?),
+                };
+                writer.write(&simulation.world.particles, simulation.time)?;
                 failure = Some(error);
                 break;
             }
