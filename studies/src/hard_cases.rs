@@ -128,6 +128,11 @@ pub fn run(args: &CommonArgs) -> Result<()> {
             table.push_row(row)?;
         }
         summary.push_row(result.summary)?;
+        // Written after every case, so an interrupted study keeps the cases it finished.
+        table.write_csv(dir.join("table.csv"))?;
+        table.write_markdown(dir.join("table.md"))?;
+        summary.write_csv(dir.join("cases.csv"))?;
+        summary.write_markdown(dir.join("cases.md"))?;
         if !result.passed {
             failed.push(match &case.known_failure {
                 Some(reason) if args.quick => format!("{} (known at this size: {reason})", case.name),
@@ -135,10 +140,6 @@ pub fn run(args: &CommonArgs) -> Result<()> {
             });
         }
     }
-    table.write_csv(dir.join("table.csv"))?;
-    table.write_markdown(dir.join("table.md"))?;
-    summary.write_csv(dir.join("cases.csv"))?;
-    summary.write_markdown(dir.join("cases.md"))?;
     println!("{}", summary.to_markdown());
     println!("{}", table.to_markdown());
     if failed.is_empty() {
