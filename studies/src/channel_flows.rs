@@ -12,7 +12,7 @@ use std::f64::consts::PI;
 
 /// The series solutions, `u(y, t)` [m/s].
 #[derive(Clone, Copy)]
-enum Flow {
+pub(crate) enum Flow {
     /// Body force `F`, plates at rest.
     Poiseuille { force: f64 },
     /// Upper plate at `V0`.
@@ -20,7 +20,20 @@ enum Flow {
 }
 
 impl Flow {
-    fn velocity(self, y: f64, t: f64, height: f64, nu: f64) -> f64 {
+    /// The flow a channel scene sets up: Poiseuille when it has a body force along x,
+    /// Couette when its upper wall moves.
+    pub(crate) fn of_scene(scene: &exisph::scene::Scene) -> Result<Flow> {
+        if let Some(force) = scene.physics.body_force.as_ref().filter(|f| f[0] != 0.0) {
+            return Ok(Flow::Poiseuille { force: force[0] });
+        }
+        match scene.walls.y_max.as_ref().and_then(|w| w.velocity.as_ref()) {
+            Some(v) => Ok(Flow::Couette { plate_speed: v[0] }),
+            None => anyhow::bail!("not a channel flow: no body force along x and no moving upper wall"),
+        }
+    }
+
+    /// The series solution `u(y, t)` between plates `height` apart with viscosity `nu`.
+    pub(crate) fn velocity(self, y: f64, t: f64, height: f64, nu: f64) -> f64 {
         match self {
             Flow::Poiseuille { force } => {
                 let mut u = force / (2.0 * nu) * y * (height - y);
@@ -70,12 +83,7 @@ pub fn run(args: &CommonArgs) -> Result<()> {
         }
         let nu = s.physics.viscosity.context("channel scenes are viscous")?;
         let height = s.domain.max[1] - s.domain.min[1];
-        let flow = match name {
-            "poiseuille" => Flow::Poiseuille { force: s.physics.body_force.as_ref().context("body force")?[0] },
-            _ => Flow::Couette {
-                plate_speed: s.walls.y_max.as_ref().and_then(|w| w.velocity.as_ref()).context("plate speed")?[0],
-            },
-        };
+        let flow = Flow::of_scene(&s)?;
         let steady = flow.velocity(0.5 * height, f64::INFINITY, height, nu);
         let run_dir = dir.join(name);
         let outcome = run_scene::<2>(&s, &run_dir, name, &mut Silent)?;

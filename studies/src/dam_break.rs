@@ -34,13 +34,13 @@ use exisph_analysis::table::{Cell, Table};
 use rayon::prelude::*;
 use std::path::Path;
 
-const GRAVITY: f64 = 9.81;
+pub(crate) const GRAVITY: f64 = 9.81;
 /// Column height H [m].
-const HEIGHT: f64 = 0.6;
+pub(crate) const HEIGHT: f64 = 0.6;
 /// Averaging window of the pressure signals, in `t √(g/H)`.
-const WINDOW: f64 = 0.1;
+pub(crate) const WINDOW: f64 = 0.1;
 /// Where the first impact is looked for, in `t √(g/H)`.
-const IMPACT_WINDOW: (f64, f64) = (2.0, 4.0);
+pub(crate) const IMPACT_WINDOW: (f64, f64) = (2.0, 4.0);
 /// Width of the n² = 2 column of the surge-front runs [m].
 const FRONT_COLUMN: f64 = 0.3;
 /// The end of the surge-front runs, in `T = t √(2g/a)`: before the SPH front (ahead of Martin &
@@ -209,14 +209,14 @@ impl Observer<2> for Recorder {
 
 /// The experimental pressure record of `sensor` in TrixiParticles' digitisation, and the
 /// first-impact peak of P1 in all three, as `(t √(g/H), p/(ρ g H))`.
-struct Experiment {
-    p1: (Vec<f64>, Vec<f64>),
-    p2: (Vec<f64>, Vec<f64>),
+pub(crate) struct Experiment {
+    pub(crate) p1: (Vec<f64>, Vec<f64>),
+    pub(crate) p2: (Vec<f64>, Vec<f64>),
     /// The P1 first-impact peak of each digitisation: `(source, t, p)`.
     p1_peaks: Vec<(String, f64, f64)>,
 }
 
-fn experiment() -> Result<Experiment> {
+pub(crate) fn experiment() -> Result<Experiment> {
     let rows = read_reference_text("dambreak2d_buchner2002_pressure.csv", &["source", "sensor", "t_nd", "p_nd"])?;
     let series = |source: &str, sensor: &str| -> Result<(Vec<f64>, Vec<f64>)> {
         let mut points: Vec<(f64, f64)> = rows
@@ -237,7 +237,7 @@ fn experiment() -> Result<Experiment> {
 }
 
 /// RMS of `model(t) − reference(t)` over the reference points within the model's time range.
-fn rms_against(model_t: &[f64], model_p: &[f64], reference: &(Vec<f64>, Vec<f64>)) -> f64 {
+pub(crate) fn rms_against(model_t: &[f64], model_p: &[f64], reference: &(Vec<f64>, Vec<f64>)) -> f64 {
     let end = model_t.last().copied().unwrap_or(0.0);
     let deviations: Vec<f64> = reference
         .0

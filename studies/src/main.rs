@@ -9,8 +9,12 @@ mod common;
 mod dam_break;
 mod free_surface;
 mod jacobi_lag;
+mod metrics;
 mod operators;
+mod report;
 mod scheme_cost;
+mod spec;
+mod sweep;
 mod taylor_green;
 
 use anyhow::Result;
@@ -49,6 +53,74 @@ enum Study {
     DamBreak(dam_break::DamBreakArgs),
     /// The three free-surface detectors against particle sets whose surface is known.
     FreeSurface(CommonArgs),
+    /// Any study spec file: its sweeps, table and plots under `results/<spec name>/`.
+    Sweep(SweepArgs),
+    /// CFL from 0.05 up to where the run fails, on the cavity and the 2D dam break.
+    CflSweep(SpecArgs),
+    /// XSPH ε from 0 to 1: error, particle disorder and stability.
+    XsphSweep(SpecArgs),
+    /// The four kernels at equal h/Δx and at equal neighbour count: error and cost.
+    KernelSweep(SpecArgs),
+    /// Resolution sweeps on Taylor–Green, Poiseuille and the cavity: orders, Richardson, GCI.
+    Convergence(SpecArgs),
+    /// The background pressure of eq 12 on the cavity and Taylor–Green: offset, minimum, disorder, error.
+    BackgroundPressure(SpecArgs),
+    /// Error against wall time by scheme, resolution and CFL on the cavity and the dam break: Pareto fronts.
+    CostAccuracy(SpecArgs),
+    /// Collect every study's table and plots into `results/REPORT.md` and `REPORT.html`.
+    Report(ReportArgs),
+}
+
+/// Options of `study report`.
+#[derive(Args, Debug, Clone)]
+pub struct ReportArgs {
+    /// Directory holding the studies' results (the report is written there).
+    #[arg(long, default_value = "results")]
+    pub results: PathBuf,
+}
+
+/// Options of the studies driven by a spec in `studies/specs/`.
+#[derive(Args, Debug, Clone)]
+pub struct SpecArgs {
+    #[command(flatten)]
+    pub common: CommonArgs,
+    /// Rerun cases that are already finished.
+    #[arg(long)]
+    pub force: bool,
+    /// Cases run at once (each with `--threads` threads).
+    #[arg(long, default_value_t = 1)]
+    pub jobs: usize,
+    /// Threads per case (default: the machine's cores over `--jobs`).
+    #[arg(long)]
+    pub threads: Option<usize>,
+}
+
+/// Options of `study sweep`.
+#[derive(Args, Debug, Clone)]
+pub struct SweepArgs {
+    /// The study spec (TOML).
+    pub spec: PathBuf,
+    #[command(flatten)]
+    pub options: SpecArgs,
+}
+
+impl SpecArgs {
+    fn options(&self) -> sweep::SweepOptions {
+        sweep::SweepOptions {
+            quick: self.common.quick,
+            force: self.force,
+            jobs: self.jobs,
+            threads_per_job: self.threads,
+            results: self.common.results.clone(),
+            quiet: false,
+        }
+    }
+}
+
+/// Runs `studies/specs/<name>.toml`.
+fn run_named_spec(name: &str, args: &SpecArgs) -> Result<()> {
+    let path = common::repository_root().join("studies/specs").join(format!("{name}.toml"));
+    sweep::run_spec(&path, &args.options()).map(|_| ())
 }
 
 /// Options of `study run`.
@@ -72,7 +144,7 @@ pub struct CommonArgs {
     pub results: PathBuf,
 }
 
-const STUDIES: [(&str, &str); 10] = [
+const STUDIES: [(&str, &str); 18] = [
     ("operators", "manufactured solutions: error and observed order of each SPH operator, 2D and 3D"),
     ("run", "run one scene file: snapshots, probes, run summary and stage timings"),
     ("taylor-green", "Taylor–Green vortex Re = 100: decay and L2 error against the exact solution, by resolution"),
@@ -89,6 +161,14 @@ const STUDIES: [(&str, &str); 10] = [
         "2D dam break: wall pressure vs Buchner 2002 and surge front vs Martin & Moyce, per detector and scheme",
     ),
     ("free-surface", "free-surface detectors on known surfaces: precision, recall, normal error, time per particle"),
+    ("sweep", "run any study spec file (studies/specs/*.toml): resumable sweeps, table and plots"),
+    ("cfl-sweep", "CFL 0.05 up to failure on the cavity (vs Ghia) and the dam break (vs Buchner): largest stable CFL"),
+    ("xsph-sweep", "XSPH eps 0 to 1 on Taylor-Green and the cavity: error, particle disorder, stability"),
+    ("kernel-sweep", "four kernels at equal h/dx and at equal neighbour count: error and cost"),
+    ("convergence", "resolution sweeps on Taylor-Green, Poiseuille, cavity: observed order, Richardson, GCI"),
+    ("background-pressure", "background pressure of eq 12 on the cavity and Taylor-Green: offset, p_min, disorder"),
+    ("cost-accuracy", "explicit/semi-implicit ISPH and delta-SPH by dx and CFL: error against wall time, Pareto"),
+    ("report", "collect results/*/table.md and plots into results/REPORT.md and a self-contained REPORT.html"),
 ];
 
 /// `study run <scene>`: dispatches on the scene's dimension.
@@ -113,7 +193,7 @@ fn main() -> Result<()> {
     match cli.study {
         Study::List => {
             for (name, about) in STUDIES {
-                println!("{name:<14} {about}");
+                println!("{name:<20} {about}");
             }
             return Ok(());
         }
@@ -127,6 +207,14 @@ fn main() -> Result<()> {
         Study::JacobiLag(args) => jacobi_lag::run(&args)?,
         Study::DamBreak(args) => dam_break::run(&args)?,
         Study::FreeSurface(args) => free_surface::run(&args)?,
+        Study::Sweep(args) => sweep::run_spec(&args.spec, &args.options.options()).map(|_| ())?,
+        Study::CflSweep(args) => run_named_spec("cfl-sweep", &args)?,
+        Study::XsphSweep(args) => run_named_spec("xsph-sweep", &args)?,
+        Study::KernelSweep(args) => run_named_spec("kernel-sweep", &args)?,
+        Study::Convergence(args) => run_named_spec("convergence", &args)?,
+        Study::BackgroundPressure(args) => run_named_spec("background-pressure", &args)?,
+        Study::CostAccuracy(args) => run_named_spec("cost-accuracy", &args)?,
+        Study::Report(args) => report::run(&args)?,
     }
     println!("study finished in {:.1} s", start.elapsed().as_secs_f64());
     Ok(())

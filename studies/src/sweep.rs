@@ -1,0 +1,815 @@
+//! Running a study spec: every case in `<results>/<study>/<sweep>/<case>/` (the quick version
+//! in `<results>/<study>-quick/`), finished cases skipped, the rest run in parallel jobs with
+//! a progress display, then the results table, fits and plots.
+//!
+//! A case is finished when its `summary.json` says `completed` or `failed`, its `scene.toml`
+//! is the case's resolved scene (a changed spec or base scene reruns it) and, when completed,
+//! its `metrics.toml` has every column the spec asks for. A failed run is a result (the same
+//! scene fails the same way); `--force` reruns everything. An interrupted study leaves the
+//! case it was running without a summary, so running the study again resumes there.
+
+use crate::common::{git_revision, utc_now};
+use crate::spec::{value_text, Case, FitSpec, PlotSpec, StudySpec};
+use anyhow::{bail, Context, Result};
+use exisph::runner::{self, Observer, RunOptions};
+use exisph::simulation::{Simulation, StepInfo};
+use exisph_analysis::convergence::{fit_order, richardson_three_grids};
+use exisph_analysis::plot::{
+    line_plot, loglog_convergence, ConvergencePlotOptions, ConvergenceSeries, LinePlotOptions, XySeries,
+};
+use exisph_analysis::table::{Cell, Table};
+use indicatif::{MultiProgress, ProgressBar, ProgressDrawTarget, ProgressStyle};
+use serde::Deserialize;
+use std::collections::{BTreeMap, HashMap, VecDeque};
+use std::path::{Path, PathBuf};
+use std::sync::Mutex;
+use std::time::Instant;
+
+/// How a spec is run.
+#[derive(Debug, Clone)]
+pub struct SweepOptions {
+    /// The reduced version.
+    pub quick: bool,
+    /// Rerun finished cases.
+    pub force: bool,
+    /// Cases run at once.
+    pub jobs: usize,
+    /// Threads of each case (default: the machine's cores over `jobs`).
+    pub threads_per_job: Option<usize>,
+    /// Directory under which `<study>/` is written.
+    pub results: PathBuf,
+    /// No progress display (tests).
+    pub quiet: bool,
+}
+
+/// What running a study did.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct SweepReport {
+    pub cases: usize,
+    /// Cases run by this invocation.
+    pub ran: usize,
+    /// Finished cases read back.
+    pub skipped: usize,
+    /// Cases left out because an earlier value of their `until_failure` axis failed.
+    pub not_run: usize,
+    /// Where the study wrote.
+    pub dir: PathBuf,
+}
+
+/// How a case ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Status {
+    Completed,
+    Failed,
+    NotRun,
+}
+
+impl Status {
+    fn name(self) -> &'static str {
+        match self {
+            Status::Completed => "completed",
+            Status::Failed => "failed",
+            Status::NotRun => "not_run",
+        }
+    }
+}
+
+/// The fields of a run's `summary.json` a study tabulates.
+#[derive(Debug, Clone, Deserialize)]
+struct SummaryRecord {
+    status: String,
+    failure: Option<String>,
+    wall_seconds: f64,
+    steps: u64,
+    simulated_time: f64,
+    particles: usize,
+    mean_dt: Option<f64>,
+    mean_neighbours: f64,
+    threads: usize,
+    particle_steps_per_second: f64,
+}
+
+/// One case's outcome.
+#[derive(Debug, Clone)]
+struct CaseResult {
+    status: Status,
+    summary: Option<SummaryRecord>,
+    metrics: BTreeMap<String, Option<f64>>,
+}
+
+/// The columns every case has after its parameters, numeric ones first.
+const RUN_COLUMNS: [&str; 9] = [
+    "status",
+    "t_reached",
+    "steps",
+    "wall_s",
+    "particles",
+    "mean_dt",
+    "neighbours",
+    "Mparticle_steps_per_s",
+    "threads",
+];
+
+/// Every column of the results table of `cases`: `sweep`, the swept keys, the run columns,
+/// the metric columns and `failure`.
+pub fn columns(cases: &[Case]) -> Vec<String> {
+    let mut columns = vec!["sweep".to_string()];
+    let mut push = |c: String| {
+        if !columns.contains(&c) {
+            columns.push(c);
+        }
+    };
+    cases.iter().flat_map(|c| c.parameters.iter().map(|p| p.0.clone())).for_each(&mut push);
+    RUN_COLUMNS.iter().map(|c| c.to_string()).for_each(&mut push);
+    cases.iter().flat_map(|c| c.metrics.iter().flat_map(|m| m.columns())).for_each(&mut push);
+    push("failure".into());
+    columns
+}
+
+impl CaseResult {
+    /// A column as a number (NaN-free), if it is one for this case.
+    fn value(&self, case: &Case, column: &str) -> Option<f64> {
+        if let Some((_, v)) = case.parameters.iter().find(|p| p.0 == column) {
+            return v.as_float().or_else(|| v.as_integer().map(|i| i as f64));
+        }
+        let s = self.summary.as_ref();
+        let v = match column {
+            "t_reached" => s.map(|s| s.simulated_time),
+            "steps" => s.map(|s| s.steps as f64),
+            "wall_s" => s.map(|s| s.wall_seconds),
+            "particles" => s.map(|s| s.particles as f64),
+            "mean_dt" => s.and_then(|s| s.mean_dt),
+            "neighbours" => s.map(|s| s.mean_neighbours),
+            "Mparticle_steps_per_s" => s.map(|s| s.particle_steps_per_second / 1e6),
+            "threads" => s.map(|s| s.threads as f64),
+            _ => self.metrics.get(column).copied().flatten(),
+        };
+        v.filter(|v| v.is_finite())
+    }
+
+    /// A column as text (for grouping and the table).
+    fn text(&self, case: &Case, column: &str) -> String {
+        if let Some((_, v)) = case.parameters.iter().find(|p| p.0 == column) {
+            return value_text(v);
+        }
+        match column {
+            "sweep" => case.sweep.clone(),
+            "status" => self.status.name().into(),
+            "failure" => self.summary.as_ref().and_then(|s| s.failure.clone()).unwrap_or_default(),
+            _ => self.value(case, column).map(|v| format!("{v}")).unwrap_or_default(),
+        }
+    }
+
+    fn cell(&self, case: &Case, column: &str) -> Cell {
+        if let Some((_, v)) = case.parameters.iter().find(|p| p.0 == column) {
+            return match v {
+                toml::Value::Integer(i) => Cell::Int(*i),
+                toml::Value::Float(f) => Cell::sig(*f, 4),
+                other => Cell::text(value_text(other)),
+            };
+        }
+        match column {
+            "sweep" | "status" | "failure" => Cell::text(self.text(case, column)),
+            "steps" | "particles" | "threads" => Cell::opt(self.value(case, column), |v| Cell::Int(v as i64)),
+            "t_reached" => Cell::opt(self.value(case, column), |v| Cell::sig(v, 4)),
+            "wall_s" | "neighbours" | "Mparticle_steps_per_s" => {
+                Cell::opt(self.value(case, column), |v| Cell::fixed(v, 2))
+            }
+            _ => Cell::opt(self.value(case, column), |v| Cell::sig(v, 4)),
+        }
+    }
+}
+
+/// Reads a case's finished result from `dir`, if it is finished for `case` (see the module
+/// documentation).
+fn finished(case: &Case, dir: &Path) -> Option<CaseResult> {
+    let summary: SummaryRecord = serde_json::from_slice(&std::fs::read(dir.join("summary.json")).ok()?).ok()?;
+    let written = std::fs::read_to_string(dir.join("scene.toml")).ok()?;
+    if toml::to_string(&case.scene).ok()? != written {
+        return None;
+    }
+    let status = match summary.status.as_str() {
+        "completed" => Status::Completed,
+        "failed" => Status::Failed,
+        _ => return None,
+    };
+    let metrics: BTreeMap<String, Option<f64>> = if status == Status::Completed {
+        let m: BTreeMap<String, f64> = toml::from_str(&std::fs::read_to_string(dir.join("metrics.toml")).ok()?).ok()?;
+        if !case.metrics.iter().flat_map(|m| m.columns()).all(|c| m.contains_key(&c)) {
+            return None;
+        }
+        m.into_iter().map(|(k, v)| (k, v.is_finite().then_some(v))).collect()
+    } else {
+        BTreeMap::new()
+    };
+    Some(CaseResult { status, summary: Some(summary), metrics })
+}
+
+/// Advances a case's bar and the study's bar (1000 units per case) with simulated time.
+struct CaseProgress {
+    bar: ProgressBar,
+    total: ProgressBar,
+    end: f64,
+    reported: u64,
+}
+
+impl CaseProgress {
+    fn advance(&mut self, time: f64) {
+        let position = ((1000.0 * time / self.end) as u64).min(1000);
+        if position > self.reported {
+            self.total.inc(position - self.reported);
+            self.reported = position;
+        }
+        self.bar.set_position(position);
+        self.bar.set_message(format!("t = {time:.4} / {} s", self.end));
+    }
+}
+
+impl<const D: usize> Observer<D> for CaseProgress {
+    fn step(&mut self, _simulation: &Simulation<D>, info: &StepInfo) {
+        if info.step % 10 == 0 {
+            self.advance(info.time);
+        }
+    }
+}
+
+/// Runs one case into `dir` (cleared first) and measures its metrics.
+fn run_case<const D: usize>(case: &Case, dir: &Path, progress: &mut CaseProgress) -> Result<CaseResult> {
+    if dir.exists() {
+        std::fs::remove_dir_all(dir).with_context(|| format!("clearing {}", dir.display()))?;
+    }
+    let options = RunOptions { out_dir: dir.to_path_buf(), git_revision: git_revision() };
+    let outcome = runner::run::<D>(&case.scene, &options, progress)
+        .with_context(|| format!("{}/{}: the run could not start", case.sweep, case.name()))?;
+    let mut metrics = BTreeMap::new();
+    let status = if outcome.completed() {
+        for metric in &case.metrics {
+            let values = metric
+                .evaluate(dir, &outcome.simulation)
+                .with_context(|| format!("{}/{}: measuring {metric:?}", case.sweep, case.name()))?;
+            metrics.extend(metric.columns().into_iter().zip(values));
+        }
+        Status::Completed
+    } else {
+        Status::Failed
+    };
+    // Written last: a case is finished only once its metrics are on disk (TOML: its floats,
+    // NaN included, read back exactly).
+    std::fs::write(dir.join("metrics.toml"), toml::to_string(&metrics)?)?;
+    let summary = serde_json::from_slice(&std::fs::read(dir.join("summary.json"))?)?;
+    let metrics = metrics.into_iter().map(|(k, v)| (k, v.is_finite().then_some(v))).collect();
+    Ok(CaseResult { status, summary: Some(summary), metrics })
+}
+
+/// The study directory of `spec` under the options' results.
+pub fn study_dir(spec: &StudySpec, options: &SweepOptions) -> PathBuf {
+    options.results.join(if options.quick { format!("{}-quick", spec.name) } else { spec.name.clone() })
+}
+
+/// Runs the study of the spec file at `path` (see the module documentation).
+pub fn run_spec(path: &Path, options: &SweepOptions) -> Result<SweepReport> {
+    let start = Instant::now();
+    let spec = StudySpec::from_file(path)?;
+    let cases = spec.cases(path, options.quick)?;
+    if cases.is_empty() {
+        bail!("study {} has no cases", spec.name);
+    }
+    let dir = study_dir(&spec, options);
+    let jobs = options.jobs.max(1);
+    let cores = std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1);
+    let threads = options.threads_per_job.unwrap_or((cores / jobs).max(1));
+
+    let mut results: Vec<Option<CaseResult>> =
+        cases.iter().map(|c| if options.force { None } else { finished(c, &c.dir(&dir)) }).collect();
+    let skipped = results.iter().filter(|r| r.is_some()).count();
+    let first_failure: Mutex<HashMap<String, usize>> = Mutex::new(HashMap::new());
+    for (case, result) in cases.iter().zip(&results) {
+        if let (true, Some(CaseResult { status: Status::Failed, .. })) = (case.until_failure, result) {
+            let mut map = first_failure.lock().expect("not poisoned");
+            let entry = map.entry(case.sweep.clone()).or_insert(case.index);
+            *entry = (*entry).min(case.index);
+        }
+    }
+    let pending: VecDeque<usize> = (0..cases.len()).filter(|&i| results[i].is_none()).collect();
+    println!(
+        "{}: {} cases ({skipped} finished, {} to run) in {}, {jobs} job(s) × {threads} thread(s)",
+        spec.name,
+        cases.len(),
+        pending.len(),
+        dir.display()
+    );
+
+    let multi = MultiProgress::with_draw_target(if options.quiet {
+        ProgressDrawTarget::hidden()
+    } else {
+        ProgressDrawTarget::stderr()
+    });
+    let style = |template: &str| {
+        ProgressStyle::with_template(template).unwrap_or_else(|_| ProgressStyle::default_bar()).progress_chars("=> ")
+    };
+    let total = multi.add(ProgressBar::new(1000 * pending.len() as u64));
+    total.set_style(style("{prefix:>24} [{bar:30}] {msg} (ETA {eta})"));
+    total.set_prefix(spec.name.clone());
+    let done = Mutex::new(0usize);
+    total.set_message(format!("0/{} cases", pending.len()));
+    let n_pending = pending.len();
+    let queue = Mutex::new(pending);
+    let outcomes: Mutex<Vec<(usize, Result<CaseResult>)>> = Mutex::new(Vec::new());
+
+    std::thread::scope(|scope| {
+        for _ in 0..jobs.min(n_pending) {
+            scope.spawn(|| {
+                let pool = match rayon::ThreadPoolBuilder::new().num_threads(threads).build() {
+                    Ok(pool) => pool,
+                    Err(e) => {
+                        outcomes.lock().expect("not poisoned").push((usize::MAX, Err(e.into())));
+                        return;
+                    }
+                };
+                loop {
+                    let Some(i) = queue.lock().expect("not poisoned").pop_front() else { break };
+                    let case = &cases[i];
+                    let failed_before =
+                        first_failure.lock().expect("not poisoned").get(&case.sweep).is_some_and(|&f| f < case.index);
+                    let result = if case.until_failure && failed_before {
+                        total.inc(1000);
+                        Ok(CaseResult { status: Status::NotRun, summary: None, metrics: BTreeMap::new() })
+                    } else {
+                        let bar = multi.add(ProgressBar::new(1000));
+                        bar.set_style(style("{prefix:>40} [{bar:20}] {msg}"));
+                        bar.set_prefix(format!("{}/{}", case.sweep, case.name()));
+                        let mut progress =
+                            CaseProgress { bar, total: total.clone(), end: case.scene.time.end, reported: 0 };
+                        let dir = case.dir(&dir);
+                        let result = pool.install(|| match case.scene.dimension {
+                            2 => run_case::<2>(case, &dir, &mut progress),
+                            _ => run_case::<3>(case, &dir, &mut progress),
+                        });
+                        progress.advance(case.scene.time.end);
+                        progress.bar.finish_and_clear();
+                        multi.remove(&progress.bar);
+                        if let Ok(r) = &result {
+                            let s = r.summary.as_ref();
+                            let line = format!(
+                                "{}/{}: {} at t = {:.4} s, {} steps, {:.1} s wall{}",
+                                case.sweep,
+                                case.name(),
+                                r.status.name(),
+                                s.map(|s| s.simulated_time).unwrap_or(0.0),
+                                s.map(|s| s.steps).unwrap_or(0),
+                                s.map(|s| s.wall_seconds).unwrap_or(0.0),
+                                s.and_then(|s| s.failure.as_ref()).map(|f| format!(": {f}")).unwrap_or_default()
+                            );
+                            if multi.is_hidden() {
+                                println!("{line}");
+                            } else {
+                                multi.println(line).ok();
+                            }
+                            if r.status == Status::Failed && case.until_failure {
+                                let mut map = first_failure.lock().expect("not poisoned");
+                                let entry = map.entry(case.sweep.clone()).or_insert(case.index);
+                                *entry = (*entry).min(case.index);
+                            }
+                        }
+                        result
+                    };
+                    let mut count = done.lock().expect("not poisoned");
+                    *count += 1;
+                    total.set_message(format!("{count}/{n_pending} cases"));
+                    outcomes.lock().expect("not poisoned").push((i, result));
+                }
+            });
+        }
+    });
+    total.finish_and_clear();
+    for (i, result) in outcomes.into_inner().expect("not poisoned") {
+        results[i] = Some(result?);
+    }
+    let results: Vec<CaseResult> =
+        results.into_iter().map(|r| r.context("a case was not run")).collect::<Result<_>>()?;
+    let not_run = results.iter().filter(|r| r.status == Status::NotRun).count();
+    let ran = cases.len() - skipped - not_run;
+
+    let wall = start.elapsed().as_secs_f64();
+    write_outputs(&spec, &cases, &results, &dir, wall, (ran, skipped, not_run), (jobs, threads), options.quick)?;
+    println!(
+        "{}: wrote {} ({ran} run, {skipped} finished before, {not_run} not run; {wall:.1} s)",
+        spec.name,
+        dir.display()
+    );
+    Ok(SweepReport { cases: cases.len(), ran, skipped, not_run, dir })
+}
+
+/// The cases of `rows` split by the text of the `by` columns (in first-seen order).
+fn groups<'a>(rows: &[(&'a Case, &'a CaseResult)], by: &[String]) -> Vec<(String, Vec<(&'a Case, &'a CaseResult)>)> {
+    let mut out: Vec<(String, Vec<(&Case, &CaseResult)>)> = Vec::new();
+    for &(case, result) in rows {
+        let label = by.iter().map(|c| result.text(case, c)).collect::<Vec<_>>().join(", ");
+        match out.iter_mut().find(|g| g.0 == label) {
+            Some(g) => g.1.push((case, result)),
+            None => out.push((label, vec![(case, result)])),
+        }
+    }
+    out
+}
+
+/// The completed `(x, y)` points of a group, sorted by x.
+fn points(rows: &[(&Case, &CaseResult)], x: &str, y: &str) -> (Vec<f64>, Vec<f64>) {
+    let mut p: Vec<(f64, f64)> = rows
+        .iter()
+        .filter(|(_, r)| r.status == Status::Completed)
+        .filter_map(|(c, r)| Some((r.value(c, x)?, r.value(c, y)?)))
+        .collect();
+    p.sort_by(|a, b| a.0.total_cmp(&b.0));
+    p.into_iter().unzip()
+}
+
+/// The points not dominated by another (smaller x and smaller y are better), sorted by x.
+fn pareto_front(x: &[f64], y: &[f64]) -> (Vec<f64>, Vec<f64>) {
+    let mut front: Vec<(f64, f64)> = Vec::new();
+    for (&xi, &yi) in x.iter().zip(y) {
+        if !x.iter().zip(y).any(|(&xj, &yj)| xj <= xi && yj <= yi && (xj < xi || yj < yi)) {
+            front.push((xi, yi));
+        }
+    }
+    front.sort_by(|a, b| a.0.total_cmp(&b.0));
+    front.into_iter().unzip()
+}
+
+/// `table.{csv,md}`, `orders.*`, `richardson.*`, `plots/` and `study.json`.
+#[allow(clippy::too_many_arguments)]
+fn write_outputs(
+    spec: &StudySpec,
+    cases: &[Case],
+    results: &[CaseResult],
+    dir: &Path,
+    wall: f64,
+    (ran, skipped, not_run): (usize, usize, usize),
+    (jobs, threads): (usize, usize),
+    quick: bool,
+) -> Result<()> {
+    std::fs::create_dir_all(dir)?;
+    let columns = columns(cases);
+    let mut table = Table::new(columns.iter().map(String::as_str));
+    for (case, result) in cases.iter().zip(results) {
+        table.push_row(columns.iter().map(|c| result.cell(case, c)).collect())?;
+    }
+    table.write_csv(dir.join("table.csv"))?;
+    let revision = git_revision().unwrap_or_else(|| "unknown".into());
+    let date = utc_now();
+    let case_wall: f64 = results.iter().filter_map(|r| r.summary.as_ref()).map(|s| s.wall_seconds).sum();
+    let mut markdown = format!("# {}{}\n\n{}\n\n", spec.name, if quick { " (quick)" } else { "" }, spec.description);
+    markdown += &table.to_markdown();
+    let rows: Vec<(&Case, &CaseResult)> = cases.iter().zip(results).collect();
+    let orders = order_table(&spec.orders, &rows)?;
+    let richardson = richardson_table(&spec.richardson, &rows)?;
+    for (name, t) in [("orders", &orders), ("richardson", &richardson)] {
+        if let Some(t) = t {
+            t.write_csv(dir.join(format!("{name}.csv")))?;
+            t.write_markdown(dir.join(format!("{name}.md")))?;
+            markdown += &format!("\n## {name}\n\n{}", t.to_markdown());
+        }
+    }
+    markdown += &format!(
+        "\nStudy wall time {wall:.1} s ({ran} cases run, {skipped} finished before, {not_run} not run; {jobs} job(s) × \
+         {threads} thread(s)); the cases' own wall times sum to {case_wall:.1} s. Git revision {revision}, {date}.\n"
+    );
+    std::fs::write(dir.join("table.md"), markdown)?;
+    let stamp = format!("{} · {}", &revision[..revision.len().min(12)], &date[..10.min(date.len())]);
+    for plot in &spec.plots {
+        draw(plot, &rows, &dir.join("plots"), &stamp)?;
+    }
+    let study = serde_json::json!({
+        "study": spec.name, "quick": quick, "git_revision": revision, "date": date, "wall_seconds": wall,
+        "cases": cases.len(), "ran": ran, "skipped": skipped, "not_run": not_run,
+        "jobs": jobs, "threads_per_job": threads, "case_wall_seconds": case_wall,
+    });
+    std::fs::write(dir.join("study.json"), serde_json::to_vec_pretty(&study)?)?;
+    Ok(())
+}
+
+/// The order fits of `fits`, one row per group; `None` when the spec asks for none.
+fn order_table(fits: &[FitSpec], rows: &[(&Case, &CaseResult)]) -> Result<Option<Table>> {
+    if fits.is_empty() {
+        return Ok(None);
+    }
+    let mut table = Table::new(["group", "quantity", "against", "levels", "order", "std_error", "ci95", "r_squared"]);
+    for fit in fits {
+        for (label, group) in groups(rows, &fit.by) {
+            let (x, y) = points(&group, &fit.x, &fit.y);
+            if x.is_empty() {
+                continue;
+            }
+            let fitted = fit_order(&x, &y).ok();
+            table.push_row(vec![
+                Cell::text(label),
+                Cell::text(&fit.y),
+                Cell::text(&fit.x),
+                Cell::Int(x.len() as i64),
+                Cell::opt(fitted, |f| Cell::fixed(f.order, 3)),
+                Cell::opt(fitted.and_then(|f| f.order_std_error), |e| Cell::fixed(e, 3)),
+                Cell::opt(fitted.and_then(|f| f.ci95_half_width()), |e| Cell::fixed(e, 3)),
+                Cell::opt(fitted, |f| Cell::fixed(f.r_squared, 4)),
+            ])?;
+        }
+    }
+    Ok(Some(table))
+}
+
+/// Richardson extrapolation and GCI on the three finest levels of each group; an unclean
+/// sequence (oscillating, not converging, unequal ratios) is reported as such.
+fn richardson_table(fits: &[FitSpec], rows: &[(&Case, &CaseResult)]) -> Result<Option<Table>> {
+    if fits.is_empty() {
+        return Ok(None);
+    }
+    let mut table = Table::new([
+        "group",
+        "quantity",
+        "h_fine",
+        "f_fine",
+        "f_medium",
+        "f_coarse",
+        "observed_order",
+        "extrapolated",
+        "gci_fine",
+        "asymptotic_ratio",
+        "note",
+    ]);
+    for fit in fits {
+        for (label, group) in groups(rows, &fit.by) {
+            let (x, y) = points(&group, &fit.x, &fit.y);
+            if x.is_empty() {
+                continue;
+            }
+            if x.len() < 3 {
+                table.push_row(vec![
+                    Cell::text(label),
+                    Cell::text(&fit.y),
+                    Cell::Empty,
+                    Cell::Empty,
+                    Cell::Empty,
+                    Cell::Empty,
+                    Cell::Empty,
+                    Cell::Empty,
+                    Cell::Empty,
+                    Cell::Empty,
+                    Cell::text(format!("{} completed levels: three are needed", x.len())),
+                ])?;
+                continue;
+            }
+            let (h, f) = ([x[0], x[1], x[2]], [y[0], y[1], y[2]]);
+            let gc = richardson_three_grids(h, f);
+            let ok = gc.as_ref().ok();
+            table.push_row(vec![
+                Cell::text(label),
+                Cell::text(&fit.y),
+                Cell::sig(h[0], 4),
+                Cell::sig(f[0], 5),
+                Cell::sig(f[1], 5),
+                Cell::sig(f[2], 5),
+                Cell::opt(ok, |g| Cell::fixed(g.observed_order, 3)),
+                Cell::opt(ok, |g| Cell::sig(g.extrapolated, 5)),
+                Cell::opt(ok.and_then(|g| g.gci_fine), |v| Cell::sci(v, 3)),
+                Cell::opt(ok.and_then(|g| g.asymptotic_ratio), |v| Cell::fixed(v, 3)),
+                Cell::text(match &gc {
+                    Ok(_) => "clean".to_string(),
+                    Err(e) => format!("not clean: {e}"),
+                }),
+            ])?;
+        }
+    }
+    Ok(Some(table))
+}
+
+/// Draws one plot of the spec under `plots/`, its title stamped with `stamp`.
+fn draw(plot: &PlotSpec, rows: &[(&Case, &CaseResult)], plots: &Path, stamp: &str) -> Result<()> {
+    let a = plot.axes();
+    let rows: Vec<_> =
+        rows.iter().copied().filter(|(c, _)| a.sweeps.is_empty() || a.sweeps.contains(&c.sweep)).collect();
+    let title = format!("{} ({stamp})", a.title);
+    let x_label = a.x_label.clone().unwrap_or_else(|| a.x.clone());
+    let y_label = a.y_label.clone().unwrap_or_else(|| a.y.clone());
+    let series: Vec<(String, Vec<f64>, Vec<f64>)> = groups(&rows, &a.by)
+        .into_iter()
+        .map(|(label, g)| {
+            let (x, y) = points(&g, &a.x, &a.y);
+            (label, x, y)
+        })
+        .filter(|s| !s.1.is_empty())
+        .collect();
+    if series.is_empty() {
+        println!("plot {}: no completed case has both {} and {}; not drawn", a.name, a.x, a.y);
+        return Ok(());
+    }
+    match plot {
+        PlotSpec::Line { log_y, .. } => {
+            let lines: Vec<XySeries> = series.into_iter().map(|(l, x, y)| XySeries::new(l, x, y)).collect();
+            line_plot(plots, &a.name, &lines, &[], &LinePlotOptions::new(title, x_label, y_label).log_y(*log_y))?;
+        }
+        PlotSpec::Convergence { .. } => {
+            let lines: Vec<ConvergenceSeries> = series
+                .into_iter()
+                .map(|(l, x, y)| {
+                    let fit = fit_order(&x, &y).ok();
+                    let s = ConvergenceSeries::new(l, x, y);
+                    match fit {
+                        Some(f) => s.with_fit(f),
+                        None => s.without_fit(),
+                    }
+                })
+                .collect();
+            loglog_convergence(plots, &a.name, &lines, &ConvergencePlotOptions::new(title).labels(x_label, y_label))?;
+        }
+        PlotSpec::Scatter { pareto, log_y, .. } => {
+            let points: Vec<XySeries> = series.iter().map(|(l, x, y)| XySeries::new(l, x.clone(), y.clone())).collect();
+            let fronts: Vec<XySeries> = if *pareto {
+                series
+                    .iter()
+                    .map(|(l, x, y)| {
+                        let (fx, fy) = pareto_front(x, y);
+                        XySeries::new(format!("{l}: Pareto front"), fx, fy)
+                    })
+                    .collect()
+            } else {
+                Vec::new()
+            };
+            line_plot(plots, &a.name, &fronts, &points, &LinePlotOptions::new(title, x_label, y_label).log_y(*log_y))?;
+        }
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A 10 × 10 Taylor–Green vortex for 0.05 s (a few dozen steps).
+    const TINY_SCENE: &str = r#"
+name = "tiny-taylor-green"
+dimension = 2
+[domain]
+min = [0.0, 0.0]
+max = [1.0, 1.0]
+periodic = [true, true]
+[resolution]
+dx = 0.1
+[fluid]
+density = 1.0
+blocks = [{ shape = "box", min = [0.0, 0.0], max = [1.0, 1.0] }]
+initial_velocity = { kind = "taylor_green", amplitude = 1.0 }
+initial_pressure = { kind = "taylor_green" }
+[physics]
+viscosity = 0.01
+[stabilisation]
+shifting = 6.0
+[time]
+end = 0.05
+"#;
+
+    /// A 10 × 10 lid-driven cavity for 1 s.
+    const TINY_CAVITY: &str = r#"
+name = "tiny-cavity"
+dimension = 2
+[domain]
+min = [0.0, 0.0]
+max = [1.0, 1.0]
+[resolution]
+dx = 0.1
+[fluid]
+density = 1.0
+blocks = [{ shape = "box", min = [0.0, 0.0], max = [1.0, 1.0] }]
+[physics]
+viscosity = 0.01
+[walls]
+x_min = { condition = "no_slip" }
+x_max = { condition = "no_slip" }
+y_min = { condition = "no_slip" }
+y_max = { condition = "no_slip", velocity = [1.0, 0.0] }
+[time]
+end = 1.0
+"#;
+
+    /// A fresh directory holding the tiny scenes and a spec whose one sweep runs `scene`
+    /// with `sweep_body` after its header.
+    fn setup_with(test: &str, scene: &str, sweep_body: &str) -> (PathBuf, PathBuf) {
+        let dir = std::env::temp_dir().join(format!("exisph-sweep-{test}-{}", std::process::id()));
+        if dir.exists() {
+            std::fs::remove_dir_all(&dir).unwrap();
+        }
+        std::fs::create_dir_all(&dir).unwrap();
+        std::fs::write(dir.join("tiny.toml"), TINY_SCENE).unwrap();
+        std::fs::write(dir.join("cavity.toml"), TINY_CAVITY).unwrap();
+        let spec = format!(
+            "name = \"tiny\"\ndescription = \"a tiny sweep\"\n[[sweep]]\nname = \"tg\"\nscene = \"{scene}\"\n{sweep_body}"
+        );
+        std::fs::write(dir.join("spec.toml"), spec).unwrap();
+        (dir.join("spec.toml"), dir)
+    }
+
+    /// [`setup_with`] on the tiny Taylor–Green vortex.
+    fn setup(test: &str, sweep_body: &str) -> (PathBuf, PathBuf) {
+        setup_with(test, "tiny.toml", sweep_body)
+    }
+
+    fn options(dir: &Path) -> SweepOptions {
+        SweepOptions {
+            quick: false,
+            force: false,
+            jobs: 1,
+            threads_per_job: Some(1),
+            results: dir.join("results"),
+            quiet: true,
+        }
+    }
+
+    #[test]
+    fn an_unknown_sweep_key_is_an_error_naming_it() {
+        let (spec, dir) = setup("unknown-key", "axes = [{ key = \"stabilisation.xsph_epz\", values = [0.1] }]\n");
+        let error = run_spec(&spec, &options(&dir)).unwrap_err().to_string();
+        assert!(error.contains("`stabilisation.xsph_epz`"), "{error}");
+        assert!(error.contains("xsph_epz"), "{error}");
+        assert!(!dir.join("results").exists(), "nothing ran");
+        let (spec, dir) = setup("bad-path", "set = { \"kernel.kind\" = 1 }\n");
+        let error = run_spec(&spec, &options(&dir)).unwrap_err().to_string();
+        assert!(error.contains("`kernel.kind`"), "{error}");
+        let (spec, dir) = setup("bad-value", "axes = [{ key = \"resolution.dx\", values = [-0.1] }]\n");
+        let error = run_spec(&spec, &options(&dir)).unwrap_err().to_string();
+        assert!(error.contains("`resolution.dx`"), "{error}");
+    }
+
+    #[test]
+    fn a_plot_of_an_unknown_column_is_rejected_before_running() {
+        let body = "axes = [{ key = \"time.cfl\", values = [0.1] }]\n[[plot]]\nkind = \"line\"\nname = \"p\"\n\
+                    title = \"t\"\nx = \"time.cfl\"\ny = \"no_such_metric\"\n";
+        let (spec, dir) = setup("bad-plot", body);
+        let error = run_spec(&spec, &options(&dir)).unwrap_err().to_string();
+        assert!(error.contains("no_such_metric"), "{error}");
+        assert!(!dir.join("results").exists());
+    }
+
+    #[test]
+    fn a_study_runs_end_to_end_and_a_second_run_skips_its_finished_cases() {
+        let body = "axes = [{ key = \"time.cfl\", values = [0.1, 0.2] }, \
+                    { zip = [\"kernel\", \"resolution.h_over_dx\"], values = [[\"cubic_spline\", 1.3], [\"wendland_c2\", 1.3]] }]\n\
+                    metrics = [{ kind = \"taylor_green\" }, { kind = \"particle_disorder\" }, { kind = \"pressure\" }]\n\
+                    [[plot]]\nkind = \"line\"\nname = \"error\"\ntitle = \"error\"\nx = \"time.cfl\"\ny = \"tg_l2_error\"\nby = [\"kernel\"]\n\
+                    [[order]]\nx = \"time.cfl\"\ny = \"tg_l2_error\"\nby = [\"kernel\"]\n";
+        let (spec, dir) = setup("resume", body);
+        let first = run_spec(&spec, &options(&dir)).unwrap();
+        assert_eq!((first.cases, first.ran, first.skipped), (4, 4, 0));
+        let case_dir = first.dir.join("tg/time.cfl=0.1_kernel=cubic_spline_resolution.h_over_dx=1.3");
+        let summary = std::fs::read_to_string(case_dir.join("summary.json")).unwrap();
+        assert!(summary.contains("\"completed\""));
+        let table = std::fs::read_to_string(first.dir.join("table.csv")).unwrap();
+        assert_eq!(table.lines().count(), 5, "{table}");
+        assert!(table.lines().next().unwrap().contains("tg_l2_error"));
+        assert!(first.dir.join("plots/error.png").exists() && first.dir.join("plots/error.svg").exists());
+        assert!(std::fs::read_to_string(first.dir.join("orders.md")).unwrap().contains("wendland_c2"));
+        // The L2 error is measured, small and positive on this smooth flow.
+        let l2_column = table.lines().next().unwrap().split(',').position(|c| c == "tg_l2_error").unwrap();
+        for row in table.lines().skip(1) {
+            let l2: f64 = row.split(',').nth(l2_column).unwrap().parse().unwrap();
+            assert!(l2 > 0.0 && l2 < 0.5, "{row}");
+        }
+        let stamp = std::fs::metadata(case_dir.join("summary.json")).unwrap().modified().unwrap();
+
+        let second = run_spec(&spec, &options(&dir)).unwrap();
+        assert_eq!((second.ran, second.skipped), (0, 4));
+        assert_eq!(std::fs::metadata(case_dir.join("summary.json")).unwrap().modified().unwrap(), stamp);
+        assert_eq!(std::fs::read_to_string(second.dir.join("table.csv")).unwrap(), table, "same results read back");
+
+        // An interrupted case (no summary) is run again, and only it.
+        std::fs::remove_file(case_dir.join("summary.json")).unwrap();
+        let third = run_spec(&spec, &options(&dir)).unwrap();
+        assert_eq!((third.ran, third.skipped), (1, 3));
+        let forced = run_spec(&spec, &SweepOptions { force: true, ..options(&dir) }).unwrap();
+        assert_eq!((forced.ran, forced.skipped), (4, 0));
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn until_failure_stops_a_sweep_at_its_first_failing_case() {
+        // At CFL 10 (the viscous limit lifted) the first step carries a particle out of the box.
+        let body = "until_failure = true\nset = { \"time.cfl_viscous\" = 100.0 }\n\
+                    axes = [{ key = \"time.cfl\", values = [0.1, 10.0, 30.0] }]\n";
+        let (spec, dir) = setup_with("until-failure", "cavity.toml", body);
+        let report = run_spec(&spec, &options(&dir)).unwrap();
+        let table = std::fs::read_to_string(report.dir.join("table.csv")).unwrap();
+        assert_eq!(report.not_run, 1, "{table}");
+        assert_eq!(report.ran, 2);
+        let rows: Vec<&str> = table.lines().skip(1).collect();
+        assert!(rows[0].contains("completed") && rows[1].contains("failed") && rows[2].contains("not_run"), "{table}");
+        assert!(rows[1].contains("outside the domain box"), "the run's failure message: {table}");
+        // Resumed, the failed case stays a result and the case after it stays unrun.
+        let again = run_spec(&spec, &options(&dir)).unwrap();
+        assert_eq!((again.ran, again.skipped, again.not_run), (0, 2, 1));
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn the_pareto_front_keeps_the_undominated_points() {
+        let (x, y) = pareto_front(&[1.0, 2.0, 3.0, 2.5], &[3.0, 1.0, 0.5, 2.0]);
+        assert_eq!(x, vec![1.0, 2.0, 3.0]);
+        assert_eq!(y, vec![3.0, 1.0, 0.5]);
+    }
+}
