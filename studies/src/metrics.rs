@@ -193,8 +193,11 @@ fn wall_pressure(dir: &Path, sensor: &str, rho0: f64) -> Result<[f64; 3]> {
     let (ct, cp, cw, cs) = (col("time")?, col("p")?, col("weight")?, col("support_count")?);
     let (mut time, mut pressure) = (Vec::new(), Vec::new());
     let scale = rho0 * dam_break::GRAVITY * dam_break::HEIGHT;
-    for row in lines {
+    for (n, row) in lines.enumerate() {
         let cells: Vec<f64> = row.split(',').map(|c| c.parse().unwrap_or(f64::NAN)).collect();
+        if cells.len() != header.len() {
+            bail!("{}: row {n} has {} cells, the header {}", path.display(), cells.len(), header.len());
+        }
         let value = if cells[cs] > 0.0 { cells[cp] * cells[cw] / scale } else { 0.0 };
         time.push(cells[ct] * (dam_break::GRAVITY / dam_break::HEIGHT).sqrt());
         pressure.push(value);

@@ -461,6 +461,11 @@ fn write_outputs(
     let mut markdown = format!("# {}{}\n\n{}\n\n", spec.name, if quick { " (quick)" } else { "" }, spec.description);
     markdown += &table.to_markdown();
     let rows: Vec<(&Case, &CaseResult)> = cases.iter().zip(results).collect();
+    let stability = stability_lines(&rows);
+    if !stability.is_empty() {
+        markdown += &format!("\n## stability\n\n{}", stability.iter().map(|l| format!("- {l}\n")).collect::<String>());
+        stability.iter().for_each(|l| println!("{l}"));
+    }
     let orders = order_table(&spec.orders, &rows)?;
     let richardson = richardson_table(&spec.richardson, &rows)?;
     for (name, t) in [("orders", &orders), ("richardson", &richardson)] {
@@ -486,6 +491,44 @@ fn write_outputs(
     });
     std::fs::write(dir.join("study.json"), serde_json::to_vec_pretty(&study)?)?;
     Ok(())
+}
+
+/// For each sweep that stops at its first failure or had a failing case: the last case that
+/// completed with every case before it completed, the largest that completed at all, and
+/// each failure with how it showed (the run's failure message).
+fn stability_lines(rows: &[(&Case, &CaseResult)]) -> Vec<String> {
+    let mut sweeps: Vec<&str> = Vec::new();
+    for (case, result) in rows {
+        if (case.until_failure || result.status == Status::Failed) && !sweeps.contains(&case.sweep.as_str()) {
+            sweeps.push(&case.sweep);
+        }
+    }
+    let describe =
+        |c: &Case| c.parameters.iter().map(|(k, v)| format!("{k} = {}", value_text(v))).collect::<Vec<_>>().join(", ");
+    let mut lines = Vec::new();
+    for sweep in sweeps {
+        let mut cases: Vec<&(&Case, &CaseResult)> = rows.iter().filter(|(c, _)| c.sweep == sweep).collect();
+        cases.sort_by_key(|(c, _)| c.index);
+        let leading = cases.iter().take_while(|(_, r)| r.status == Status::Completed).last();
+        let completed = cases.iter().rfind(|(_, r)| r.status == Status::Completed);
+        let failures: Vec<String> = cases
+            .iter()
+            .filter(|(_, r)| r.status == Status::Failed)
+            .map(|(c, r)| {
+                let message = r.summary.as_ref().and_then(|s| s.failure.clone()).unwrap_or_default();
+                format!("{}: {message}", describe(c))
+            })
+            .collect();
+        let name =
+            |case: Option<&&(&Case, &CaseResult)>| case.map(|(c, _)| describe(c)).unwrap_or_else(|| "none".into());
+        lines.push(format!(
+            "`{sweep}`: stable up to {} (every case before it completed); largest completed {}; {}",
+            name(leading),
+            name(completed),
+            if failures.is_empty() { "no failure".to_string() } else { format!("failed at {}", failures.join("; ")) }
+        ));
+    }
+    lines
 }
 
 /// The order fits of `fits`, one row per group; `None` when the spec asks for none.
@@ -799,6 +842,11 @@ end = 1.0
         assert_eq!(report.ran, 2);
         let rows: Vec<&str> = table.lines().skip(1).collect();
         assert!(rows[0].contains("completed") && rows[1].contains("failed") && rows[2].contains("not_run"), "{table}");
+        let markdown = std::fs::read_to_string(report.dir.join("table.md")).unwrap();
+        assert!(
+            markdown.contains("`tg`: stable up to time.cfl = 0.1 (every case before it completed); largest completed time.cfl = 0.1; failed at time.cfl = 10: step 1"),
+            "{markdown}"
+        );
         assert!(rows[1].contains("outside the domain box"), "the run's failure message: {table}");
         // Resumed, the failed case stays a result and the case after it stays unrun.
         let again = run_spec(&spec, &options(&dir)).unwrap();
