@@ -240,6 +240,8 @@ pub struct LinePlotOptions {
     pub y_label: String,
     /// Logarithmic y axis (all y values must then be > 0).
     pub log_y: bool,
+    /// Logarithmic x axis (all x values must then be > 0).
+    pub log_x: bool,
     /// Fixed x range; by default the data range plus a small margin.
     pub x_range: Option<(f64, f64)>,
     /// Fixed y range; by default the data range plus a small margin.
@@ -257,6 +259,7 @@ impl Default for LinePlotOptions {
             x_label: "x".to_string(),
             y_label: "y".to_string(),
             log_y: false,
+            log_x: false,
             x_range: None,
             y_range: None,
             legend: LegendPosition::Auto,
@@ -274,6 +277,12 @@ impl LinePlotOptions {
     /// Makes the y axis logarithmic.
     pub fn log_y(mut self, log_y: bool) -> Self {
         self.log_y = log_y;
+        self
+    }
+
+    /// Logarithmic x axis.
+    pub fn log_x(mut self, log_x: bool) -> Self {
+        self.log_x = log_x;
         self
     }
 
@@ -404,7 +413,7 @@ pub fn loglog_convergence(
 
 /// Line chart: each of `lines` as a solid coloured line, each of `references` as hollow black
 /// markers (distinct shapes), e.g. simulated velocity profiles against Ghia et al.'s points.
-/// Linear axes, or a log y axis with [`LinePlotOptions::log_y`].
+/// Linear axes, or log axes with [`LinePlotOptions::log_y`] and [`LinePlotOptions::log_x`].
 ///
 /// Writes `<dir>/<name>.png` and `<dir>/<name>.svg`.
 pub fn line_plot(
@@ -719,7 +728,7 @@ fn line_spec(lines: &[XySeries], refs: &[XySeries], opt: &LinePlotOptions) -> Re
     let mut items = Vec::new();
     let mut legend = Vec::new();
     for (i, s) in lines.iter().enumerate() {
-        check_xy(&format!("line {i} (\"{}\")", s.label), &s.x, &s.y, false, opt.log_y)?;
+        check_xy(&format!("line {i} (\"{}\")", s.label), &s.x, &s.y, opt.log_x, opt.log_y)?;
         let style = LineStyle {
             color: PALETTE[i % PALETTE.len()],
             width: 2.5,
@@ -733,7 +742,7 @@ fn line_spec(lines: &[XySeries], refs: &[XySeries], opt: &LinePlotOptions) -> Re
     }
     const REF_COLORS: [RGBColor; 3] = [BLACK, RGBColor(90, 90, 90), RGBColor(150, 0, 0)];
     for (i, s) in refs.iter().enumerate() {
-        check_xy(&format!("reference {i} (\"{}\")", s.label), &s.x, &s.y, false, opt.log_y)?;
+        check_xy(&format!("reference {i} (\"{}\")", s.label), &s.x, &s.y, opt.log_x, opt.log_y)?;
         let style = MarkerStyle {
             kind: MARKERS[i % MARKERS.len()],
             color: REF_COLORS[(i / MARKERS.len()) % REF_COLORS.len()],
@@ -748,10 +757,10 @@ fn line_spec(lines: &[XySeries], refs: &[XySeries], opt: &LinePlotOptions) -> Re
     }
     let all = || lines.iter().chain(refs).flat_map(|s| s.x.iter().copied().zip(s.y.iter().copied()));
     let x_range = match opt.x_range {
-        Some(r) => user_range("x range", r, false)?,
+        Some(r) => user_range("x range", r, opt.log_x)?,
         None => {
             let (lo, hi) = extent(all().map(|p| p.0));
-            padded_range(lo, hi, false)
+            padded_range(lo, hi, opt.log_x)
         }
     };
     let y_range = match opt.y_range {
@@ -765,7 +774,7 @@ fn line_spec(lines: &[XySeries], refs: &[XySeries], opt: &LinePlotOptions) -> Re
         title: opt.title.clone(),
         x_label: opt.x_label.clone(),
         y_label: opt.y_label.clone(),
-        x_log: false,
+        x_log: opt.log_x,
         y_log: opt.log_y,
         x_range,
         y_range,
@@ -1819,6 +1828,16 @@ mod tests {
             line_plot(&dir, "x", &[], std::slice::from_ref(&s), &lopts.clone().log_y(true)),
             Err(E::NonPositive { .. })
         ));
+        // x = 0 cannot go on a log x axis; positive x can.
+        assert!(matches!(
+            line_plot(&dir, "x", std::slice::from_ref(&s), &[], &lopts.clone().log_x(true)),
+            Err(E::NonPositive { .. })
+        ));
+        let positive_x = XySeries::new("p", [0.05, 30.0], [1.0, -1.0]);
+        let log_x_dir = temp_dir("log_x");
+        assert!(line_plot(&log_x_dir, "log_x", &[positive_x], &[], &lopts.clone().log_x(true)).is_ok());
+        assert!(log_x_dir.join("log_x.png").exists());
+        cleanup(&log_x_dir);
         let nan = XySeries::new("n", [0.0, 1.0], [1.0, f64::NAN]);
         assert!(matches!(line_plot(&dir, "x", &[nan], &[], &lopts), Err(E::NonFinite { .. })));
         assert!(matches!(

@@ -144,6 +144,8 @@ pub enum PlotSpec {
         axes: PlotAxes,
         #[serde(default)]
         log_y: bool,
+        #[serde(default)]
+        log_x: bool,
     },
     /// Log–log `y` against `x` with a fitted power law per group.
     Convergence {
@@ -159,6 +161,8 @@ pub enum PlotSpec {
         pareto: bool,
         #[serde(default)]
         log_y: bool,
+        #[serde(default)]
+        log_x: bool,
     },
 }
 

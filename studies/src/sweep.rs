@@ -645,9 +645,10 @@ fn draw(plot: &PlotSpec, rows: &[(&Case, &CaseResult)], plots: &Path, stamp: &st
         return Ok(());
     }
     match plot {
-        PlotSpec::Line { log_y, .. } => {
+        PlotSpec::Line { log_y, log_x, .. } => {
             let lines: Vec<XySeries> = series.into_iter().map(|(l, x, y)| XySeries::new(l, x, y)).collect();
-            line_plot(plots, &a.name, &lines, &[], &LinePlotOptions::new(title, x_label, y_label).log_y(*log_y))?;
+            let options = LinePlotOptions::new(title, x_label, y_label).log_y(*log_y).log_x(*log_x);
+            line_plot(plots, &a.name, &lines, &[], &options)?;
         }
         PlotSpec::Convergence { .. } => {
             let lines: Vec<ConvergenceSeries> = series
@@ -663,7 +664,7 @@ fn draw(plot: &PlotSpec, rows: &[(&Case, &CaseResult)], plots: &Path, stamp: &st
                 .collect();
             loglog_convergence(plots, &a.name, &lines, &ConvergencePlotOptions::new(title).labels(x_label, y_label))?;
         }
-        PlotSpec::Scatter { pareto, log_y, .. } => {
+        PlotSpec::Scatter { pareto, log_y, log_x, .. } => {
             let points: Vec<XySeries> = series.iter().map(|(l, x, y)| XySeries::new(l, x.clone(), y.clone())).collect();
             let fronts: Vec<XySeries> = if *pareto {
                 series
@@ -676,7 +677,8 @@ fn draw(plot: &PlotSpec, rows: &[(&Case, &CaseResult)], plots: &Path, stamp: &st
             } else {
                 Vec::new()
             };
-            line_plot(plots, &a.name, &fronts, &points, &LinePlotOptions::new(title, x_label, y_label).log_y(*log_y))?;
+            let options = LinePlotOptions::new(title, x_label, y_label).log_y(*log_y).log_x(*log_x);
+            line_plot(plots, &a.name, &fronts, &points, &options)?;
         }
     }
     Ok(())
