@@ -480,7 +480,8 @@ fn write_outputs(
          {threads} thread(s)); the cases' own wall times sum to {case_wall:.1} s. Git revision {revision}, {date}.\n"
     );
     std::fs::write(dir.join("table.md"), markdown)?;
-    let stamp = format!("{} · {}", &revision[..revision.len().min(12)], &date[..10.min(date.len())]);
+    let dirty = if revision.ends_with("-dirty") { "-dirty" } else { "" };
+    let stamp = format!("{}{dirty} {}", &revision[..revision.len().min(7)], &date[..10.min(date.len())]);
     for plot in &spec.plots {
         draw(plot, &rows, &dir.join("plots"), &stamp)?;
     }
@@ -624,13 +625,14 @@ fn richardson_table(fits: &[FitSpec], rows: &[(&Case, &CaseResult)]) -> Result<O
     Ok(Some(table))
 }
 
-/// Draws one plot of the spec under `plots/`, its title stamped with `stamp`.
+/// Draws one plot of the spec under `plots/`, its x label stamped with `stamp` (revision and
+/// date).
 fn draw(plot: &PlotSpec, rows: &[(&Case, &CaseResult)], plots: &Path, stamp: &str) -> Result<()> {
     let a = plot.axes();
     let rows: Vec<_> =
         rows.iter().copied().filter(|(c, _)| a.sweeps.is_empty() || a.sweeps.contains(&c.sweep)).collect();
-    let title = format!("{} ({stamp})", a.title);
-    let x_label = a.x_label.clone().unwrap_or_else(|| a.x.clone());
+    let title = a.title.clone();
+    let x_label = format!("{}    [{stamp}]", a.x_label.clone().unwrap_or_else(|| a.x.clone()));
     let y_label = a.y_label.clone().unwrap_or_else(|| a.y.clone());
     let series: Vec<(String, Vec<f64>, Vec<f64>)> = groups(&rows, &a.by)
         .into_iter()
