@@ -87,6 +87,7 @@ struct SummaryRecord {
     mean_neighbours: f64,
     threads: usize,
     particle_steps_per_second: f64,
+    git_revision: Option<String>,
 }
 
 /// One case's outcome.
@@ -122,6 +123,7 @@ pub fn columns(cases: &[Case]) -> Vec<String> {
     cases.iter().flat_map(|c| c.parameters.iter().map(|p| p.0.clone())).for_each(&mut push);
     RUN_COLUMNS.iter().map(|c| c.to_string()).for_each(&mut push);
     cases.iter().flat_map(|c| c.metrics.iter().flat_map(|m| m.columns())).for_each(&mut push);
+    push("revision".into());
     push("failure".into());
     columns
 }
@@ -156,6 +158,12 @@ impl CaseResult {
             "sweep" => case.sweep.clone(),
             "status" => self.status.name().into(),
             "failure" => self.summary.as_ref().and_then(|s| s.failure.clone()).unwrap_or_default(),
+            // The revision the case was run at (a resumed study may mix revisions).
+            "revision" => {
+                let revision = self.summary.as_ref().and_then(|s| s.git_revision.clone()).unwrap_or_default();
+                let dirty = if revision.ends_with("-dirty") { "-dirty" } else { "" };
+                format!("{}{dirty}", &revision[..revision.len().min(7)])
+            }
             _ => self.value(case, column).map(|v| format!("{v}")).unwrap_or_default(),
         }
     }
@@ -169,7 +177,7 @@ impl CaseResult {
             };
         }
         match column {
-            "sweep" | "status" | "failure" => Cell::text(self.text(case, column)),
+            "sweep" | "status" | "failure" | "revision" => Cell::text(self.text(case, column)),
             "steps" | "particles" | "threads" => Cell::opt(self.value(case, column), |v| Cell::Int(v as i64)),
             "t_reached" => Cell::opt(self.value(case, column), |v| Cell::sig(v, 4)),
             "wall_s" | "neighbours" | "Mparticle_steps_per_s" => {
@@ -477,7 +485,8 @@ fn write_outputs(
     }
     markdown += &format!(
         "\nStudy wall time {wall:.1} s ({ran} cases run, {skipped} finished before, {not_run} not run; {jobs} job(s) × \
-         {threads} thread(s)); the cases' own wall times sum to {case_wall:.1} s. Git revision {revision}, {date}.\n"
+         {threads} thread(s)); the cases' own wall times sum to {case_wall:.1} s. Table assembled at git revision {revision}, {date} \
+         (each case's own revision is in its row).\n"
     );
     std::fs::write(dir.join("table.md"), markdown)?;
     let dirty = if revision.ends_with("-dirty") { "-dirty" } else { "" };
