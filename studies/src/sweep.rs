@@ -503,13 +503,15 @@ fn write_outputs(
     Ok(())
 }
 
-/// For each sweep that stops at its first failure or had a failing case: the last case that
+/// For each one-key sweep that stops at its first failure or had a failing case: the last case that
 /// completed with every case before it completed, the largest that completed at all, and
 /// each failure with how it showed (the run's failure message).
 fn stability_lines(rows: &[(&Case, &CaseResult)]) -> Vec<String> {
     let mut sweeps: Vec<&str> = Vec::new();
     for (case, result) in rows {
-        if (case.until_failure || result.status == Status::Failed) && !sweeps.contains(&case.sweep.as_str()) {
+        let one_key = case.parameters.len() == 1;
+        if one_key && (case.until_failure || result.status == Status::Failed) && !sweeps.contains(&case.sweep.as_str())
+        {
             sweeps.push(&case.sweep);
         }
     }
