@@ -484,8 +484,8 @@ fn write_outputs(
         }
     }
     markdown += &format!(
-        "\nStudy wall time {wall:.1} s ({ran} cases run, {skipped} finished before, {not_run} not run; {jobs} job(s) × \
-         {threads} thread(s)); the cases' own wall times sum to {case_wall:.1} s. Table assembled at git revision {revision}, {date} \
+        "\nThe study's cost: its cases' own wall times sum to {case_wall:.1} s. This invocation took {wall:.1} s \
+         ({ran} cases run, {skipped} finished before, {not_run} not run; {jobs} job(s) × {threads} thread(s)). Table assembled at git revision {revision}, {date} \
          (each case's own revision is in its row).\n"
     );
     std::fs::write(dir.join("table.md"), markdown)?;
