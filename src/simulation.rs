@@ -245,11 +245,11 @@ impl<const D: usize> World<D> {
     fn build_list(&mut self, step: u64, time: f64, at: Option<&[Vector<D>]>) -> Result<(), SimulationError> {
         let positions = at.unwrap_or(&self.particles.position);
         let n_fluid = self.particles.count(Kind::Fluid);
-        self.search.build(positions, n_fluid, &mut self.neighbours).map_err(|source| SimulationError::Neighbours {
-            step,
-            time,
-            source,
-        })?;
+        if let Err(source) = self.search.build(positions, n_fluid, &mut self.neighbours) {
+            // A failed build leaves no list rather than one that indexes other particles.
+            self.neighbours = NeighbourList::new();
+            return Err(SimulationError::Neighbours { step, time, source });
+        }
         self.position_at_build.clear();
         self.position_at_build.extend_from_slice(&positions[..n_fluid]);
         self.rebuilds += 1;
