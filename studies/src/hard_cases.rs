@@ -6,7 +6,8 @@
 
 use crate::common::{git_revision, repository_root, Progress};
 use crate::CommonArgs;
-use anyhow::{Context, Result};
+use anyhow::{bail, Context, Result};
+use clap::Args;
 use exisph::runner::{self, Observer, RunOptions};
 use exisph::scene::Scene;
 use exisph::simulation::{Simulation, StepInfo};
@@ -99,12 +100,28 @@ fn run_case(case: &HardCase, scene: &Scene, dir: &Path) -> Result<CaseResult> {
     Ok(CaseResult { rows, summary, passed })
 }
 
-pub fn run(args: &CommonArgs) -> Result<()> {
+/// Options of `study hard-cases`.
+#[derive(Args, Debug, Clone)]
+pub struct HardCasesArgs {
+    #[command(flatten)]
+    pub common: CommonArgs,
+    /// Run only these cases (by name; default: every case of the manifest); the tables then
+    /// hold only these.
+    #[arg(long = "case")]
+    pub cases: Vec<String>,
+}
+
+pub fn run(args: &HardCasesArgs) -> Result<()> {
+    let (quick, only) = (args.common.quick, &args.cases);
     let hard = repository_root().join("studies/scenes/hard");
     let manifest = hard.join("cases.toml");
     let text = std::fs::read_to_string(&manifest).with_context(|| format!("reading {}", manifest.display()))?;
     let cases: HardCases = toml::from_str(&text).with_context(|| format!("parsing {}", manifest.display()))?;
-    let dir = args.results.join("hard-cases");
+    if let Some(unknown) = only.iter().find(|name| !cases.case.iter().any(|c| &c.name == *name)) {
+        let names: Vec<&str> = cases.case.iter().map(|c| c.name.as_str()).collect();
+        bail!("no hard case `{unknown}` in {}: the cases are {}", manifest.display(), names.join(", "));
+    }
+    let dir = args.common.results.join("hard-cases");
     std::fs::create_dir_all(&dir)?;
     let mut table = Table::new(["case", "criterion", "bound", "measured", "result"]);
     let mut summary = Table::new([
@@ -119,10 +136,10 @@ pub fn run(args: &CommonArgs) -> Result<()> {
         "health_check_%",
     ]);
     let mut failed = Vec::new();
-    for case in &cases.case {
+    for case in cases.case.iter().filter(|c| only.is_empty() || only.contains(&c.name)) {
         let path = hard.join(&case.scene);
         let scene = Scene::from_file(&path).with_context(|| format!("loading {}", path.display()))?;
-        let scene = case.sized(scene, if args.quick { case.small } else { case.full });
+        let scene = case.sized(scene, if quick { case.small } else { case.full });
         let result = run_case(case, &scene, &dir.join(&case.name))?;
         for row in result.rows {
             table.push_row(row)?;
@@ -135,7 +152,7 @@ pub fn run(args: &CommonArgs) -> Result<()> {
         summary.write_markdown(dir.join("cases.md"))?;
         if !result.passed {
             failed.push(match &case.known_failure {
-                Some(reason) if args.quick => format!("{} (known at this size: {reason})", case.name),
+                Some(reason) if quick => format!("{} (known at this size: {reason})", case.name),
                 _ => case.name.clone(),
             });
         }

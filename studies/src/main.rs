@@ -55,7 +55,7 @@ enum Study {
     /// The three free-surface detectors against particle sets whose surface is known.
     FreeSurface(CommonArgs),
     /// The stability suite: hard cases at full size against their criteria, with wall times.
-    HardCases(CommonArgs),
+    HardCases(hard_cases::HardCasesArgs),
     /// Any study spec file: its sweeps, table and plots under `results/<spec name>/`.
     Sweep(SweepArgs),
     /// CFL from 0.05 up to where the run fails, on the cavity and the 2D dam break.
