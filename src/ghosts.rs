@@ -15,7 +15,14 @@
 //! the antisymmetric rule in the viscous term only and the symmetric rule for the PPE and the
 //! pressure gradient. Pressures are mirrored with the hydrostatic correction of the body
 //! force, `p_g = p_s + ρ0 F · (x_g − x_s)`, so that `∂p/∂n = ρ0 F · n` at a wall at rest.
+//!
+//! Bodies inside the fluid ([`crate::bodies`], a cylinder) have ghosts in the same set: a
+//! fluid particle within the layer of a body is mirrored across its curved surface, with the
+//! same velocity rules about the local normal and the same pressure mirror, and the ghost's
+//! volume scaled by the mirror's Jacobian. A body ghost is not combined with wall mirrors: a
+//! body must lie farther than the layer from every wall.
 
+use crate::bodies::{mirror_velocity, reflect, Body};
 use crate::domain::Vector;
 use crate::particles::{Kind, ParticleError, ParticleInit, Particles};
 use crate::scene::{NoSlipTreatment, WallCondition};
@@ -59,17 +66,33 @@ impl<const D: usize> PlanarWall<D> {
     }
 }
 
-/// The ghost set of a group of planar walls.
+/// What a ghost is the image of its source across.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Mirror {
+    /// Bit `w` set: mirrored across planar wall `w`.
+    Walls(u8),
+    /// Mirrored across the surface of body `b`.
+    Body(u8),
+}
+
+/// The ghost set of a group of planar walls and bodies.
 #[derive(Debug, Clone)]
 pub struct GhostWalls<const D: usize> {
     walls: Vec<PlanarWall<D>>,
+    bodies: Vec<Body<D>>,
     no_slip: NoSlipTreatment,
     /// Body force per unit mass times ρ0, for the hydrostatic pressure mirror [Pa/m].
     pressure_gradient: Option<Vector<D>>,
     /// Source fluid particle of each ghost.
     sources: Vec<u32>,
-    /// Bit `w` set: the ghost is mirrored across wall `w`.
-    masks: Vec<u8>,
+    /// What each ghost is mirrored across.
+    mirrors: Vec<Mirror>,
+    /// Ghost volume over source volume (1 for planar walls, the mirror's Jacobian for bodies),
+    /// at the positions the ghosts were selected at.
+    jacobians: Vec<f64>,
+    /// The surface normal at each body ghost's source, from the last
+    /// [`GhostWalls::update_positions`] (unused for wall ghosts).
+    normals: Vec<Vector<D>>,
     /// Ghost velocities for the viscous term (no-slip walls antisymmetric).
     viscous_velocity: Vec<Vector<D>>,
 }
@@ -80,16 +103,40 @@ impl<const D: usize> GhostWalls<D> {
         assert!(walls.len() <= 8, "at most 8 walls");
         Self {
             walls,
+            bodies: Vec::new(),
             no_slip,
             pressure_gradient: hydrostatic,
             sources: Vec::new(),
-            masks: Vec::new(),
+            mirrors: Vec::new(),
+            jacobians: Vec::new(),
+            normals: Vec::new(),
             viscous_velocity: Vec::new(),
         }
     }
 
+    /// The same ghost set with `bodies` in the fluid too (at most 256).
+    pub fn with_bodies(mut self, bodies: Vec<Body<D>>) -> Self {
+        assert!(bodies.len() <= 256, "at most 256 bodies");
+        self.bodies = bodies;
+        self
+    }
+
     pub fn walls(&self) -> &[PlanarWall<D>] {
         &self.walls
+    }
+
+    pub fn bodies(&self) -> &[Body<D>] {
+        &self.bodies
+    }
+
+    /// The body ghost `g` (counted from the start of the ghost range) is an image across, if
+    /// it is a body ghost.
+    #[inline]
+    pub fn body_of(&self, g: usize) -> Option<usize> {
+        match self.mirrors[g] {
+            Mirror::Body(b) => Some(b as usize),
+            Mirror::Walls(_) => None,
+        }
     }
 
     /// Number of ghosts.
@@ -117,11 +164,11 @@ impl<const D: usize> GhostWalls<D> {
         &self.viscous_velocity
     }
 
-    /// The condition of wall `w` for the PPE and pressure gradient.
-    fn pressure_condition(&self, w: usize) -> WallCondition {
+    /// The PPE and pressure-gradient condition of a wall or body whose condition is `condition`.
+    fn pressure_condition(&self, condition: WallCondition) -> WallCondition {
         match self.no_slip {
             NoSlipTreatment::ViscousOnly => WallCondition::FreeSlip,
-            NoSlipTreatment::Everywhere => self.walls[w].condition,
+            NoSlipTreatment::Everywhere => condition,
         }
     }
 
@@ -132,7 +179,8 @@ impl<const D: usize> GhostWalls<D> {
     /// Needed because a particle's repulsion by its own ghost vanishes at contact (the pair
     /// force `(p_i + p_g) V F r` goes to zero with the distance `r = 2d` to the image), so a
     /// particle at zero pressure (a surface particle at the toe of a dam-break surge) has
-    /// nothing holding it above the floor against gravity.
+    /// nothing holding it above the floor against gravity. A particle inside a body is put
+    /// back at its image across the surface, its velocity along the normal removed.
     pub fn put_back(&self, position: &mut [Vector<D>], velocity: &mut [Vector<D>]) -> usize {
         position
             .par_iter_mut()
@@ -146,17 +194,28 @@ impl<const D: usize> GhostWalls<D> {
                         crossed = 1;
                     }
                 }
+                for body in &self.bodies {
+                    if body.shape.signed_distance(x) < 0.0 {
+                        let n = body.shape.normal(x);
+                        *x = body.shape.mirror(x);
+                        *u -= n * u.dot(&n);
+                        crossed = 1;
+                    }
+                }
                 crossed
             })
             .sum()
     }
 
-    /// The fluid particle that has penetrated a wall, if any: `(particle, wall)`.
+    /// The fluid particle that has penetrated a wall or body, if any: `(particle, w)` with
+    /// `w` a wall index, or the number of walls plus a body index.
     pub fn penetration(&self, position: &[Vector<D>]) -> Option<(usize, usize)> {
-        position
-            .iter()
-            .enumerate()
-            .find_map(|(i, x)| self.walls.iter().position(|wall| wall.distance(x) < 0.0).map(|w| (i, w)))
+        let n_walls = self.walls.len();
+        position.iter().enumerate().find_map(|(i, x)| {
+            let wall = self.walls.iter().position(|wall| wall.distance(x) < 0.0);
+            let body = || self.bodies.iter().position(|b| b.shape.signed_distance(x) < 0.0).map(|b| n_walls + b);
+            wall.or_else(body).map(|w| (i, w))
+        })
     }
 
     /// Rebuilds the ghost set from the fluid positions in `particles`: removes every ghost
@@ -179,7 +238,8 @@ impl<const D: usize> GhostWalls<D> {
     /// Chooses the ghosts (source and mirror set) for fluid particles at `fluid_positions`.
     pub fn select(&mut self, fluid_positions: &[Vector<D>], layer: f64) {
         self.sources.clear();
-        self.masks.clear();
+        self.mirrors.clear();
+        self.jacobians.clear();
         for (i, x) in fluid_positions.iter().enumerate() {
             let near: u8 = self
                 .walls
@@ -192,24 +252,34 @@ impl<const D: usize> GhostWalls<D> {
             while subset != 0 {
                 if self.one_wall_per_axis(subset) {
                     self.sources.push(i as u32);
-                    self.masks.push(subset);
+                    self.mirrors.push(Mirror::Walls(subset));
+                    self.jacobians.push(1.0);
                 }
                 subset = (subset - 1) & near;
             }
+            for (b, body) in self.bodies.iter().enumerate() {
+                if body.shape.signed_distance(x) < layer {
+                    self.sources.push(i as u32);
+                    self.mirrors.push(Mirror::Body(b as u8));
+                    self.jacobians.push(body.shape.mirror_jacobian(x));
+                }
+            }
         }
         self.viscous_velocity.resize(self.sources.len(), Vector::<D>::zeros());
+        self.normals.resize(self.sources.len(), Vector::<D>::zeros());
     }
 
     /// Replaces the ghost range of `particles` by the selected ghosts, each a copy of its
-    /// source (mirror them with the `update_*` methods).
+    /// source with its mass (so its volume) scaled by the mirror's Jacobian (mirror them with
+    /// the `update_*` methods).
     pub fn attach(&self, particles: &mut Particles<D>) -> Result<(), ParticleError> {
         particles.clear_ghosts();
-        for &s in &self.sources {
+        for (&s, &jacobian) in self.sources.iter().zip(&self.jacobians) {
             let s = s as usize;
             let init = ParticleInit {
                 position: particles.position[s],
                 velocity: particles.velocity[s],
-                mass: particles.mass[s],
+                mass: particles.mass[s] * jacobian,
                 density: particles.density[s],
                 pressure: particles.pressure[s],
             };
@@ -231,13 +301,23 @@ impl<const D: usize> GhostWalls<D> {
         true
     }
 
-    /// Sets the ghost positions `position[first..]` to the mirrors of their sources.
-    pub fn update_positions(&self, position: &mut [Vector<D>], first: usize) {
-        for (g, (&s, &mask)) in self.sources.iter().zip(&self.masks).enumerate() {
+    /// Sets the ghost positions `position[first..]` to the mirrors of their sources (and
+    /// keeps the surface normal at each body ghost's source for the velocity mirrors).
+    pub fn update_positions(&mut self, position: &mut [Vector<D>], first: usize) {
+        for (g, (&s, &mirror)) in self.sources.iter().zip(&self.mirrors).enumerate() {
             let mut x = position[s as usize];
-            for (w, wall) in self.walls.iter().enumerate() {
-                if mask & (1 << w) != 0 {
-                    wall.mirror_position(&mut x);
+            match mirror {
+                Mirror::Walls(mask) => {
+                    for (w, wall) in self.walls.iter().enumerate() {
+                        if mask & (1 << w) != 0 {
+                            wall.mirror_position(&mut x);
+                        }
+                    }
+                }
+                Mirror::Body(b) => {
+                    let shape = &self.bodies[b as usize].shape;
+                    self.normals[g] = shape.normal(&x);
+                    x = shape.mirror(&x);
                 }
             }
             position[first + g] = x;
@@ -256,13 +336,23 @@ impl<const D: usize> GhostWalls<D> {
     /// reversed, because the hydrostatic pressure mirror already carries `∂p/∂n = ρ0 F · n`,
     /// and reversing it too would count the wall's reaction to `F` twice.
     pub fn update_velocities_with_offset(&mut self, velocity: &mut [Vector<D>], first: usize, offset: &Vector<D>) {
-        for (g, (&s, &mask)) in self.sources.iter().zip(&self.masks).enumerate() {
+        for (g, (&s, &mirror)) in self.sources.iter().zip(&self.mirrors).enumerate() {
             let source = velocity[s as usize];
             let (mut pressure_side, mut viscous_side) = (source - offset, source);
-            for (w, wall) in self.walls.iter().enumerate() {
-                if mask & (1 << w) != 0 {
-                    wall.mirror_velocity(&mut pressure_side, self.pressure_condition(w));
-                    wall.mirror_velocity(&mut viscous_side, wall.condition);
+            match mirror {
+                Mirror::Walls(mask) => {
+                    for (w, wall) in self.walls.iter().enumerate() {
+                        if mask & (1 << w) != 0 {
+                            wall.mirror_velocity(&mut pressure_side, self.pressure_condition(wall.condition));
+                            wall.mirror_velocity(&mut viscous_side, wall.condition);
+                        }
+                    }
+                }
+                Mirror::Body(b) => {
+                    let n = self.normals[g];
+                    let condition = self.bodies[b as usize].condition;
+                    pressure_side = mirror_velocity(&pressure_side, &n, self.pressure_condition(condition));
+                    viscous_side = mirror_velocity(&viscous_side, &n, condition);
                 }
             }
             velocity[first + g] = pressure_side + offset;
@@ -276,12 +366,17 @@ impl<const D: usize> GhostWalls<D> {
     /// transforms — the density, whose ghosts carry the hydrostatic continuation of
     /// [`GhostWalls::update_pressures`], has `offset = ρ0 F / c0²`.
     pub fn mirror_vectors(&self, values: &mut [Vector<D>], first: usize, offset: &Vector<D>) {
-        for (g, (&s, &mask)) in self.sources.iter().zip(&self.masks).enumerate() {
+        for (g, (&s, &mirror)) in self.sources.iter().zip(&self.mirrors).enumerate() {
             let mut value = values[s as usize] - offset;
-            for (w, wall) in self.walls.iter().enumerate() {
-                if mask & (1 << w) != 0 {
-                    value[wall.axis] = -value[wall.axis];
+            match mirror {
+                Mirror::Walls(mask) => {
+                    for (w, wall) in self.walls.iter().enumerate() {
+                        if mask & (1 << w) != 0 {
+                            value[wall.axis] = -value[wall.axis];
+                        }
+                    }
                 }
+                Mirror::Body(_) => value = reflect(&value, &self.normals[g]),
             }
             values[first + g] = value + offset;
         }

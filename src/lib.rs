@@ -7,9 +7,11 @@
 //! One code path serves 2D and 3D: every type is generic over the dimension `D`
 //! (a const generic, with positions as [`nalgebra::SVector<f64, D>`]).
 
+pub mod bodies;
 pub mod domain;
 pub mod free_surface;
 pub mod ghosts;
+pub mod inflow;
 pub mod kernel;
 pub mod lattice;
 pub mod neighbours;

@@ -29,7 +29,9 @@
 //! body_force = [0.0, -9.81] # [m/s²]; omit for none
 //! ```
 
+use crate::bodies::BodySpec;
 use crate::domain::{Domain, Vector};
+use crate::inflow::DampingZoneSpec;
 use crate::kernel::{Kernel, KernelKind};
 use crate::lattice;
 use crate::particles::{Kind, ParticleInit, Particles};
@@ -52,7 +54,7 @@ fn location(path: &Option<String>) -> String {
     path.as_ref().map(|p| format!(" {p}")).unwrap_or_default()
 }
 
-fn invalid(key: impl Into<String>, message: impl Into<String>) -> SceneError {
+pub(crate) fn invalid(key: impl Into<String>, message: impl Into<String>) -> SceneError {
     SceneError::Invalid { key: key.into(), message: message.into() }
 }
 
@@ -93,6 +95,12 @@ pub struct Scene {
     /// Snapshots and probes.
     #[serde(default)]
     pub output: Output,
+    /// Fixed bodies in the fluid (a cylinder); the fluid blocks are cut around them.
+    #[serde(default)]
+    pub bodies: Vec<BodySpec>,
+    /// A zone restoring a uniform stream along a periodic axis (flow past a body); absent for none.
+    #[serde(default)]
+    pub damping_zone: Option<DampingZoneSpec>,
 }
 
 fn default_kernel() -> KernelKind {
@@ -542,6 +550,10 @@ pub struct Physics {
     pub body_force: Option<Vec<f64>>,
 }
 
+/// Layers of fluid particles fitted to a body's surface at t = 0 (they cover the ghost layer,
+/// kernel support plus skin, about 3 Δx at h = 1.3 Δx); see [`crate::bodies::Shape::fitted_layers`].
+pub const BODY_FITTED_LAYERS: usize = 4;
+
 /// What a scene builds: the box, the kernel and the initial particles.
 #[derive(Debug, Clone)]
 pub struct Setup<const D: usize> {
@@ -570,7 +582,7 @@ impl Scene {
     }
 
     /// Checks that `values` has one finite component per dimension.
-    fn check_vector(&self, key: &str, values: &[f64]) -> Result<(), SceneError> {
+    pub(crate) fn check_vector(&self, key: &str, values: &[f64]) -> Result<(), SceneError> {
         let dim = self.dimension;
         if values.len() != dim {
             return Err(invalid(key, format!("needs {dim} components (dimension = {dim}), got {}", values.len())));
@@ -686,6 +698,13 @@ impl Scene {
         self.validate_walls()?;
         self.validate_free_surface()?;
         self.validate_numerics()?;
+        let layer = search_radius;
+        for (k, body) in self.bodies.iter().enumerate() {
+            body.validate(self, k, layer)?;
+        }
+        if let Some(zone) = &self.damping_zone {
+            zone.validate(self)?;
+        }
         self.validate_output()
     }
 
@@ -1010,9 +1029,18 @@ impl Scene {
         let rho0 = self.fluid.density;
         let mass = rho0 * dx.powi(D as i32);
         let mut particles = Particles::new();
+        // Next to a body the fluid starts on layers fitted to its surface, the lattice beyond.
+        let bodies: Vec<_> = self.bodies.iter().map(|b| b.body::<D>().shape).collect();
+        let lattice_from = (BODY_FITTED_LAYERS as f64 + 0.25) * dx;
+        let in_block = |x: &Vector<D>, Block::Box { min, max }: &Block| (0..D).all(|a| x[a] >= min[a] && x[a] < max[a]);
         for (b, block) in self.fluid.blocks.iter().enumerate() {
             let Block::Box { min, max } = block;
-            let points = lattice::regular(&to_vector(min), &to_vector(max), dx);
+            let mut points = lattice::regular(&to_vector(min), &to_vector(max), dx);
+            points.retain(|x| bodies.iter().all(|body| body.signed_distance(x) > lattice_from));
+            for body in &bodies {
+                let fitted = body.fitted_layers(dx, BODY_FITTED_LAYERS);
+                points.extend(fitted.into_iter().filter(|x| in_block(x, block)));
+            }
             if points.is_empty() {
                 return Err(invalid(format!("fluid.blocks[{b}]"), format!("holds no particle at dx = {dx}")));
             }

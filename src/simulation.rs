@@ -9,9 +9,11 @@
 //! went beyond it. Pair loops skip pairs beyond the support, so results do not depend on the
 //! skin.
 
+use crate::bodies::{self, Load};
 use crate::domain::{Domain, Vector};
 use crate::free_surface::Treatment;
 use crate::ghosts::{GhostWalls, PlanarWall};
+use crate::inflow::DampingZone;
 use crate::kernel::Kernel;
 use crate::neighbours::{NeighbourError, NeighbourList, NeighbourSearch};
 use crate::particles::{Kind, ParticleError, Particles};
@@ -67,8 +69,8 @@ pub struct World<const D: usize> {
     skin: f64,
     /// Fluid positions when the list was last built.
     position_at_build: Vec<Vector<D>>,
-    /// Wall names by index in `ghosts.walls()`.
-    wall_names: Vec<&'static str>,
+    /// Wall names by index in `ghosts.walls()`, then the bodies' (`bodies[k]`).
+    wall_names: Vec<String>,
     /// Rest density ρ0 [kg/m³].
     pub rho0: f64,
     /// Kinematic viscosity ν [m²/s], if the scene is viscous.
@@ -98,7 +100,7 @@ impl<const D: usize> World<D> {
             let position = if is_max_face { setup.domain.max()[axis] } else { setup.domain.min()[axis] };
             let velocity = wall.velocity.as_deref().map(to_vector).unwrap_or_else(Vector::<D>::zeros);
             walls.push(PlanarWall { axis, position, is_max_face, condition: wall.condition, velocity });
-            wall_names.push(key);
+            wall_names.push(key.to_string());
             if is_max_face {
                 hi[axis] += 1.01 * layer;
             } else {
@@ -107,8 +109,10 @@ impl<const D: usize> World<D> {
         }
         let rho0 = scene.fluid.density;
         let body_force = scene.physics.body_force.as_deref().map(to_vector);
-        let ghosts =
-            (!walls.is_empty()).then(|| GhostWalls::new(walls, scene.walls.no_slip, body_force.map(|f| f * rho0)));
+        let bodies: Vec<_> = scene.bodies.iter().map(|b| b.body::<D>()).collect();
+        wall_names.extend((0..bodies.len()).map(|k| format!("bodies[{k}]")));
+        let ghosts = (!walls.is_empty() || !bodies.is_empty())
+            .then(|| GhostWalls::new(walls, scene.walls.no_slip, body_force.map(|f| f * rho0)).with_bodies(bodies));
         let search_domain = Domain::new(lo, hi, *setup.domain.periodic())
             .map_err(|e| SimulationError::Setup { key: "domain", message: e.to_string() })?;
         let search = NeighbourSearch::new(&search_domain, support + skin)
@@ -376,6 +380,9 @@ pub struct Simulation<const D: usize> {
     dt_min: f64,
     dt_max: f64,
     passes: u64,
+    damping_zone: Option<DampingZone<D>>,
+    /// The force on each body at the end of the last step (empty without bodies).
+    pub loads: Vec<Load<D>>,
 }
 
 impl<const D: usize> Simulation<D> {
@@ -477,7 +484,15 @@ impl<const D: usize> Simulation<D> {
                 }
             }
         }
-        stages.extend([Stage::Integrate, Stage::HealthCheck]);
+        stages.push(Stage::Integrate);
+        let damping_zone = scene.damping_zone.as_ref().map(|zone| zone.zone::<D>());
+        if damping_zone.is_some() {
+            stages.push(Stage::DampingZone);
+        }
+        stages.push(Stage::HealthCheck);
+        if !scene.bodies.is_empty() {
+            stages.push(Stage::BodyLoads);
+        }
         if velocity_floor.is_none() && world.viscosity.is_none() && scene.time.dt.is_none() {
             return Err(SimulationError::Setup {
                 key: "time.velocity_floor",
@@ -497,6 +512,8 @@ impl<const D: usize> Simulation<D> {
             dt_min: f64::INFINITY,
             dt_max: 0.0,
             passes: 0,
+            damping_zone,
+            loads: Vec::new(),
         })
     }
 
@@ -581,6 +598,13 @@ impl<const D: usize> Simulation<D> {
         self.dt_max = self.dt_max.max(dt);
         self.passes += passes as u64;
         let (world, time) = (&mut self.world, self.time);
+        if let Some(zone) = &self.damping_zone {
+            let particles = &mut world.particles;
+            let fluid = particles.range(Kind::Fluid);
+            self.timer.time(Stage::DampingZone, || {
+                zone.apply(&particles.position[fluid.clone()], &mut particles.velocity[fluid], dt)
+            });
+        }
         if let Some(ghosts) = &world.ghosts {
             let particles = &mut world.particles;
             let n_fluid = particles.count(Kind::Fluid);
@@ -591,6 +615,10 @@ impl<const D: usize> Simulation<D> {
         }
         self.timer.time(Stage::HealthCheck, || world.check_health(step, time))?;
         self.timer.time(Stage::NeighbourSearch, || world.refresh(step, time))?;
+        if !self.scene.bodies.is_empty() {
+            let background = self.scene.stabilisation.background_pressure;
+            self.loads = self.timer.time(Stage::BodyLoads, || bodies::measure(world, background));
+        }
         Ok(StepInfo { step, time: self.time, dt, max_speed: self.max_speed(), passes })
     }
 

@@ -48,8 +48,12 @@ pub enum Stage {
     Interactions,
     /// The position update (eq 14; the WCSPH integrator's stage updates).
     Integrate,
+    /// Relaxing the velocity to the stream in the damping zone ([`crate::inflow`]).
+    DampingZone,
     /// Non-finite values, particles through walls or out of the domain.
     HealthCheck,
+    /// The force on each body from its ghosts ([`crate::bodies::loads`]).
+    BodyLoads,
     /// Probes and snapshots.
     Output,
     /// Measurements switched on between steps (the Jacobi lag's exact PPE solve), not part of
@@ -58,7 +62,7 @@ pub enum Stage {
 }
 
 impl Stage {
-    pub const ALL: [Stage; 18] = [
+    pub const ALL: [Stage; 20] = [
         Stage::TimeStep,
         Stage::NeighbourSearch,
         Stage::Ghosts,
@@ -74,7 +78,9 @@ impl Stage {
         Stage::DensityGradient,
         Stage::Interactions,
         Stage::Integrate,
+        Stage::DampingZone,
         Stage::HealthCheck,
+        Stage::BodyLoads,
         Stage::Output,
         Stage::Measurement,
     ];
@@ -96,7 +102,9 @@ impl Stage {
             Stage::DensityGradient => "density_gradient",
             Stage::Interactions => "interactions",
             Stage::Integrate => "integrate",
+            Stage::DampingZone => "damping_zone",
             Stage::HealthCheck => "health_check",
+            Stage::BodyLoads => "body_loads",
             Stage::Output => "output",
             Stage::Measurement => "measurement",
         }

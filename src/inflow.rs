@@ -1,0 +1,198 @@
+//! Inflow and outflow for a body in a stream: a domain periodic along the stream with a
+//! damping zone that restores the uniform stream before the fluid re-enters upstream.
+//!
+//! Why not buffer zones (particles created at an inlet, removed at an outlet): an outlet is
+//! an open boundary whose pressure condition the explicit PPE would need as a Dirichlet row
+//! (a free surface, here), the particle store would have to grow and shrink in the middle of
+//! its ranges, and every per-particle array of the schemes would follow. A periodic domain
+//! keeps the particle count, the mass and the closed PPE (mean pressure pinned) exactly; the
+//! cost is a zone of the domain given over to the damping, and the wake must be damped there
+//! so that it does not come round to the body again.
+//!
+//! In the zone `from ≤ x_a < to` along axis `a` the velocity relaxes towards the stream `U`
+//! over the time scale `τ / s(x)`:
+//!
+//! `u ← U + (u − U) exp(−s(x) Δt / τ)`,  `s(x) = sin²(π/2 · (x_a − from)/(to − from))`,
+//!
+//! `s` rising smoothly from 0 at the zone's start to 1 at its end, so the damping itself
+//! sends back no pressure wave from a sharp edge. Outside the zone nothing changes.
+
+use crate::domain::Vector;
+use crate::scene::{invalid, Scene, SceneError};
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+use std::f64::consts::FRAC_PI_2;
+
+/// The damping zone as a scene declares it (`[damping_zone]`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DampingZoneSpec {
+    /// The stream velocity `U` the zone restores [m/s].
+    pub velocity: Vec<f64>,
+    /// The stream axis (periodic), default 0.
+    #[serde(default)]
+    pub axis: usize,
+    /// Start of the zone along the axis [m].
+    pub from: f64,
+    /// End of the zone along the axis [m] (usually the domain's max face, the periodic seam).
+    pub to: f64,
+    /// Relaxation time τ at full strength [s].
+    pub relaxation_time: f64,
+}
+
+impl DampingZoneSpec {
+    /// Checks the zone against the scene; errors name `damping_zone.<key>`.
+    pub fn validate(&self, scene: &Scene) -> Result<(), SceneError> {
+        scene.check_vector("damping_zone.velocity", &self.velocity)?;
+        let axis = self.axis;
+        if axis >= scene.dimension {
+            return Err(invalid("damping_zone.axis", format!("must be below the dimension {}", scene.dimension)));
+        }
+        if !scene.periodic()[axis] {
+            return Err(invalid(
+                "damping_zone.axis",
+                format!("the zone restores the stream of a domain periodic along it: domain.periodic[{axis}] is false"),
+            ));
+        }
+        let (lo, hi) = (scene.domain.min[axis], scene.domain.max[axis]);
+        for (key, value) in [("from", self.from), ("to", self.to)] {
+            if !(value.is_finite() && value >= lo && value <= hi) {
+                return Err(invalid(
+                    format!("damping_zone.{key}"),
+                    format!("{value} is outside the domain [{lo}, {hi}]"),
+                ));
+            }
+        }
+        if self.to <= self.from {
+            return Err(invalid(
+                "damping_zone.to",
+                format!("must be greater than from = {}, got {}", self.from, self.to),
+            ));
+        }
+        if !(self.relaxation_time.is_finite() && self.relaxation_time > 0.0) {
+            return Err(invalid(
+                "damping_zone.relaxation_time",
+                format!("must be positive, got {}", self.relaxation_time),
+            ));
+        }
+        Ok(())
+    }
+
+    /// The zone in `D` dimensions.
+    pub fn zone<const D: usize>(&self) -> DampingZone<D> {
+        DampingZone {
+            velocity: Vector::<D>::from_iterator(self.velocity.iter().copied()),
+            axis: self.axis,
+            from: self.from,
+            to: self.to,
+            relaxation_time: self.relaxation_time,
+        }
+    }
+}
+
+/// A damping zone that relaxes the velocity to a uniform stream (see the module).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DampingZone<const D: usize> {
+    /// `U` [m/s].
+    pub velocity: Vector<D>,
+    pub axis: usize,
+    /// Zone `[from, to)` along `axis` [m].
+    pub from: f64,
+    pub to: f64,
+    /// τ [s].
+    pub relaxation_time: f64,
+}
+
+impl<const D: usize> DampingZone<D> {
+    /// The strength `s(x) ∈ [0, 1]` at `x`.
+    #[inline]
+    pub fn strength(&self, x: &Vector<D>) -> f64 {
+        let c = x[self.axis];
+        if c < self.from || c >= self.to {
+            return 0.0;
+        }
+        let s = (FRAC_PI_2 * (c - self.from) / (self.to - self.from)).sin();
+        s * s
+    }
+
+    /// Relaxes `velocity` at `position` over one step `dt` [s]; returns the momentum per unit
+    /// mass the zone added, summed over the particles `Σ Δu` [m/s].
+    pub fn apply(&self, position: &[Vector<D>], velocity: &mut [Vector<D>], dt: f64) -> Vector<D> {
+        position
+            .par_iter()
+            .zip(velocity.par_iter_mut())
+            .map(|(x, u)| {
+                let s = self.strength(x);
+                if s == 0.0 {
+                    return Vector::<D>::zeros();
+                }
+                let new = self.velocity + (*u - self.velocity) * (-s * dt / self.relaxation_time).exp();
+                let change = new - *u;
+                *u = new;
+                change
+            })
+            .reduce(Vector::<D>::zeros, |a, b| a + b)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_zone_relaxes_to_the_stream_inside_only() {
+        let zone = DampingZone::<2> {
+            velocity: Vector::<2>::new(1.0, 0.0),
+            axis: 0,
+            from: 8.0,
+            to: 10.0,
+            relaxation_time: 0.5,
+        };
+        let position = [Vector::<2>::new(5.0, 1.0), Vector::<2>::new(9.0, 1.0), Vector::<2>::new(9.999, 1.0)];
+        let mut velocity = [Vector::<2>::new(0.2, 0.3); 3];
+        let dt = 0.1;
+        let added = zone.apply(&position, &mut velocity, dt);
+        assert_eq!(velocity[0], Vector::<2>::new(0.2, 0.3), "outside the zone");
+        // Half way, s = sin²(π/4) = 1/2.
+        let decay = (-0.5 * dt / 0.5f64).exp();
+        let expect = Vector::<2>::new(1.0 - 0.8 * decay, 0.3 * decay);
+        assert!((velocity[1] - expect).norm() < 1e-14, "{:?}", velocity[1]);
+        // Near the end, s → 1.
+        let decay = (-dt / 0.5f64).exp();
+        assert!((velocity[2] - Vector::<2>::new(1.0 - 0.8 * decay, 0.3 * decay)).norm() < 1e-6);
+        let sum = velocity[1] + velocity[2] - 2.0 * Vector::<2>::new(0.2, 0.3);
+        assert!((added - sum).norm() < 1e-14);
+    }
+
+    #[test]
+    fn a_zone_on_a_non_periodic_axis_is_rejected_by_key() {
+        let text = r#"
+            dimension = 2
+            [domain]
+            min = [0.0, 0.0]
+            max = [1.0, 1.0]
+            periodic = [true, false]
+            [resolution]
+            dx = 0.05
+            [fluid]
+            density = 1000.0
+            blocks = [{ shape = "box", min = [0.0, 0.0], max = [1.0, 1.0] }]
+            [walls]
+            y_min = { condition = "free_slip" }
+            y_max = { condition = "free_slip" }
+            [damping_zone]
+            velocity = [1.0, 0.0]
+            from = 0.8
+            to = 1.0
+            relaxation_time = 0.1
+        "#;
+        assert!(Scene::from_toml(text).is_ok());
+        let e = Scene::from_toml(&text.replace("from = 0.8", "from = 0.8\naxis = 1")).unwrap_err().to_string();
+        assert!(e.contains("`damping_zone.axis`"), "{e}");
+        let e = Scene::from_toml(&text.replace("to = 1.0", "to = 0.7")).unwrap_err().to_string();
+        assert!(e.contains("`damping_zone.to`"), "{e}");
+        let e =
+            Scene::from_toml(&text.replace("relaxation_time = 0.1", "relaxation_time = 0.0")).unwrap_err().to_string();
+        assert!(e.contains("`damping_zone.relaxation_time`"), "{e}");
+    }
+}
