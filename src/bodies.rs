@@ -309,15 +309,20 @@ pub struct LoadInput<'a, const D: usize> {
 /// `F_p = Σ_i Σ_g (m_i/ρ0) V_g (p_i + p_g + 2 p_b) ∇W_ig` (eq 8),
 /// `F_v = −Σ_i Σ_g m_i 2 ν V_g (u_i − u_g) F_ig` (eq 7, `u_g` the viscous ghost velocity),
 ///
-/// summed over fluid particles `i` and the ghosts `g` of the body within the support.
+/// summed over fluid particles `i` and the ghosts `g` of the body within the support. A
+/// fluid particle within the support of a body ghost is within the ghost layer of the body,
+/// so it is a body ghost's source: only those are visited.
 pub fn loads<const D: usize>(input: &LoadInput<'_, D>) -> Vec<Load<D>> {
     let LoadInput { sph, mass, pressure, velocity, ghosts, n_fluid, rho0, .. } = *input;
     let zero = || vec![Load { pressure: Vector::<D>::zeros(), viscous: Vector::<D>::zeros() }; ghosts.bodies().len()];
     let viscous_ghost_velocity = ghosts.viscous_velocity();
+    let mut near: Vec<usize> =
+        (0..ghosts.len()).filter(|&g| ghosts.body_of(g).is_some()).map(|g| ghosts.sources()[g] as usize).collect();
+    near.sort_unstable();
+    near.dedup();
     let nu = input.viscosity.unwrap_or(0.0);
     let background = 2.0 * input.background_pressure;
-    (0..n_fluid)
-        .into_par_iter()
+    near.into_par_iter()
         .fold(zero, |mut acc, i| {
             let (p_i, u_i) = (pressure[i] + background, velocity[i]);
             sph.for_each_neighbour(i, |j, r_ij, _, f| {

@@ -115,19 +115,20 @@ impl<const D: usize> DampingZone<D> {
         s * s
     }
 
-    /// Relaxes `velocity` at `position` over one step `dt` [s]; returns the momentum per unit
-    /// mass the zone added, summed over the particles `Σ Δu` [m/s].
-    pub fn apply(&self, position: &[Vector<D>], velocity: &mut [Vector<D>], dt: f64) -> Vector<D> {
+    /// Relaxes `velocity` at `position` over one step `dt` [s]; returns the momentum the zone
+    /// added, `Σ m Δu` [kg m/s] (per unit depth in 2D).
+    pub fn apply(&self, position: &[Vector<D>], velocity: &mut [Vector<D>], mass: &[f64], dt: f64) -> Vector<D> {
         position
             .par_iter()
             .zip(velocity.par_iter_mut())
-            .map(|(x, u)| {
+            .zip(mass.par_iter())
+            .map(|((x, u), m)| {
                 let s = self.strength(x);
                 if s == 0.0 {
                     return Vector::<D>::zeros();
                 }
                 let new = self.velocity + (*u - self.velocity) * (-s * dt / self.relaxation_time).exp();
-                let change = new - *u;
+                let change = (new - *u) * *m;
                 *u = new;
                 change
             })
@@ -151,7 +152,7 @@ mod tests {
         let position = [Vector::<2>::new(5.0, 1.0), Vector::<2>::new(9.0, 1.0), Vector::<2>::new(9.999, 1.0)];
         let mut velocity = [Vector::<2>::new(0.2, 0.3); 3];
         let dt = 0.1;
-        let added = zone.apply(&position, &mut velocity, dt);
+        let added = zone.apply(&position, &mut velocity, &[2.0; 3], dt);
         assert_eq!(velocity[0], Vector::<2>::new(0.2, 0.3), "outside the zone");
         // Half way, s = sin²(π/4) = 1/2.
         let decay = (-0.5 * dt / 0.5f64).exp();
@@ -160,7 +161,7 @@ mod tests {
         // Near the end, s → 1.
         let decay = (-dt / 0.5f64).exp();
         assert!((velocity[2] - Vector::<2>::new(1.0 - 0.8 * decay, 0.3 * decay)).norm() < 1e-6);
-        let sum = velocity[1] + velocity[2] - 2.0 * Vector::<2>::new(0.2, 0.3);
+        let sum = (velocity[1] + velocity[2] - 2.0 * Vector::<2>::new(0.2, 0.3)) * 2.0;
         assert!((added - sum).norm() < 1e-14);
     }
 

@@ -383,6 +383,9 @@ pub struct Simulation<const D: usize> {
     damping_zone: Option<DampingZone<D>>,
     /// The force on each body at the end of the last step (empty without bodies).
     pub loads: Vec<Load<D>>,
+    /// The rate of momentum the damping zone gave the fluid in the last step [N] (per unit
+    /// depth in 2D): in a steady stream past a body, the body's drag.
+    pub damping_force: Vector<D>,
 }
 
 impl<const D: usize> Simulation<D> {
@@ -514,6 +517,7 @@ impl<const D: usize> Simulation<D> {
             passes: 0,
             damping_zone,
             loads: Vec::new(),
+            damping_force: Vector::<D>::zeros(),
         })
     }
 
@@ -601,9 +605,11 @@ impl<const D: usize> Simulation<D> {
         if let Some(zone) = &self.damping_zone {
             let particles = &mut world.particles;
             let fluid = particles.range(Kind::Fluid);
-            self.timer.time(Stage::DampingZone, || {
-                zone.apply(&particles.position[fluid.clone()], &mut particles.velocity[fluid], dt)
+            let added = self.timer.time(Stage::DampingZone, || {
+                let mass = &particles.mass[fluid.clone()];
+                zone.apply(&particles.position[fluid.clone()], &mut particles.velocity[fluid], mass, dt)
             });
+            self.damping_force = added / dt;
         }
         if let Some(ghosts) = &world.ghosts {
             let particles = &mut world.particles;

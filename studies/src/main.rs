@@ -6,6 +6,7 @@ mod box_at_rest;
 mod cavity;
 mod channel_flows;
 mod common;
+mod cylinder;
 mod dam_break;
 mod free_surface;
 mod jacobi_lag;
@@ -49,6 +50,8 @@ enum Study {
     DamBreak(dam_break::DamBreakArgs),
     /// The three free-surface detectors against particle sets whose surface is known.
     FreeSurface(CommonArgs),
+    /// Flow past a circular cylinder, Re = 10–100: drag curve, Cp(θ), wake length.
+    Cylinder(cylinder::CylinderArgs),
 }
 
 /// Options of `study run`.
@@ -72,7 +75,7 @@ pub struct CommonArgs {
     pub results: PathBuf,
 }
 
-const STUDIES: [(&str, &str); 10] = [
+const STUDIES: [(&str, &str); 11] = [
     ("operators", "manufactured solutions: error and observed order of each SPH operator, 2D and 3D"),
     ("run", "run one scene file: snapshots, probes, run summary and stage timings"),
     ("taylor-green", "Taylor–Green vortex Re = 100: decay and L2 error against the exact solution, by resolution"),
@@ -89,6 +92,7 @@ const STUDIES: [(&str, &str); 10] = [
         "2D dam break: wall pressure vs Buchner 2002 and surge front vs Martin & Moyce, per detector and scheme",
     ),
     ("free-surface", "free-surface detectors on known surfaces: precision, recall, normal error, time per particle"),
+    ("cylinder", "flow past a cylinder Re = 10–100: drag curve vs literature and correlations, Cp(θ), wake length"),
 ];
 
 /// `study run <scene>`: dispatches on the scene's dimension.
@@ -127,6 +131,7 @@ fn main() -> Result<()> {
         Study::JacobiLag(args) => jacobi_lag::run(&args)?,
         Study::DamBreak(args) => dam_break::run(&args)?,
         Study::FreeSurface(args) => free_surface::run(&args)?,
+        Study::Cylinder(args) => cylinder::run(&args)?,
     }
     println!("study finished in {:.1} s", start.elapsed().as_secs_f64());
     Ok(())

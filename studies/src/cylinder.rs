@@ -1,0 +1,508 @@
+//! `study cylinder`: flow past a circular cylinder (paper section 7.2) at Re = 10, 20, 40 and
+//! 100: drag against the literature and the low-Re drag correlations (Tritton's raw points are
+//! not available, see `shared/reference/README.md`), Cp(θ) and the separation angle at Re = 40,
+//! the recirculation length at Re = 20 and 40, a velocity-field picture, the volume flux into
+//! and out of the stream's periodic seam, and the wall time of each run.
+//!
+//! Measurements, all averaged over the last quarter of the run (the steady cases), with
+//! `D` the diameter, `U` the stream speed of the damping zone and θ measured from the front
+//! stagnation point:
+//! - `Cd = 2 F_x / (ρ U² D)`, `Cl = 2 F_y / (ρ U² D)` with `F` the force of the ghost
+//!   interaction ([`exisph::bodies::loads`]), every step; the damping zone's momentum input,
+//!   which balances the drag in a steady state, is reported beside it as a check;
+//! - `Cp(θ) = (p − p_∞) / (½ ρ U²)` of the fluid particles within Δx of the surface in 5°
+//!   bins (both sides folded), `p_∞` the mean pressure of the slab `x ∈ [x_min, x_min + D]`
+//!   where the restored stream re-enters;
+//! - the separation angle where the mean tangential velocity of those particles changes sign
+//!   (linear between bin centres), quoted from the rear stagnation point as the reference is;
+//! - the recirculation length `L/D`: from the rear of the cylinder to the first zero of the
+//!   mean u on the wake centre line (line probe `wake_centreline`);
+//! - the volume flux `Q = Σ V u_x / (4 Δx)` of the particles within 2 Δx of a section, at
+//!   `x_min + D` (inflow) and `3 Δx` before the damping zone (outflow); `U H` if mass is
+//!   conserved through the domain.
+
+use crate::common::{read_line_samples, read_reference, read_reference_text, run_scene, scene};
+use crate::CommonArgs;
+use anyhow::{bail, Context, Result};
+use exisph::bodies::Shape;
+use exisph::output::probes::ProbeSet;
+use exisph::particles::Kind;
+use exisph::runner::Observer;
+use exisph::simulation::{Simulation, StepInfo};
+use exisph_analysis::plot::{line_plot, scatter_plot, LinePlotOptions, ScatterPlotOptions, XySeries};
+use exisph_analysis::table::{Cell, Table};
+use std::f64::consts::PI;
+use std::fmt::Write as _;
+
+/// Options of `study cylinder`.
+#[derive(clap::Args, Debug, Clone)]
+pub struct CylinderArgs {
+    #[command(flatten)]
+    pub common: CommonArgs,
+    /// Only this Reynolds number (10, 20, 40 or 100).
+    #[arg(long)]
+    pub re: Option<u32>,
+    /// Simulated time [s] instead of the scene's.
+    #[arg(long)]
+    pub end: Option<f64>,
+}
+
+const BIN_DEGREES: f64 = 5.0;
+const BINS: usize = (180.0 / BIN_DEGREES) as usize;
+
+/// What the recorder gathers from one run.
+struct Recorder {
+    centre: [f64; 2],
+    radius: f64,
+    dx: f64,
+    speed: f64,
+    density: f64,
+    x_min: f64,
+    outflow_x: f64,
+    average_from: f64,
+    /// `(t, Fp_x, Fp_y, Fv_x, Fv_y, damping_x)`.
+    forces: Vec<[f64; 6]>,
+    /// Per θ bin: Σ Cp, Σ u_t, count.
+    cp_sum: Vec<f64>,
+    ut_sum: Vec<f64>,
+    bin_count: Vec<f64>,
+    flux: Vec<(f64, f64, f64)>,
+}
+
+impl Recorder {
+    fn new(simulation_scene: &exisph::scene::Scene) -> Result<Self> {
+        let Some(exisph::bodies::BodySpec::Circle { centre, radius, .. }) = simulation_scene.bodies.first() else {
+            bail!("the cylinder scene has no circle body");
+        };
+        let zone = simulation_scene.damping_zone.as_ref().context("the cylinder scene has no damping zone")?;
+        let dx = simulation_scene.resolution.dx;
+        Ok(Recorder {
+            centre: [centre[0], centre[1]],
+            radius: *radius,
+            dx,
+            speed: zone.velocity[0],
+            density: simulation_scene.fluid.density,
+            x_min: simulation_scene.domain.min[0],
+            outflow_x: zone.from - 3.0 * dx,
+            average_from: 0.75 * simulation_scene.time.end,
+            forces: Vec::new(),
+            cp_sum: vec![0.0; BINS],
+            ut_sum: vec![0.0; BINS],
+            bin_count: vec![0.0; BINS],
+            flux: Vec::new(),
+        })
+    }
+
+    /// `½ ρ U² D` [N/m].
+    fn dynamic_force(&self) -> f64 {
+        0.5 * self.density * self.speed * self.speed * 2.0 * self.radius
+    }
+
+    fn averaged<'a>(&'a self) -> impl Iterator<Item = &'a [f64; 6]> + 'a {
+        self.forces.iter().filter(move |f| f[0] >= self.average_from)
+    }
+
+    /// Mean of column `c` of the force record over the averaging window, over `½ρU²D`.
+    fn mean_coefficient(&self, c: usize) -> f64 {
+        let (sum, n) = self.averaged().fold((0.0, 0usize), |(s, n), f| (s + f[c], n + 1));
+        sum / n.max(1) as f64 / self.dynamic_force()
+    }
+
+    /// Half the peak-to-peak total lift coefficient over the averaging window.
+    fn lift_amplitude(&self) -> f64 {
+        let (lo, hi) = self
+            .averaged()
+            .map(|f| (f[2] + f[4]) / self.dynamic_force())
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), c| (lo.min(c), hi.max(c)));
+        0.5 * (hi - lo)
+    }
+
+    fn cp(&self) -> Vec<(f64, f64)> {
+        (0..BINS)
+            .filter(|&b| self.bin_count[b] > 0.0)
+            .map(|b| ((b as f64 + 0.5) * BIN_DEGREES, self.cp_sum[b] / self.bin_count[b]))
+            .collect()
+    }
+
+    /// The separation angle from the front stagnation point [°]: the first sign change of the
+    /// mean tangential velocity from + to − after the front, if any.
+    fn separation_from_front(&self) -> Option<f64> {
+        let ut: Vec<(f64, f64)> = (0..BINS)
+            .filter(|&b| self.bin_count[b] > 0.0)
+            .map(|b| ((b as f64 + 0.5) * BIN_DEGREES, self.ut_sum[b] / self.bin_count[b]))
+            .collect();
+        ut.windows(2).find(|w| w[0].1 > 0.0 && w[1].1 <= 0.0).map(|w| {
+            let ((a, ua), (b, ub)) = (w[0], w[1]);
+            a + (b - a) * ua / (ua - ub)
+        })
+    }
+}
+
+impl Observer<2> for Recorder {
+    fn step(&mut self, simulation: &Simulation<2>, info: &StepInfo) {
+        if let Some(load) = simulation.loads.first() {
+            let damping = simulation.damping_force[0];
+            self.forces.push([
+                info.time,
+                load.pressure[0],
+                load.pressure[1],
+                load.viscous[0],
+                load.viscous[1],
+                damping,
+            ]);
+        }
+    }
+
+    fn sample(&mut self, simulation: &Simulation<2>, _probes: &ProbeSet<2>) {
+        if simulation.time < self.average_from {
+            return;
+        }
+        let p = &simulation.world.particles;
+        let fluid = p.range(Kind::Fluid);
+        let (c, r, dx) = (self.centre, self.radius, self.dx);
+        let (mut inflow_p, mut inflow_n) = (0.0f64, 0.0f64);
+        let (mut q_in, mut q_out) = (0.0, 0.0);
+        for i in fluid.clone() {
+            let x = p.position[i];
+            if x[0] >= self.x_min && x[0] < self.x_min + 2.0 * r {
+                inflow_p += p.pressure[i];
+                inflow_n += 1.0;
+            }
+            if (x[0] - (self.x_min + 2.0 * r)).abs() < 2.0 * dx {
+                q_in += p.volume[i] * p.velocity[i][0] / (4.0 * dx);
+            }
+            if (x[0] - self.outflow_x).abs() < 2.0 * dx {
+                q_out += p.volume[i] * p.velocity[i][0] / (4.0 * dx);
+            }
+        }
+        self.flux.push((simulation.time, q_in, q_out));
+        let p_inf = inflow_p / inflow_n.max(1.0);
+        let half_rho_u2 = 0.5 * self.density * self.speed * self.speed;
+        for i in fluid {
+            let (dx_c, dy_c) = (p.position[i][0] - c[0], p.position[i][1] - c[1]);
+            let phi = (dx_c * dx_c + dy_c * dy_c).sqrt() - r;
+            if phi > dx {
+                continue;
+            }
+            let theta = dy_c.abs().atan2(-dx_c);
+            let side = if dy_c >= 0.0 { 1.0 } else { -1.0 };
+            let tangent = [theta.sin(), side * theta.cos()];
+            let u = p.velocity[i];
+            let b = ((theta.to_degrees() / BIN_DEGREES) as usize).min(BINS - 1);
+            self.cp_sum[b] += (p.pressure[i] - p_inf) / half_rho_u2;
+            self.ut_sum[b] += u[0] * tangent[0] + u[1] * tangent[1];
+            self.bin_count[b] += 1.0;
+        }
+    }
+}
+
+/// The scene and literature values for one Reynolds number.
+struct Measured {
+    reynolds: u32,
+    particles: usize,
+    end: f64,
+    steps: u64,
+    wall: f64,
+    cd: f64,
+    cd_pressure: f64,
+    cd_viscous: f64,
+    cd_damping: f64,
+    cl_amplitude: f64,
+    wake: Option<f64>,
+    separation_from_rear: Option<f64>,
+    q_in: f64,
+    q_out: f64,
+    cp: Vec<(f64, f64)>,
+}
+
+/// The first zero of the mean u on the wake centre line (from negative to positive), as a
+/// length from the cylinder's rear over D.
+fn wake_length(dir: &std::path::Path, from: f64, rear: f64, diameter: f64) -> Result<Option<f64>> {
+    let samples = read_line_samples(&dir.join("probes/wake_centreline.csv"), 0, 0)?;
+    let window: Vec<_> = samples.iter().filter(|(t, _)| *t >= from).collect();
+    let Some((_, first)) = window.first() else { return Ok(None) };
+    let n = first.coordinate.len();
+    let mean: Vec<f64> =
+        (0..n).map(|k| window.iter().map(|(_, l)| l.value[k]).sum::<f64>() / window.len() as f64).collect();
+    let x = &first.coordinate;
+    if mean[0] >= 0.0 {
+        return Ok(Some(0.0));
+    }
+    Ok((1..n).find(|&k| mean[k - 1] < 0.0 && mean[k] >= 0.0).map(|k| {
+        let zero = x[k - 1] + (x[k] - x[k - 1]) * (-mean[k - 1]) / (mean[k] - mean[k - 1]);
+        (zero - rear) / diameter
+    }))
+}
+
+fn run_case(args: &CylinderArgs, reynolds: u32) -> Result<Measured> {
+    let dir = args.common.results.join("cylinder");
+    let mut s = scene(&format!("cylinder_re{reynolds}.toml"))?;
+    if let Some(end) = args.end {
+        s.time.end = end;
+    }
+    if args.common.quick {
+        s.time.end = s.time.end.min(2.0);
+    }
+    let mut recorder = Recorder::new(&s)?;
+    let label = format!("re{reynolds}");
+    let run_dir = dir.join(&label);
+    let outcome = run_scene::<2>(&s, &run_dir, &label, &mut recorder)?;
+    let (diameter, rear) = (2.0 * recorder.radius, recorder.centre[0] + recorder.radius);
+    let wake = wake_length(&run_dir, recorder.average_from, rear, diameter)?;
+    let mut csv = String::from("time,cd_pressure,cl_pressure,cd_viscous,cl_viscous,cd_damping_zone\n");
+    let scale = recorder.dynamic_force();
+    for f in &recorder.forces {
+        let _ = writeln!(
+            csv,
+            "{},{},{},{},{},{}",
+            f[0],
+            f[1] / scale,
+            f[2] / scale,
+            f[3] / scale,
+            f[4] / scale,
+            f[5] / scale
+        );
+    }
+    std::fs::write(run_dir.join("force_coefficients.csv"), csv)?;
+    let times: Vec<f64> = recorder.forces.iter().map(|f| f[0]).collect();
+    let cd: Vec<f64> = recorder.forces.iter().map(|f| (f[1] + f[3]) / scale).collect();
+    let cl: Vec<f64> = recorder.forces.iter().map(|f| (f[2] + f[4]) / scale).collect();
+    line_plot(
+        dir.join("plots"),
+        &format!("{label}_force_coefficients"),
+        &[XySeries::new("Cd", times.clone(), cd), XySeries::new("Cl", times, cl)],
+        &[],
+        &LinePlotOptions::new(format!("Cylinder Re = {reynolds}: force coefficients"), "t U / D", "coefficient"),
+    )?;
+    if reynolds == 40 {
+        velocity_picture(&dir, &outcome.simulation, &recorder)?;
+    }
+    let n_flux = recorder.flux.len().max(1) as f64;
+    let q_in = recorder.flux.iter().map(|f| f.1).sum::<f64>() / n_flux;
+    let q_out = recorder.flux.iter().map(|f| f.2).sum::<f64>() / n_flux;
+    let (cd_pressure, cd_viscous) = (recorder.mean_coefficient(1), recorder.mean_coefficient(3));
+    Ok(Measured {
+        reynolds,
+        particles: outcome.summary.particles,
+        end: outcome.summary.simulated_time,
+        steps: outcome.summary.steps,
+        wall: outcome.summary.wall_seconds,
+        cd: cd_pressure + cd_viscous,
+        cd_pressure,
+        cd_viscous,
+        cd_damping: recorder.mean_coefficient(5),
+        cl_amplitude: recorder.lift_amplitude(),
+        wake,
+        separation_from_rear: recorder.separation_from_front().map(|front| 180.0 - front),
+        q_in,
+        q_out,
+        cp: recorder.cp(),
+    })
+}
+
+/// The fluid around the cylinder at the end of the run, coloured by u/U in bands.
+fn velocity_picture(dir: &std::path::Path, simulation: &Simulation<2>, recorder: &Recorder) -> Result<()> {
+    let p = &simulation.world.particles;
+    let c = recorder.centre;
+    let bands = [-1.0, 0.0, 0.25, 0.5, 0.75, 1.0, 1.25, 10.0];
+    let colors =
+        [[40, 40, 160], [60, 120, 220], [90, 190, 230], [120, 210, 140], [230, 220, 90], [240, 150, 60], [200, 40, 40]];
+    let mut groups: Vec<XySeries> = (0..bands.len() - 1)
+        .map(|k| {
+            let label = if k == 0 {
+                "u/U < 0".to_string()
+            } else if k == bands.len() - 2 {
+                format!("u/U ≥ {}", bands[k])
+            } else {
+                format!("{} ≤ u/U < {}", bands[k], bands[k + 1])
+            };
+            XySeries::new(label, Vec::new(), Vec::new())
+        })
+        .collect();
+    for i in p.range(Kind::Fluid) {
+        let x = p.position[i];
+        if x[0] < c[0] - 2.0 || x[0] > c[0] + 6.0 || (x[1] - c[1]).abs() > 2.5 {
+            continue;
+        }
+        let u = p.velocity[i][0] / recorder.speed;
+        let k =
+            bands.windows(2).position(|w| u >= w[0] && u < w[1]).unwrap_or(if u < 0.0 { 0 } else { bands.len() - 2 });
+        groups[k].x.push(x[0]);
+        groups[k].y.push(x[1]);
+    }
+    let shape = Shape::Ball { centre: nalgebra::Vector2::new(c[0], c[1]), radius: recorder.radius };
+    let outline: Vec<(f64, f64)> = (0..=180)
+        .map(|k| {
+            let a = 2.0 * PI * k as f64 / 180.0;
+            (shape.centre()[0] + recorder.radius * a.cos(), shape.centre()[1] + recorder.radius * a.sin())
+        })
+        .collect();
+    let mut all_colors = colors.to_vec();
+    all_colors.push([0, 0, 0]);
+    groups.push(XySeries::from_points("cylinder surface", &outline));
+    scatter_plot(
+        dir.join("plots"),
+        "re40_velocity_field",
+        &groups,
+        &ScatterPlotOptions::new(
+            format!("Cylinder Re = 40, t = {:.1}: particles coloured by u/U", simulation.time),
+            "x / D",
+            "y / D",
+        )
+        .radius(1.2)
+        .equal_aspect(true)
+        .colors(&all_colors)
+        .size(1400, 900),
+    )?;
+    Ok(())
+}
+
+pub fn run(args: &CylinderArgs) -> Result<()> {
+    let dir = args.common.results.join("cylinder");
+    // The cases the issue judges most closely first.
+    let all = if args.common.quick { vec![40] } else { vec![40, 20, 10, 100] };
+    let cases: Vec<u32> = all.into_iter().filter(|re| args.re.is_none_or(|only| only == *re)).collect();
+    let correlations = read_reference("cylinder_drag_low_re_correlations.csv", &["Re", "Cd_White", "Cd_SB"])?;
+    let literature = read_reference_text(
+        "cylinder_steady_re20_re40_literature.csv",
+        &["source", "Re", "Cd", "L_over_D", "theta_sep_deg"],
+    )?;
+    let lit = |re: u32, column: usize| -> Vec<(String, f64)> {
+        literature
+            .iter()
+            .filter(|row| row[1].parse::<f64>().ok() == Some(re as f64))
+            .filter_map(|row| row[column].parse::<f64>().ok().map(|v| (row[0].clone(), v)))
+            .collect()
+    };
+    let sucker_brauer = |re: f64| correlations[0].iter().position(|r| *r == re).map(|k| correlations[2][k]);
+    let mut table = Table::new([
+        "Re",
+        "D_over_dx",
+        "particles",
+        "t_end",
+        "steps",
+        "wall_s",
+        "Cd",
+        "Cd_pressure",
+        "Cd_viscous",
+        "Cd_damping_zone",
+        "Cd_Wu2009",
+        "dev_vs_Wu2009_pct",
+        "Cd_Sucker_Brauer",
+        "dev_vs_SB_pct",
+        "Cl_amplitude",
+        "L_over_D",
+        "L_over_D_Wu2009",
+        "theta_sep_from_rear_deg",
+        "theta_sep_Dennis1970",
+        "Q_in",
+        "Q_out",
+    ]);
+    let mut measured = Vec::new();
+    let mut failed = Vec::new();
+    for &re in &cases {
+        let m = match run_case(args, re) {
+            Ok(m) => m,
+            Err(e) => {
+                println!("Re {re}: {e:#}");
+                failed.push(format!("Re {re}: {e:#}"));
+                continue;
+            }
+        };
+        let wu = lit(re, 2).into_iter().find(|(s, _)| s == "Wu2009").map(|(_, v)| v);
+        let wu_wake = lit(re, 3).into_iter().find(|(s, _)| s == "Wu2009").map(|(_, v)| v);
+        let dennis_sep = lit(re, 4).into_iter().find(|(s, _)| s == "Dennis1970").map(|(_, v)| v);
+        let sb = sucker_brauer(re as f64);
+        let s = scene(&format!("cylinder_re{re}.toml"))?;
+        let deviation = |reference: Option<f64>| Cell::opt(reference, |r| Cell::fixed(100.0 * (m.cd / r - 1.0), 1));
+        table.push_row(vec![
+            Cell::Int(re as i64),
+            Cell::fixed(1.0 / s.resolution.dx, 0),
+            Cell::Int(m.particles as i64),
+            Cell::fixed(m.end, 1),
+            Cell::Int(m.steps as i64),
+            Cell::fixed(m.wall, 0),
+            Cell::fixed(m.cd, 3),
+            Cell::fixed(m.cd_pressure, 3),
+            Cell::fixed(m.cd_viscous, 3),
+            Cell::fixed(m.cd_damping, 3),
+            Cell::opt(wu, |v| Cell::fixed(v, 3)),
+            deviation(wu),
+            Cell::opt(sb, |v| Cell::fixed(v, 3)),
+            deviation(sb),
+            Cell::fixed(m.cl_amplitude, 3),
+            Cell::opt(m.wake, |v| Cell::fixed(v, 2)),
+            Cell::opt(wu_wake, |v| Cell::fixed(v, 2)),
+            Cell::opt(m.separation_from_rear, |v| Cell::fixed(v, 1)),
+            Cell::opt(dennis_sep, |v| Cell::fixed(v, 1)),
+            Cell::fixed(m.q_in, 3),
+            Cell::fixed(m.q_out, 3),
+        ])?;
+        println!(
+            "Re {re}: Cd {:.3} (pressure {:.3}, viscous {:.3}; damping zone {:.3}), L/D {:?}, separation {:?}° from the rear, Q in {:.3} out {:.3}",
+            m.cd, m.cd_pressure, m.cd_viscous, m.cd_damping, m.wake, m.separation_from_rear, m.q_in, m.q_out
+        );
+        if re == 40 {
+            line_plot(
+                dir.join("plots"),
+                "re40_pressure_coefficient",
+                &[XySeries::from_points(format!("explicit ISPH, D/Δx = {:.0}", 1.0 / s.resolution.dx), &m.cp)],
+                &[],
+                &LinePlotOptions::new(
+                    "Cylinder Re = 40: pressure coefficient on the surface",
+                    "θ from the front stagnation point [°]",
+                    "Cp",
+                ),
+            )?;
+        }
+        measured.push(m);
+    }
+    let tag = if args.common.quick {
+        "quick".to_string()
+    } else {
+        args.re.map(|r| format!("re{r}")).unwrap_or_else(|| "all".into())
+    };
+    for name in ["table".to_string(), format!("table_{tag}")] {
+        table.write_csv(dir.join(format!("{name}.csv")))?;
+        table.write_markdown(dir.join(format!("{name}.md")))?;
+    }
+    let mut sph: Vec<(f64, f64)> = measured.iter().map(|m| (m.reynolds as f64, m.cd)).collect();
+    sph.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let mut references = vec![
+        XySeries::new(
+            "White's fit 1 + 10 Re^(-2/3) (a correlation, not Tritton's raw points)",
+            correlations[0].clone(),
+            correlations[1].clone(),
+        ),
+        XySeries::new("Sucker & Brauer correlation (White 1991)", correlations[0].clone(), correlations[2].clone()),
+    ];
+    for source in ["Wu2009", "Dennis1970", "Fornberg1980"] {
+        let points: Vec<(f64, f64)> = literature
+            .iter()
+            .filter(|row| row[0] == source)
+            .filter_map(|row| Some((row[1].parse().ok()?, row[2].parse().ok()?)))
+            .collect();
+        references.push(XySeries::from_points(format!("{source} (numerical)"), &points));
+    }
+    for r in &mut references {
+        let keep: Vec<usize> = (0..r.x.len()).filter(|&k| r.x[k] >= 5.0 && r.x[k] <= 110.0).collect();
+        r.x = keep.iter().map(|&k| r.x[k]).collect();
+        r.y = keep.iter().map(|&k| r.y[k]).collect();
+    }
+    line_plot(
+        dir.join("plots"),
+        "drag_curve",
+        &[XySeries::from_points("explicit ISPH (this code)", &sph)],
+        &references,
+        &LinePlotOptions::new(
+            "Cylinder drag: Tritton's raw points unavailable, correlations fitted to data incl. his",
+            "Re",
+            "Cd",
+        ),
+    )?;
+    println!("wrote {}", dir.display());
+    if !failed.is_empty() {
+        bail!("{} case(s) failed: {}", failed.len(), failed.join("; "));
+    }
+    Ok(())
+}
