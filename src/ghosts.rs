@@ -539,6 +539,40 @@ mod tests {
     }
 
     #[test]
+    fn body_ghosts_mirror_across_the_circle_with_slip_and_no_slip_velocities() {
+        use crate::bodies::{Body, Shape};
+        let shape = Shape::Ball { centre: Vector::<2>::new(0.0, 0.0), radius: 0.5 };
+        let body = Body { shape, condition: WallCondition::NoSlip };
+        let mut ghosts = GhostWalls::new(Vec::new(), NoSlipTreatment::ViscousOnly, None).with_bodies(vec![body]);
+        // At 45° above the disc, 0.1 off its surface, moving along +x; one far away.
+        let d = std::f64::consts::FRAC_1_SQRT_2;
+        let mut p = fluid(&[([0.6 * d, 0.6 * d], [1.0, 0.0], 3.0), ([2.0, 2.0], [1.0, 0.0], 0.0)]);
+        ghosts.generate(&mut p, 0.2).unwrap();
+        assert_eq!(p.count(Kind::Ghost), 1);
+        let g = p.range(Kind::Ghost).start;
+        assert_eq!(ghosts.body_of(0), Some(0));
+        assert!((p.position[g] - Vector::<2>::new(0.4 * d, 0.4 * d)).norm() < 1e-14);
+        // Free slip for the PPE (De Leffe): the normal component (1/√2 along n) reversed.
+        assert!((p.velocity[g] - Vector::<2>::new(0.0, -1.0)).norm() < 1e-14, "{:?}", p.velocity[g]);
+        // No slip in the viscous term.
+        assert!((ghosts.viscous_velocity()[0] - Vector::<2>::new(-1.0, 0.0)).norm() < 1e-14);
+        assert_eq!(p.pressure[g], 3.0);
+        assert!((p.mass[g] - 0.4 / 0.6).abs() < 1e-14, "mass scaled by the Jacobian");
+        // Normal components of a gradient reverse about the local normal too.
+        let mut values = vec![Vector::<2>::new(1.0, 1.0), Vector::<2>::zeros(), Vector::<2>::zeros()];
+        ghosts.mirror_vectors(&mut values, g, &Vector::<2>::zeros());
+        assert!((values[g] + Vector::<2>::new(1.0, 1.0)).norm() < 1e-14);
+        // A particle that ended a step inside is put back outside, its normal velocity removed.
+        let mut x = vec![Vector::<2>::new(0.0, 0.45)];
+        let mut u = vec![Vector::<2>::new(0.5, -2.0)];
+        assert_eq!(ghosts.penetration(&x), Some((0, 0)));
+        assert_eq!(ghosts.put_back(&mut x, &mut u), 1);
+        assert!((x[0] - Vector::<2>::new(0.0, 0.55)).norm() < 1e-14);
+        assert!((u[0] - Vector::<2>::new(0.5, 0.0)).norm() < 1e-14);
+        assert!(ghosts.penetration(&x).is_none());
+    }
+
+    #[test]
     fn penetration_is_reported() {
         let walls = vec![wall(0, 1.0, true, WallCondition::FreeSlip, [0.0, 0.0])];
         let ghosts = GhostWalls::new(walls, NoSlipTreatment::ViscousOnly, None);

@@ -87,3 +87,18 @@ fn a_hydrostatic_field_gives_archimedes_buoyancy() {
     assert!((force[1] - buoyancy).abs() < 0.03 * buoyancy, "force {force:?}, Archimedes {buoyancy}");
     assert!(force[0].abs() < 0.01 * buoyancy, "force {force:?}");
 }
+
+#[test]
+fn bad_bodies_are_rejected_by_key() {
+    let good = scene_text("", "[true, true]");
+    let cases = [
+        (good.replace("radius = 0.5", "radius = 0.1"), "bodies[0].radius"),
+        (good.replace("shape = \"circle\"", "shape = \"sphere\""), "bodies[0].shape"),
+        (good.replace("centre = [2.013, 1.968]", "centre = [0.7, 1.968]"), "bodies[0].centre[0]"),
+        (good.replace("centre = [2.013, 1.968]", "centre = [2.0]"), "bodies[0].centre"),
+    ];
+    for (text, key) in cases {
+        let e = Scene::from_toml(&text).unwrap_err().to_string();
+        assert!(e.contains(&format!("`{key}`")), "expected {key} in: {e}");
+    }
+}
