@@ -19,7 +19,10 @@
 //!   mean u on the wake centre line (line probe `wake_centreline`);
 //! - the volume flux `Q = Σ V u_x / (4 Δx)` of the particles within 2 Δx of a section, at
 //!   `x_min + D` (inflow) and `3 Δx` before the damping zone (outflow); `U H` if mass is
-//!   conserved through the domain.
+//!   conserved through the domain;
+//! - at the end, the empty cells of a 2Δx grid over the wake `x ∈ [x_c + R, x_c + R + 4D]`,
+//!   `|y − y_c| < 1.5 D` (holes), and the particles put back out of the cylinder over the run
+//!   (a particle left inside would have stopped the run).
 
 use crate::common::{read_line_samples, read_reference, read_reference_text, run_scene, scene};
 use crate::CommonArgs;
@@ -213,6 +216,31 @@ struct Measured {
     q_in: f64,
     q_out: f64,
     cp: Vec<(f64, f64)>,
+    /// Empty 2Δx cells in the wake at the end, of how many.
+    holes: (usize, usize),
+    put_backs: u64,
+}
+
+/// The empty cells of a 2Δx grid over the wake at the end of the run, and the cells counted.
+fn wake_holes(simulation: &Simulation<2>, recorder: &Recorder) -> (usize, usize) {
+    let (c, r, cell) = (recorder.centre, recorder.radius, 2.0 * recorder.dx);
+    let (nx, ny) = ((4.0 * 2.0 * r / cell).round() as usize, (3.0 * 2.0 * r / cell).round() as usize);
+    let (x0, y0) = (c[0] + r, c[1] - 1.5 * 2.0 * r);
+    let mut count = vec![0usize; nx * ny];
+    let p = &simulation.world.particles;
+    for i in p.range(Kind::Fluid) {
+        let (x, y) = ((p.position[i][0] - x0) / cell, (p.position[i][1] - y0) / cell);
+        if x >= 0.0 && y >= 0.0 && (x as usize) < nx && (y as usize) < ny {
+            count[x as usize * ny + y as usize] += 1;
+        }
+    }
+    let fluid_cells: Vec<usize> = (0..nx * ny)
+        .filter(|k| {
+            let (x, y) = (x0 + (k / ny) as f64 * cell + 0.5 * cell, y0 + (k % ny) as f64 * cell + 0.5 * cell);
+            (x - c[0]).hypot(y - c[1]) > r + cell
+        })
+        .collect();
+    (fluid_cells.iter().filter(|&&k| count[k] == 0).count(), fluid_cells.len())
 }
 
 /// The first zero of the mean u on the wake centre line (from negative to positive), as a
@@ -297,6 +325,8 @@ fn run_case(args: &CylinderArgs, reynolds: u32) -> Result<Measured> {
         q_in,
         q_out,
         cp: recorder.cp(),
+        holes: wake_holes(&outcome.simulation, &recorder),
+        put_backs: outcome.simulation.world.wall_put_backs,
     })
 }
 
@@ -397,6 +427,9 @@ pub fn run(args: &CylinderArgs) -> Result<()> {
         "theta_sep_Dennis1970",
         "Q_in",
         "Q_out",
+        "empty_2dx_wake_cells",
+        "wake_cells",
+        "put_backs",
     ]);
     let mut measured = Vec::new();
     let mut failed = Vec::new();
@@ -437,10 +470,13 @@ pub fn run(args: &CylinderArgs) -> Result<()> {
             Cell::opt(dennis_sep, |v| Cell::fixed(v, 1)),
             Cell::fixed(m.q_in, 3),
             Cell::fixed(m.q_out, 3),
+            Cell::Int(m.holes.0 as i64),
+            Cell::Int(m.holes.1 as i64),
+            Cell::Int(m.put_backs as i64),
         ])?;
         println!(
-            "Re {re}: Cd {:.3} (pressure {:.3}, viscous {:.3}; damping zone {:.3}), L/D {:?}, separation {:?}° from the rear, Q in {:.3} out {:.3}",
-            m.cd, m.cd_pressure, m.cd_viscous, m.cd_damping, m.wake, m.separation_from_rear, m.q_in, m.q_out
+            "Re {re}: Cd {:.3} (pressure {:.3}, viscous {:.3}; damping zone {:.3}), L/D {:?}, separation {:?}° from the rear, Q in {:.3} out {:.3}, {} of {} wake cells empty, {} put back",
+            m.cd, m.cd_pressure, m.cd_viscous, m.cd_damping, m.wake, m.separation_from_rear, m.q_in, m.q_out, m.holes.0, m.holes.1, m.put_backs
         );
         if re == 40 {
             line_plot(
