@@ -48,6 +48,26 @@ pub struct CylinderArgs {
     /// Simulated time [s] instead of the scene's.
     #[arg(long)]
     pub end: Option<f64>,
+    /// The background pressure of eq 12 [Pa] instead of the scene's.
+    #[arg(long)]
+    pub background_pressure: Option<f64>,
+    /// Only recompute the recirculation lengths from the wake probes of earlier runs under
+    /// `--results` (no simulation).
+    #[arg(long)]
+    pub wake_only: bool,
+}
+
+/// `--wake-only`: the recirculation length of each earlier run found under the results.
+fn wake_lengths_of_earlier_runs(args: &CylinderArgs, cases: &[u32]) -> Result<()> {
+    for &re in cases {
+        let run_dir = args.common.results.join("cylinder").join(format!("re{re}"));
+        let Ok(s) = exisph::scene::Scene::from_file(&run_dir.join("scene.toml")) else { continue };
+        let recorder = Recorder::new(&s)?;
+        let (diameter, rear) = (2.0 * recorder.radius, recorder.centre[0] + recorder.radius);
+        let wake = wake_length(&run_dir, recorder.average_from, rear, diameter)?;
+        println!("Re {re}: L/D {wake:?} (mean u over t ≥ {:.2} of {})", recorder.average_from, run_dir.display());
+    }
+    Ok(())
 }
 
 const BIN_DEGREES: f64 = 5.0;
@@ -243,20 +263,26 @@ fn wake_holes(simulation: &Simulation<2>, recorder: &Recorder) -> (usize, usize)
     (fluid_cells.iter().filter(|&&k| count[k] == 0).count(), fluid_cells.len())
 }
 
-/// The first zero of the mean u on the wake centre line (from negative to positive), as a
-/// length from the cylinder's rear over D.
+/// The closure of the recirculation bubble on the wake centre line — the last zero of the
+/// mean u from negative to positive (the first one can be noise at the surface, where u ≈ 0)
+/// — as a length from the cylinder's rear over D (0 when u is nowhere negative). A probe
+/// point with no particle in its support (NaN) is left out of its mean.
 fn wake_length(dir: &std::path::Path, from: f64, rear: f64, diameter: f64) -> Result<Option<f64>> {
     let samples = read_line_samples(&dir.join("probes/wake_centreline.csv"), 0, 0)?;
     let window: Vec<_> = samples.iter().filter(|(t, _)| *t >= from).collect();
     let Some((_, first)) = window.first() else { return Ok(None) };
     let n = first.coordinate.len();
-    let mean: Vec<f64> =
-        (0..n).map(|k| window.iter().map(|(_, l)| l.value[k]).sum::<f64>() / window.len() as f64).collect();
+    let mean: Vec<f64> = (0..n)
+        .map(|k| {
+            let finite: Vec<f64> = window.iter().map(|(_, l)| l.value[k]).filter(|u| u.is_finite()).collect();
+            finite.iter().sum::<f64>() / finite.len() as f64
+        })
+        .collect();
     let x = &first.coordinate;
-    if mean[0] >= 0.0 {
+    if mean.iter().all(|&u| u >= 0.0) {
         return Ok(Some(0.0));
     }
-    Ok((1..n).find(|&k| mean[k - 1] < 0.0 && mean[k] >= 0.0).map(|k| {
+    Ok((1..n).rev().find(|&k| mean[k - 1] < 0.0 && mean[k] >= 0.0).map(|k| {
         let zero = x[k - 1] + (x[k] - x[k - 1]) * (-mean[k - 1]) / (mean[k] - mean[k - 1]);
         (zero - rear) / diameter
     }))
@@ -267,6 +293,9 @@ fn run_case(args: &CylinderArgs, reynolds: u32) -> Result<Measured> {
     let mut s = scene(&format!("cylinder_re{reynolds}.toml"))?;
     if let Some(end) = args.end {
         s.time.end = end;
+    }
+    if let Some(p_b) = args.background_pressure {
+        s.stabilisation.background_pressure = Some(p_b);
     }
     if args.common.quick {
         s.time.end = s.time.end.min(2.0);
@@ -392,6 +421,9 @@ pub fn run(args: &CylinderArgs) -> Result<()> {
     // The cases the issue judges most closely first.
     let all = if args.common.quick { vec![40] } else { vec![40, 20, 10, 100] };
     let cases: Vec<u32> = all.into_iter().filter(|re| args.re.is_none_or(|only| only == *re)).collect();
+    if args.wake_only {
+        return wake_lengths_of_earlier_runs(args, &cases);
+    }
     let correlations = read_reference("cylinder_drag_low_re_correlations.csv", &["Re", "Cd_White", "Cd_SB"])?;
     let literature = read_reference_text(
         "cylinder_steady_re20_re40_literature.csv",
