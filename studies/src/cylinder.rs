@@ -511,6 +511,11 @@ pub fn run(args: &CylinderArgs) -> Result<()> {
             m.cd, m.cd_pressure, m.cd_viscous, m.cd_damping, m.wake, m.separation_from_rear, m.q_in, m.q_out, m.holes.0, m.holes.1, m.put_backs
         );
         if re == 40 {
+            let mut csv = String::from("theta_from_front_deg,cp\n");
+            for (theta, cp) in &m.cp {
+                let _ = writeln!(csv, "{theta},{cp}");
+            }
+            std::fs::write(dir.join("re40").join("pressure_coefficient.csv"), csv)?;
             line_plot(
                 dir.join("plots"),
                 "re40_pressure_coefficient",
