@@ -57,8 +57,11 @@ pub struct CylinderArgs {
     pub wake_only: bool,
 }
 
-/// `--wake-only`: the recirculation length of each earlier run found under the results.
+/// `--wake-only`: the recirculation length of each earlier run found under the results,
+/// written to `wake_lengths.{csv,md}` beside the study's table.
 fn wake_lengths_of_earlier_runs(args: &CylinderArgs, cases: &[u32]) -> Result<()> {
+    let literature = read_reference_text("cylinder_steady_re20_re40_literature.csv", &["source", "Re", "L_over_D"])?;
+    let mut table = Table::new(["Re", "t_from", "t_end", "L_over_D", "L_over_D_Wu2009", "dev_pct"]);
     for &re in cases {
         let run_dir = args.common.results.join("cylinder").join(format!("re{re}"));
         let Ok(s) = exisph::scene::Scene::from_file(&run_dir.join("scene.toml")) else { continue };
@@ -66,7 +69,22 @@ fn wake_lengths_of_earlier_runs(args: &CylinderArgs, cases: &[u32]) -> Result<()
         let (diameter, rear) = (2.0 * recorder.radius, recorder.centre[0] + recorder.radius);
         let wake = wake_length(&run_dir, recorder.average_from, rear, diameter)?;
         println!("Re {re}: L/D {wake:?} (mean u over t ≥ {:.2} of {})", recorder.average_from, run_dir.display());
+        let wu = literature
+            .iter()
+            .find(|row| row[0] == "Wu2009" && row[1].parse::<f64>().ok() == Some(re as f64))
+            .and_then(|row| row[2].parse::<f64>().ok());
+        table.push_row(vec![
+            Cell::Int(re as i64),
+            Cell::fixed(recorder.average_from, 2),
+            Cell::fixed(s.time.end, 2),
+            Cell::opt(wake, |v| Cell::fixed(v, 3)),
+            Cell::opt(wu, |v| Cell::fixed(v, 2)),
+            Cell::opt(wake.zip(wu), |(l, r)| Cell::fixed(100.0 * (l / r - 1.0), 1)),
+        ])?;
     }
+    let dir = args.common.results.join("cylinder");
+    table.write_csv(dir.join("wake_lengths.csv"))?;
+    table.write_markdown(dir.join("wake_lengths.md"))?;
     Ok(())
 }
 
