@@ -48,6 +48,10 @@ pub struct CylinderArgs {
     /// Simulated time [s] instead of the scene's.
     #[arg(long)]
     pub end: Option<f64>,
+    /// Run the larger-domain scenes `cylinder_re<Re>_large.toml` (where there is one) instead,
+    /// as `re<Re>_large`: the check that the result does not move when the domain grows.
+    #[arg(long)]
+    pub large_domain: bool,
     /// The background pressure of eq 12 [Pa] instead of the scene's.
     #[arg(long)]
     pub background_pressure: Option<f64>,
@@ -63,7 +67,8 @@ fn wake_lengths_of_earlier_runs(args: &CylinderArgs, cases: &[u32]) -> Result<()
     let literature = read_reference_text("cylinder_steady_re20_re40_literature.csv", &["source", "Re", "L_over_D"])?;
     let mut table = Table::new(["Re", "t_from", "t_end", "L_over_D", "L_over_D_Wu2009", "dev_pct"]);
     for &re in cases {
-        let run_dir = args.common.results.join("cylinder").join(format!("re{re}"));
+        let suffix = if args.large_domain { "_large" } else { "" };
+        let run_dir = args.common.results.join("cylinder").join(format!("re{re}{suffix}"));
         let Ok(s) = exisph::scene::Scene::from_file(&run_dir.join("scene.toml")) else { continue };
         let recorder = Recorder::new(&s)?;
         let (diameter, rear) = (2.0 * recorder.radius, recorder.centre[0] + recorder.radius);
@@ -306,9 +311,14 @@ fn wake_length(dir: &std::path::Path, from: f64, rear: f64, diameter: f64) -> Re
     }))
 }
 
+/// The scene file of one Reynolds number.
+fn scene_name(args: &CylinderArgs, reynolds: u32) -> String {
+    format!("cylinder_re{reynolds}{}.toml", if args.large_domain { "_large" } else { "" })
+}
+
 fn run_case(args: &CylinderArgs, reynolds: u32) -> Result<Measured> {
     let dir = args.common.results.join("cylinder");
-    let mut s = scene(&format!("cylinder_re{reynolds}.toml"))?;
+    let mut s = scene(&scene_name(args, reynolds))?;
     if let Some(end) = args.end {
         s.time.end = end;
     }
@@ -319,7 +329,7 @@ fn run_case(args: &CylinderArgs, reynolds: u32) -> Result<Measured> {
         s.time.end = s.time.end.min(2.0);
     }
     let mut recorder = Recorder::new(&s)?;
-    let label = format!("re{reynolds}");
+    let label = format!("re{reynolds}{}", if args.large_domain { "_large" } else { "" });
     let run_dir = dir.join(&label);
     let outcome = run_scene::<2>(&s, &run_dir, &label, &mut recorder)?;
     let (diameter, rear) = (2.0 * recorder.radius, recorder.centre[0] + recorder.radius);
@@ -496,7 +506,7 @@ pub fn run(args: &CylinderArgs) -> Result<()> {
         let wu_wake = lit(re, 3).into_iter().find(|(s, _)| s == "Wu2009").map(|(_, v)| v);
         let dennis_sep = lit(re, 4).into_iter().find(|(s, _)| s == "Dennis1970").map(|(_, v)| v);
         let sb = sucker_brauer(re as f64);
-        let s = scene(&format!("cylinder_re{re}.toml"))?;
+        let s = scene(&scene_name(args, re))?;
         let deviation = |reference: Option<f64>| Cell::opt(reference, |r| Cell::fixed(100.0 * (m.cd / r - 1.0), 1));
         table.push_row(vec![
             Cell::Int(re as i64),
@@ -548,7 +558,9 @@ pub fn run(args: &CylinderArgs) -> Result<()> {
         }
         measured.push(m);
     }
-    let tag = if args.common.quick {
+    let tag = if args.large_domain {
+        "large_domain".to_string()
+    } else if args.common.quick {
         "quick".to_string()
     } else {
         args.re.map(|r| format!("re{r}")).unwrap_or_else(|| "all".into())
