@@ -6,6 +6,7 @@ mod box_at_rest;
 mod cavity;
 mod channel_flows;
 mod common;
+mod cylinder;
 mod dam_break;
 mod free_surface;
 mod hard_cases;
@@ -56,6 +57,8 @@ enum Study {
     FreeSurface(CommonArgs),
     /// The stability suite: hard cases at full size against their criteria, with wall times.
     HardCases(hard_cases::HardCasesArgs),
+    /// Flow past a circular cylinder, Re = 10–100: drag curve, Cp(θ), wake length.
+    Cylinder(cylinder::CylinderArgs),
     /// Any study spec file: its sweeps, table and plots under `results/<spec name>/`.
     Sweep(SweepArgs),
     /// CFL from 0.05 up to where the run fails, on the cavity and the 2D dam break.
@@ -156,7 +159,7 @@ pub struct CommonArgs {
     pub results: PathBuf,
 }
 
-const STUDIES: [(&str, &str); 19] = [
+const STUDIES: [(&str, &str); 20] = [
     ("operators", "manufactured solutions: error and observed order of each SPH operator, 2D and 3D"),
     ("run", "run one scene file: snapshots, probes, run summary and stage timings"),
     ("taylor-green", "Taylor–Green vortex Re = 100: decay and L2 error against the exact solution, by resolution"),
@@ -185,6 +188,7 @@ const STUDIES: [(&str, &str); 19] = [
     ("background-pressure", "background pressure of eq 12 on the cavity and Taylor-Green: offset, p_min, disorder"),
     ("cost-accuracy", "explicit/semi-implicit ISPH and delta-SPH by dx and CFL: error against wall time, Pareto"),
     ("report", "collect results/*/table.md and plots into results/REPORT.md and a self-contained REPORT.html"),
+    ("cylinder", "flow past a cylinder Re = 10–100: drag curve vs literature and correlations, Cp(θ), wake length"),
 ];
 
 /// `study run <scene>` or `study run --restart <checkpoint>`: dispatches on the scene's
@@ -252,6 +256,7 @@ fn main() -> Result<()> {
         Study::BackgroundPressure(args) => run_named_spec("background-pressure", &args)?,
         Study::CostAccuracy(args) => run_named_spec("cost-accuracy", &args)?,
         Study::Report(args) => report::run(&args)?,
+        Study::Cylinder(args) => cylinder::run(&args)?,
     }
     println!("study finished in {:.1} s", start.elapsed().as_secs_f64());
     Ok(())
