@@ -306,12 +306,17 @@ pub enum FreeSurfaceDetector {
     },
     /// Marrone et al. (2010): the smallest eigenvalue λ of the renormalisation moment splits
     /// the particles into jets and drops (λ ≤ `isolated_below`), the near-surface set and the
-    /// interior (λ > `interior_above`); the near-surface set is scanned geometrically.
+    /// interior (λ > `interior_above`); the near-surface set is scanned geometrically. A
+    /// candidate whose Shepard sum `Σ_j V_j W_ij` reaches `compressed_above` (default 1, the
+    /// full-neighbourhood value; `inf` for the plain detector) is interior: the moment cannot
+    /// see particles piled on each other ([`crate::free_surface::marrone`]).
     Marrone {
         #[serde(default = "default_isolated_below")]
         isolated_below: f64,
         #[serde(default = "default_interior_above")]
         interior_above: f64,
+        #[serde(default = "default_compressed_above")]
+        compressed_above: f64,
     },
     /// No detection: the explicit scheme's intrinsic treatment (section 6), the empty part
     /// of a surface particle's support acting as fluid at `p = 0` in the Jacobi sweep.
@@ -328,6 +333,10 @@ fn default_isolated_below() -> f64 {
 
 fn default_interior_above() -> f64 {
     0.75
+}
+
+fn default_compressed_above() -> f64 {
+    1.0
 }
 
 /// The time-stepping scheme.
@@ -902,7 +911,16 @@ impl Scene {
                     ));
                 }
             }
-            FreeSurfaceDetector::Marrone { isolated_below, interior_above } => {
+            FreeSurfaceDetector::Marrone { isolated_below, interior_above, compressed_above } => {
+                if !(compressed_above > 0.0) {
+                    return Err(invalid(
+                        format!("{key}.compressed_above"),
+                        format!(
+                            "must be positive (the Shepard sum is 1 in a full neighbourhood; inf switches the \
+                             veto off), got {compressed_above}"
+                        ),
+                    ));
+                }
                 if !(isolated_below > 0.0 && isolated_below < interior_above && interior_above <= 1.0) {
                     return Err(invalid(
                         format!("{key}.interior_above"),
@@ -1228,6 +1246,7 @@ mod tests {
             ("{ kind = \"density\", threshold = 1.2 }", "free_surface.detector.threshold"),
             ("{ kind = \"position_divergence\", threshold = 2.5 }", "free_surface.detector.threshold"),
             ("{ kind = \"marrone\", isolated_below = 0.8 }", "free_surface.detector.interior_above"),
+            ("{ kind = \"marrone\", compressed_above = 0.0 }", "free_surface.detector.compressed_above"),
         ];
         for (detector, key) in cases {
             let e = error_of(&format!("{roofed}\n[free_surface]\ndetector = {detector}\n"));

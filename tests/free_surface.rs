@@ -111,7 +111,7 @@ fn a_tank_at_rest_stays_at_rest_with_the_position_divergence_detector() {
 
 #[test]
 fn a_short_dam_break_stays_bounded_and_keeps_its_mass() {
-    let marrone = FreeSurfaceDetector::Marrone { isolated_below: 0.2, interior_above: 0.75 };
+    let marrone = FreeSurfaceDetector::Marrone { isolated_below: 0.2, interior_above: 0.75, compressed_above: 1.0 };
     for detector in [marrone, DENSITY, DIVERGENCE, FreeSurfaceDetector::Intrinsic] {
         let mut scene = with_detector(repository_scene("dam_break_2d.toml"), detector);
         scene.resolution.dx = 0.04;
@@ -134,4 +134,42 @@ fn a_short_dam_break_stays_bounded_and_keeps_its_mass() {
         let front = p.position[..n].iter().map(|x| x[0]).fold(f64::MIN, f64::max);
         assert!(front > 1.5 && front < 3.22, "{detector:?}: front at {front}");
     }
+}
+
+/// The largest number of fluid particles found at once within Δx/10 of the dam-break tank's
+/// far bottom corner, over the run to 2 s at Δx = 0.05 and CFL 0.1 with `detector` (a run
+/// stopped by a guard ends the count), and whether the run completed.
+fn corner_pile(detector: FreeSurfaceDetector) -> (usize, bool) {
+    let mut scene = with_detector(repository_scene("dam_break_2d.toml"), detector);
+    scene.resolution.dx = 0.05;
+    scene.time.end = 2.0;
+    scene.output.probes.clear();
+    let mut sim = Simulation::<2>::new(&scene).unwrap();
+    let reach = 0.1 * scene.resolution.dx;
+    let mut pile = 0;
+    while !sim.finished() {
+        if sim.advance().is_err() {
+            return (pile, false);
+        }
+        let p = &sim.world.particles;
+        let here =
+            p.range(Kind::Fluid).filter(|&i| p.position[i][0] > 3.22 - reach && p.position[i][1] < reach).count();
+        pile = pile.max(here);
+    }
+    (pile, true)
+}
+
+/// Marrone's moment cannot see particles piled on each other: without the compression veto
+/// the surge's front particles (flagged `E`, at p = 0) pile up in the far corner until the run
+/// blows up (measured: 22 in the pile, then the speed guard at t ≈ 0.9 s); with it the corner
+/// particles keep a pressure and the run completes (measured: none within Δx/10 of the corner).
+#[test]
+fn the_compression_veto_keeps_particles_from_piling_up_in_a_corner() {
+    let veto = FreeSurfaceDetector::Marrone { isolated_below: 0.2, interior_above: 0.75, compressed_above: 1.0 };
+    let (pile, completed) = corner_pile(veto);
+    assert!(completed && pile <= 1, "with the veto: {pile} particles in the corner, completed: {completed}");
+    let plain =
+        FreeSurfaceDetector::Marrone { isolated_below: 0.2, interior_above: 0.75, compressed_above: f64::INFINITY };
+    let (pile, completed) = corner_pile(plain);
+    assert!(!completed && pile >= 5, "without the veto: {pile} particles in the corner, completed: {completed}");
 }

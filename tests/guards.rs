@@ -3,7 +3,7 @@
 //! marked failed, and what it wrote before stays readable.
 
 use exisph::runner::{self, RunOptions, Silent};
-use exisph::scene::{Probe, Scene};
+use exisph::scene::{FreeSurface, FreeSurfaceDetector, Probe, Scene};
 use exisph::simulation::{Simulation, SimulationError};
 
 fn repository_scene(name: &str) -> Scene {
@@ -11,12 +11,16 @@ fn repository_scene(name: &str) -> Scene {
     Scene::from_file(&path).unwrap()
 }
 
-/// The dam break at Δx = 0.05 and CFL 0.1: particles clump in the far corner after the impact
-/// and one is shot out at over 10 u_ref (measured: t ≈ 0.9 s), which the speed guard stops.
+/// The dam break at Δx = 0.05 and CFL 0.1 with the plain detector of Marrone et al. (no
+/// compression veto): particles pile up in the far corner after the impact and one is shot out
+/// at over 10 u_ref (measured: t ≈ 0.9 s), which the speed guard stops.
 fn blowing_up() -> Scene {
     let mut scene = repository_scene("hard/dam_break_8s.toml");
     scene.resolution.dx = 0.05;
     scene.time.cfl = 0.1;
+    let plain =
+        FreeSurfaceDetector::Marrone { isolated_below: 0.2, interior_above: 0.75, compressed_above: f64::INFINITY };
+    scene.free_surface = Some(FreeSurface { detector: plain });
     scene.time.end = 2.0;
     scene.output.probe_interval = Some(0.05);
     scene.output.probes = vec![Probe::Point { name: "p1".into(), position: vec![3.22, 0.16] }];

@@ -16,6 +16,19 @@
 //! `I` (`λ_i > 0.75`: interior, no flag, zero normal) and
 //! `B` (the rest: candidates for step 2).
 //!
+//! **Compression veto (an exisph addition, on by default).** The moment is blind to particles
+//! piled on top of each other: a pair at distance `r` adds `V r ⊗ ∇W ∝ r²` to `M_i`, nothing
+//! as `r → 0`. In a dam break the surge's front particles (at `p = 0`, so with no pressure
+//! holding them off the wall) are put back onto the wall and pile up in the far corner, each
+//! within `Δx/50` of the others and of its own ghosts: their `λ` is that of the few particles
+//! farther away, so they are flagged `E` at `p = 0`, nothing pushes them apart and the pile
+//! grows until the first interior particle to reach it is shot out (the blow-up of the
+//! Δx = 0.05 dam break at t ≈ 0.9 s and of the thin jet, measured before this veto). The
+//! Shepard sum `S_i = Σ_j V_j W_ij` (self term and ghosts included; dimensionless, 1 in a full
+//! neighbourhood, about 0.5 on a flat surface) sees the pile: a candidate with
+//! `S_i ≥ compressed_above` (default 1) is interior. Set `compressed_above = inf` for the plain
+//! detector of Marrone et al.
+//!
 //! **Normal.** For `B` the renormalised gradient of the colour function,
 //! `n_i = ν_i/|ν_i|` with `ν_i = −L_iᵀ Σ_j V_j ∇W_ij` and `L_i = M_i⁻¹` (the transpose as in
 //! [`Sph::gradient_renormalised`]; `M_i` is symmetric here since `∇W_ij ∥ r_ij`), falling back to
@@ -53,18 +66,22 @@ use rayon::prelude::*;
 /// gives the normal (the inverse would amplify round-off by `1/λ_i`).
 pub const SINGULAR_EIGENVALUE: f64 = 1e-6;
 
-/// The two eigenvalue thresholds of step 1 (Marrone et al. 2010, section 2.1).
+/// The two eigenvalue thresholds of step 1 (Marrone et al. 2010, section 2.1) and the
+/// compression veto.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct MarroneParams {
     /// `λ_i ≤ isolated_below`: jets and drops (set `E`), free surface without the scan (0.2).
     pub isolated_below: f64,
     /// `λ_i > interior_above`: interior (set `I`), not scanned (0.75).
     pub interior_above: f64,
+    /// A candidate whose Shepard sum `Σ_j V_j W_ij` reaches this is interior (1; `inf`
+    /// switches the veto off). See the module documentation.
+    pub compressed_above: f64,
 }
 
 impl Default for MarroneParams {
     fn default() -> Self {
-        Self { isolated_below: 0.2, interior_above: 0.75 }
+        Self { isolated_below: 0.2, interior_above: 0.75, compressed_above: 1.0 }
     }
 }
 
@@ -146,7 +163,8 @@ impl<const D: usize> Detector<D> for Marrone<D> {
             self.eigenvalue.resize(rows, 0.0);
         }
         sph.renormalisation_moment(&mut self.moment);
-        let MarroneParams { isolated_below, interior_above } = self.params;
+        let MarroneParams { isolated_below, interior_above, compressed_above } = self.params;
+        let self_weight = sph.kernel.value(0.0);
         let moment = &self.moment[..rows];
         flags[..rows]
             .par_iter_mut()
@@ -161,7 +179,17 @@ impl<const D: usize> Detector<D> for Marrone<D> {
                     *n = Vector::<D>::zeros();
                     return;
                 }
-                let colour = sph.sum(i, Vector::<D>::zeros(), |j, r_ij, _, f| r_ij * (sph.volume[j] * f));
+                // The colour gradient and the Shepard sum in one pass over the neighbours.
+                let (mut colour, mut shepard) = (Vector::<D>::zeros(), sph.volume[i] * self_weight);
+                sph.for_each_neighbour(i, |j, r_ij, w, f| {
+                    colour += r_ij * (sph.volume[j] * f);
+                    shepard += sph.volume[j] * w;
+                });
+                if shepard >= compressed_above {
+                    set_surface(flag, false, false);
+                    *n = Vector::<D>::zeros();
+                    return;
+                }
                 let renormalised = match m.try_inverse() {
                     Some(l) if *lambda > isolated_below.max(SINGULAR_EIGENVALUE) => l.transpose() * colour,
                     _ => colour,

@@ -60,8 +60,8 @@ impl<const D: usize> Treatment<D> {
             FreeSurfaceDetector::PositionDivergence { threshold } => Some(Box::new(PositionDivergence {
                 threshold: threshold.unwrap_or_else(|| PositionDivergence::default_threshold(D)),
             })),
-            FreeSurfaceDetector::Marrone { isolated_below, interior_above } => {
-                Some(Box::new(Marrone::<D>::new(MarroneParams { isolated_below, interior_above })))
+            FreeSurfaceDetector::Marrone { isolated_below, interior_above, compressed_above } => {
+                Some(Box::new(Marrone::<D>::new(MarroneParams { isolated_below, interior_above, compressed_above })))
             }
             FreeSurfaceDetector::Intrinsic => None,
         };

@@ -126,7 +126,7 @@ fn detector_name(detector: FreeSurfaceDetector) -> &'static str {
 
 fn detectors() -> [FreeSurfaceDetector; 4] {
     [
-        FreeSurfaceDetector::Marrone { isolated_below: 0.2, interior_above: 0.75 },
+        FreeSurfaceDetector::Marrone { isolated_below: 0.2, interior_above: 0.75, compressed_above: 1.0 },
         FreeSurfaceDetector::Density { threshold: 0.99 },
         FreeSurfaceDetector::PositionDivergence { threshold: None },
         FreeSurfaceDetector::Intrinsic,
