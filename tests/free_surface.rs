@@ -173,3 +173,40 @@ fn the_compression_veto_keeps_particles_from_piling_up_in_a_corner() {
     let (pile, completed) = corner_pile(plain);
     assert!(!completed && pile >= 5, "without the veto: {pile} particles in the corner, completed: {completed}");
 }
+
+/// The 2D dam break at Δx = 0.04 to t = 0.6 s (the column collapsing, before the impact),
+/// with Lind's shifting (`A = 2`) or without: the number of fluid particles closer than Δx/2
+/// to another, and the water height at the upstream wall [m].
+fn collapsing_column(shifting: Option<f64>) -> (usize, f64) {
+    let mut scene = repository_scene("dam_break_2d.toml");
+    scene.resolution.dx = 0.04;
+    scene.time.end = 0.6;
+    scene.output.probes.clear();
+    scene.stabilisation.shifting = shifting;
+    let mut sim = Simulation::<2>::new(&scene).unwrap();
+    while !sim.finished() {
+        sim.advance().unwrap();
+    }
+    let p = &sim.world.particles;
+    let x: Vec<_> = p.range(Kind::Fluid).map(|i| p.position[i]).collect();
+    let paired = x
+        .iter()
+        .enumerate()
+        .filter(|&(i, a)| x.iter().enumerate().any(|(j, b)| j != i && (a - b).norm() < 0.02))
+        .count();
+    let height = x.iter().filter(|a| a[0] < 0.1).map(|a| a[1]).fold(0.0, f64::max);
+    (paired, height)
+}
+
+/// Without shifting the collapsing column's particles pair up (measured: 164 of 450 closer than
+/// Δx/2). Lind's shift keeps them apart, and at the free surface it is tangential: the plain
+/// shift pushed the surface out and the column swelled (measured: 0.523 m at the wall against
+/// 0.432 m unshifted, 2.3 Δx); the tangential one keeps the height (measured: 0.432 m).
+#[test]
+fn shifting_keeps_the_collapsing_column_ordered_without_swelling_it() {
+    let (paired_plain, height_plain) = collapsing_column(None);
+    let (paired, height) = collapsing_column(Some(2.0));
+    assert!(paired_plain > 50, "{paired_plain} paired particles without shifting");
+    assert_eq!(paired, 0, "{paired} paired particles with shifting");
+    assert!((height - height_plain).abs() < 0.25 * 0.04, "height {height} m with shifting, {height_plain} m without");
+}

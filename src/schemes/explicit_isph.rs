@@ -18,7 +18,8 @@
 //!    `δr_i = −A h |u_i| Δt ∇C_i` with `∇C_i = Σ_j V_j ∇W_ij (1 + 0.2 (W_ij/W(Δx))⁴)`, summed at
 //!    `r*` in the pressure-gradient pass (no extra pass over the neighbour list), each shift
 //!    capped at 0.2 Δx (without the cap the cavity at Re = 1000, Δx = 0.005 lost a particle
-//!    through the lid at t = 2.7 s; with it, it ran on past t = 4 s).
+//!    through the lid at t = 2.7 s; with it, it ran on past t = 4 s); at a detected free
+//!    surface the shift is tangential ([`Shifting::apply`]).
 //!
 //! Walls are impermeable: a predicted position `r*` or an end-of-step position past a wall is
 //! put back at its mirror image with its normal velocity zeroed
@@ -100,6 +101,16 @@ impl Shifting {
     /// to the fluid `position` (wrapped into a periodic domain). The cap keeps a particle
     /// next to a void or a wall, where `∇C` is largest, from being carried across it in one
     /// step.
+    ///
+    /// With a free surface, `surface` holds the detector's outward normals and flags of the
+    /// fluid rows. At the surface `∇C` points into the fluid (the support is truncated), so the
+    /// plain shift pushes the surface particles out and the fluid swells; as Lind et al.
+    /// (2012, section 3.3) do, a particle with a normal `n_i` is shifted along the surface
+    /// only, `δr_i ← δr_i − (δr_i·n_i) n_i`, and a particle flagged `ISOLATED` (Marrone's set
+    /// `E`: jets and drops) not at all (Sun et al. 2017). Marrone's detector gives a normal to
+    /// its whole near-surface set `B`, flagged or not, so the band where the shift is
+    /// tangential is the layer of truncated supports; the two simple detectors give one to the
+    /// flagged particles only.
     pub fn apply<const D: usize>(
         &self,
         domain: &crate::domain::Domain<D>,
@@ -107,12 +118,20 @@ impl Shifting {
         dt: f64,
         velocity: &[Vector<D>],
         concentration_gradient: &[Vector<D>],
+        surface: Option<(&[Vector<D>], &[Flags])>,
         position: &mut [Vector<D>],
     ) {
         let scale = self.coefficient * h * dt;
         let limit = Self::MAX_SHIFT * self.dx;
         position.par_iter_mut().enumerate().for_each(|(i, x)| {
-            let shift = concentration_gradient[i] * (-scale * velocity[i].norm());
+            let mut shift = concentration_gradient[i] * (-scale * velocity[i].norm());
+            if let Some((normal, flags)) = surface {
+                if flags[i].contains(Flags::ISOLATED) {
+                    return;
+                }
+                let n = &normal[i];
+                shift -= n * n.dot(&shift);
+            }
             let length = shift.norm();
             let shift = if length > limit { shift * (limit / length) } else { shift };
             *x = domain.wrap(&(*x + shift));
@@ -407,12 +426,18 @@ impl<const D: usize> Projection<D> {
         if let Some(shifting) = self.shifting {
             timer.time(Stage::Shifting, || {
                 let particles = &mut world.particles;
+                let surface = world
+                    .free_surface
+                    .as_ref()
+                    .filter(|t| t.detects())
+                    .map(|t| (&t.normal()[..n_fluid], &particles.flags[..n_fluid]));
                 shifting.apply(
                     &world.domain,
                     world.kernel.h(),
                     dt,
                     &particles.velocity[..n_fluid],
                     &self.concentration_gradient,
+                    surface,
                     &mut particles.position[..n_fluid],
                 );
             });
@@ -545,10 +570,35 @@ mod tests {
         // A gentle gradient is applied as it is; a steep one is cut to 0.2 Δx along itself.
         let gradient = vec![Vector::<2>::new(0.0, 10.0), Vector::<2>::new(3e4, -4e4)];
         let mut position = vec![Vector::<2>::new(0.5, 0.5); 2];
-        shifting.apply(&domain, h, dt, &velocity, &gradient, &mut position);
+        shifting.apply(&domain, h, dt, &velocity, &gradient, None, &mut position);
         let gentle = position[0] - Vector::<2>::new(0.5, 0.5);
         assert!((gentle - Vector::<2>::new(0.0, -2.0 * h * dt * 10.0)).norm() < 1e-15);
         let steep = position[1] - Vector::<2>::new(0.5, 0.5);
         assert!((steep - Vector::<2>::new(-0.6, 0.8) * (0.2 * 0.01)).norm() < 1e-15, "{steep:?}");
+    }
+
+    #[test]
+    fn at_a_free_surface_the_shift_is_tangential_and_jets_are_not_shifted() {
+        let domain = Domain::<2>::new(Vector::<2>::new(0.0, 0.0), Vector::<2>::new(1.0, 1.0), [false; 2]).unwrap();
+        let shifting = Shifting { coefficient: 2.0, dx: 0.01 };
+        let (h, dt) = (0.013, 1e-3);
+        let velocity = vec![Vector::<2>::new(1.0, 0.0); 3];
+        // ∇C pointing into the fluid below and along it: the plain shift is (+2, +1) × scale.
+        let gradient = vec![Vector::<2>::new(-1.0, -2.0); 3];
+        let up = Vector::<2>::new(0.0, 1.0);
+        // An interior particle (no normal), a surface one (outward normal +y), a jet particle.
+        let normal = [Vector::<2>::zeros(), up, up];
+        let flags = [
+            Flags::empty(),
+            Flags::FREE_SURFACE,
+            Flags::from_bits(Flags::FREE_SURFACE.bits() | Flags::ISOLATED.bits()),
+        ];
+        let start = Vector::<2>::new(0.5, 0.5);
+        let mut position = vec![start; 3];
+        shifting.apply(&domain, h, dt, &velocity, &gradient, Some((&normal, &flags)), &mut position);
+        let scale = 2.0 * h * dt;
+        assert!((position[0] - start - Vector::<2>::new(1.0, 2.0) * scale).norm() < 1e-15);
+        assert!((position[1] - start - Vector::<2>::new(1.0, 0.0) * scale).norm() < 1e-15, "{:?}", position[1]);
+        assert_eq!(position[2], start);
     }
 }

@@ -224,6 +224,7 @@ impl<const D: usize> Wcsph<D> {
                     dt,
                     &particles.velocity[..n_fluid],
                     &self.concentration_gradient,
+                    None,
                     &mut particles.position[..n_fluid],
                 );
             });
