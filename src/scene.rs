@@ -912,7 +912,7 @@ impl Scene {
                 }
             }
             FreeSurfaceDetector::Marrone { isolated_below, interior_above, compressed_above } => {
-                if !(compressed_above > 0.0) {
+                if compressed_above.is_nan() || compressed_above <= 0.0 {
                     return Err(invalid(
                         format!("{key}.compressed_above"),
                         format!(

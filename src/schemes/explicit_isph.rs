@@ -97,7 +97,7 @@ impl Shifting {
     /// The largest shift of one step, as a fraction of Δx.
     pub const MAX_SHIFT: f64 = 0.2;
 
-    /// Applies `δr_i = −A h |u_i| Δt ∇C_i`, each shift capped at [`Shifting::MAX_SHIFT`] Δx,
+    /// Applies `δr_i = −A h |u_i| Δt ∇C_i` (`h_dt` = `h Δt` [m s]), each shift capped at [`Shifting::MAX_SHIFT`] Δx,
     /// to the fluid `position` (wrapped into a periodic domain). The cap keeps a particle
     /// next to a void or a wall, where `∇C` is largest, from being carried across it in one
     /// step.
@@ -114,14 +114,13 @@ impl Shifting {
     pub fn apply<const D: usize>(
         &self,
         domain: &crate::domain::Domain<D>,
-        h: f64,
-        dt: f64,
+        h_dt: f64,
         velocity: &[Vector<D>],
         concentration_gradient: &[Vector<D>],
         surface: Option<(&[Vector<D>], &[Flags])>,
         position: &mut [Vector<D>],
     ) {
-        let scale = self.coefficient * h * dt;
+        let scale = self.coefficient * h_dt;
         let limit = Self::MAX_SHIFT * self.dx;
         position.par_iter_mut().enumerate().for_each(|(i, x)| {
             let mut shift = concentration_gradient[i] * (-scale * velocity[i].norm());
@@ -433,8 +432,7 @@ impl<const D: usize> Projection<D> {
                     .map(|t| (&t.normal()[..n_fluid], &particles.flags[..n_fluid]));
                 shifting.apply(
                     &world.domain,
-                    world.kernel.h(),
-                    dt,
+                    world.kernel.h() * dt,
                     &particles.velocity[..n_fluid],
                     &self.concentration_gradient,
                     surface,
@@ -570,7 +568,7 @@ mod tests {
         // A gentle gradient is applied as it is; a steep one is cut to 0.2 Δx along itself.
         let gradient = vec![Vector::<2>::new(0.0, 10.0), Vector::<2>::new(3e4, -4e4)];
         let mut position = vec![Vector::<2>::new(0.5, 0.5); 2];
-        shifting.apply(&domain, h, dt, &velocity, &gradient, None, &mut position);
+        shifting.apply(&domain, h * dt, &velocity, &gradient, None, &mut position);
         let gentle = position[0] - Vector::<2>::new(0.5, 0.5);
         assert!((gentle - Vector::<2>::new(0.0, -2.0 * h * dt * 10.0)).norm() < 1e-15);
         let steep = position[1] - Vector::<2>::new(0.5, 0.5);
@@ -595,7 +593,7 @@ mod tests {
         ];
         let start = Vector::<2>::new(0.5, 0.5);
         let mut position = vec![start; 3];
-        shifting.apply(&domain, h, dt, &velocity, &gradient, Some((&normal, &flags)), &mut position);
+        shifting.apply(&domain, h * dt, &velocity, &gradient, Some((&normal, &flags)), &mut position);
         let scale = 2.0 * h * dt;
         assert!((position[0] - start - Vector::<2>::new(1.0, 2.0) * scale).norm() < 1e-15);
         assert!((position[1] - start - Vector::<2>::new(1.0, 0.0) * scale).norm() < 1e-15, "{:?}", position[1]);

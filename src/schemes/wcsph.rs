@@ -220,8 +220,7 @@ impl<const D: usize> Wcsph<D> {
                 let particles = &mut world.particles;
                 shifting.apply(
                     &world.domain,
-                    world.kernel.h(),
-                    dt,
+                    world.kernel.h() * dt,
                     &particles.velocity[..n_fluid],
                     &self.concentration_gradient,
                     None,
