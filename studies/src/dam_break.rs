@@ -66,6 +66,10 @@ pub struct DamBreakArgs {
     /// Only these parts of the study (default all).
     #[arg(long, value_enum, value_delimiter = ',')]
     pub part: Vec<Part>,
+    /// Also run each ISPH case of the pressure part with Lind et al.'s particle shifting of
+    /// this coefficient `A` (tangential at the detected surface; not in the paper).
+    #[arg(long)]
+    pub shifting: Option<f64>,
 }
 
 /// The parts of `study dam-break`.
@@ -89,6 +93,8 @@ fn selected(names: &[String]) -> Vec<FreeSurfaceDetector> {
 struct Case {
     dx: f64,
     scheme: SchemeCase,
+    /// Lind's shifting coefficient `A`, if the case shifts.
+    shifting: Option<f64>,
 }
 
 #[derive(Debug, Clone, Copy)]
@@ -135,13 +141,21 @@ fn detectors() -> [FreeSurfaceDetector; 4] {
 
 impl Case {
     fn label(&self) -> String {
-        format!("{}_{}_dx{}", self.scheme.scheme_name(), self.scheme.detector_name(), self.dx)
+        let shift = self.shifting.map(|a| format!("_shift{a}")).unwrap_or_default();
+        format!("{}_{}{shift}_dx{}", self.scheme.scheme_name(), self.scheme.detector_name(), self.dx)
+    }
+
+    /// The scheme's name with `+shifting` when the case shifts (tables and plots).
+    fn scheme_label(&self) -> String {
+        let shift = self.shifting.map(|a| format!("+shifting {a}")).unwrap_or_default();
+        format!("{}{shift}", self.scheme.scheme_name())
     }
 
     /// The scene of this case, from `base`.
     fn scene(&self, base: &Scene) -> Scene {
         let mut s = base.clone();
         s.resolution.dx = self.dx;
+        s.stabilisation.shifting = self.shifting;
         match self.scheme {
             SchemeCase::Explicit(detector) => {
                 s.free_surface = Some(FreeSurface { detector });
@@ -279,13 +293,21 @@ fn pressure_study(args: &DamBreakArgs, dir: &Path, base: &Scene, spacings: &[f64
     let quick = args.common.quick;
     let mut cases = Vec::new();
     for &dx in spacings {
-        cases.extend(selected(&args.detector).into_iter().map(|d| Case { dx, scheme: SchemeCase::Explicit(d) }));
+        cases.extend(selected(&args.detector).into_iter().map(|d| Case {
+            dx,
+            scheme: SchemeCase::Explicit(d),
+            shifting: None,
+        }));
     }
     if !quick && !args.explicit_only {
         let dx = spacings.iter().copied().fold(0.0, f64::max);
         let marrone = detectors()[0];
-        cases.push(Case { dx, scheme: SchemeCase::SemiImplicit(marrone) });
-        cases.push(Case { dx, scheme: SchemeCase::DeltaSph });
+        cases.push(Case { dx, scheme: SchemeCase::SemiImplicit(marrone), shifting: None });
+        cases.push(Case { dx, scheme: SchemeCase::DeltaSph, shifting: None });
+    }
+    if let Some(coefficient) = args.shifting {
+        let isph: Vec<Case> = cases.iter().filter(|c| !matches!(c.scheme, SchemeCase::DeltaSph)).cloned().collect();
+        cases.extend(isph.into_iter().map(|c| Case { shifting: Some(coefficient), ..c }));
     }
     // The quick version stops after the first impact.
     let end = if quick { 4.0 * (HEIGHT / GRAVITY).sqrt() } else { base.time.end };
@@ -325,7 +347,7 @@ fn pressure_study(args: &DamBreakArgs, dir: &Path, base: &Scene, spacings: &[f64
                 // A failing case is reported in the table and the study goes on.
                 println!("{label}: {e:#}");
                 table.push_row(vec![
-                    Cell::text(case.scheme.scheme_name()),
+                    Cell::text(case.scheme_label()),
                     Cell::text(case.scheme.detector_name()),
                     Cell::sig(case.dx, 3),
                     Cell::Empty,
@@ -356,7 +378,7 @@ fn pressure_study(args: &DamBreakArgs, dir: &Path, base: &Scene, spacings: &[f64
         let judged = (case.dx - 0.005).abs() < 1e-12 && matches!(case.scheme, SchemeCase::Explicit(_));
         let meets = peak_error.abs() <= 0.15 && t_error.abs() <= 0.1;
         table.push_row(vec![
-            Cell::text(case.scheme.scheme_name()),
+            Cell::text(case.scheme_label()),
             Cell::text(case.scheme.detector_name()),
             Cell::sig(case.dx, 3),
             Cell::Int(outcome.summary.particles as i64),
@@ -406,7 +428,7 @@ fn pressure_plots(plots: &Path, series: &[(Case, Recorder)], experiment: &Experi
                 .map(|(c, r)| {
                     let values = if sensor == "p1" { &r.p1 } else { &r.p2 };
                     XySeries::new(
-                        format!("{} ({})", c.scheme.scheme_name(), c.scheme.detector_name()),
+                        format!("{} ({})", c.scheme_label(), c.scheme.detector_name()),
                         r.time.clone(),
                         values.clone(),
                     )
