@@ -368,6 +368,34 @@ mod tests {
     }
 
     #[test]
+    fn a_pile_of_particles_is_interior_with_the_compression_veto_and_isolated_without() {
+        let dx = 0.05;
+        // Eight particles within Δx/1000 of one point: the moment sees nothing (λ ≈ 0), the
+        // Shepard sum is 8 V W(0) ≈ 2.
+        let position: Vec<Vector<2>> =
+            (0..8).map(|k| Vector::<2>::new(0.5 + 5e-5 * (k % 3) as f64, 0.5 + 5e-5 * (k / 3) as f64)).collect();
+        let set = Set::new(position, dx);
+        let (flags, normal, detector) = set.detect();
+        assert!(detector.eigenvalues().iter().all(|&l| l < 1e-3), "{:?}", detector.eigenvalues());
+        assert!(flags.iter().all(|&f| !surface(f)), "{flags:?}");
+        assert!(normal.iter().all(|n| *n == Vector::<2>::zeros()));
+        let volume = vec![dx * dx; set.position.len()];
+        let mass = vec![1000.0 * dx * dx; set.position.len()];
+        let sph = Sph {
+            domain: &set.domain,
+            kernel: &set.kernel,
+            neighbours: &set.list,
+            position: &set.position,
+            volume: &volume,
+        };
+        let mut plain = Marrone::<2>::new(MarroneParams { compressed_above: f64::INFINITY, ..Default::default() });
+        let mut flags = vec![Flags::empty(); set.position.len()];
+        let mut normal = vec![Vector::<2>::zeros(); set.position.len()];
+        plain.detect(&sph, &mass, &mut flags, &mut normal);
+        assert!(flags.iter().all(|f| f.contains(Flags::FREE_SURFACE) && f.contains(Flags::ISOLATED)), "{flags:?}");
+    }
+
+    #[test]
     fn stale_flags_and_normals_are_overwritten() {
         let dx = 0.05;
         let set = Set::new(lattice::regular(&Vector::<2>::zeros(), &Vector::<2>::repeat(1.0), dx), dx);
