@@ -73,6 +73,8 @@ enum Study {
     BackgroundPressure(SpecArgs),
     /// Error against wall time by scheme, resolution and CFL on the cavity and the dam break: Pareto fronts.
     CostAccuracy(SpecArgs),
+    /// The free-surface detectors and the intrinsic treatment on the dam break and the tank at rest: noise, error, cost.
+    FreeSurfaceSweep(SpecArgs),
     /// Collect every study's table and plots into `results/REPORT.md` and `REPORT.html`.
     Report(ReportArgs),
 }
@@ -159,7 +161,7 @@ pub struct CommonArgs {
     pub results: PathBuf,
 }
 
-const STUDIES: [(&str, &str); 20] = [
+const STUDIES: [(&str, &str); 21] = [
     ("operators", "manufactured solutions: error and observed order of each SPH operator, 2D and 3D"),
     ("run", "run one scene file: snapshots, probes, run summary and stage timings"),
     ("taylor-green", "Taylor–Green vortex Re = 100: decay and L2 error against the exact solution, by resolution"),
@@ -187,6 +189,10 @@ const STUDIES: [(&str, &str); 20] = [
     ("convergence", "resolution sweeps on Taylor-Green, Poiseuille, cavity: observed order, Richardson, GCI"),
     ("background-pressure", "background pressure of eq 12 on the cavity and Taylor-Green: offset, p_min, disorder"),
     ("cost-accuracy", "explicit/semi-implicit ISPH and delta-SPH by dx and CFL: error against wall time, Pareto"),
+    (
+        "free-surface-sweep",
+        "detectors and intrinsic treatment on the dam break and the tank at rest: pressure noise, error, cost",
+    ),
     ("report", "collect results/*/table.md and plots into results/REPORT.md and a self-contained REPORT.html"),
     ("cylinder", "flow past a cylinder Re = 10–100: drag curve vs literature and correlations, Cp(θ), wake length"),
 ];
@@ -255,6 +261,7 @@ fn main() -> Result<()> {
         Study::Convergence(args) => run_named_spec("convergence", &args)?,
         Study::BackgroundPressure(args) => run_named_spec("background-pressure", &args)?,
         Study::CostAccuracy(args) => run_named_spec("cost-accuracy", &args)?,
+        Study::FreeSurfaceSweep(args) => run_named_spec("free-surface-sweep", &args)?,
         Study::Report(args) => report::run(&args)?,
         Study::Cylinder(args) => cylinder::run(&args)?,
     }

@@ -10,9 +10,10 @@ use crate::common::read_line_samples;
 use crate::dam_break;
 use anyhow::{bail, Context, Result};
 use exisph::particles::Kind;
-use exisph::scene::{InitialVelocity, Probe, Scene};
+use exisph::scene::{Block, InitialVelocity, Probe, Scene};
 use exisph::simulation::Simulation;
-use exisph_analysis::signal::{moving_average, peak_in};
+use exisph::stages::Stage;
+use exisph_analysis::signal::{high_pass_rms, moving_average, peak_in};
 use serde::Deserialize;
 use std::f64::consts::PI;
 use std::path::Path;
@@ -52,6 +53,28 @@ pub enum Metric {
     Pressure,
     /// The largest fluid speed at the end [m/s] (`u_max`).
     MaxSpeed,
+    /// Pressure noise at the point probe `probe`: the RMS of the high-pass part of its
+    /// pressure (the signal minus its centred moving average over `window` [s], with
+    /// `exisph_analysis::signal::high_pass_rms`) over the samples at `t ≥ from` [s], in units
+    /// of `ρ0 |g| H`, H the height of the fluid blocks (`<probe>_noise`). The probe reads
+    /// `Σ_j p_j W_ij V_j` (the Shepard weight not divided out), as `wall_pressure` does.
+    PressureNoise {
+        probe: String,
+        window: f64,
+        #[serde(default)]
+        from: f64,
+    },
+    /// Fluid at rest under gravity, from the particles at the end: the largest and the mean
+    /// deviation of the pressure from `ρ0 |g| (H − y)` over the particles below `0.9 H`, in
+    /// units of `ρ0 |g| H` (`hydrostatic_max_dev`, `hydrostatic_mean_dev`), and the largest
+    /// fluid speed over `√(|g| H)` (`speed_over_sqrt_gh`); H the top of the fluid blocks, y
+    /// measured along the last axis from the bottom of the blocks.
+    Hydrostatic,
+    /// The share of the step spent in the stage named `stage` (a name of
+    /// `exisph::stages::Stage`, e.g. `free_surface`): its wall time over that of every stage
+    /// but `output` and `measurement`, which are not part of the scheme's step
+    /// (`<stage>_share`).
+    StageShare { stage: String },
 }
 
 impl Metric {
@@ -68,6 +91,11 @@ impl Metric {
             Metric::ParticleDisorder => vec!["nn_spread".into(), "nn_min_over_dx".into(), "nn_max_over_dx".into()],
             Metric::Pressure => vec!["p_mean".into(), "p_min".into()],
             Metric::MaxSpeed => vec!["u_max".into()],
+            Metric::PressureNoise { probe, .. } => vec![format!("{probe}_noise")],
+            Metric::Hydrostatic => {
+                vec!["hydrostatic_max_dev".into(), "hydrostatic_mean_dev".into(), "speed_over_sqrt_gh".into()]
+            }
+            Metric::StageShare { stage } => vec![format!("{stage}_share")],
         };
         names
     }
@@ -107,6 +135,27 @@ impl Metric {
                     _ => Err(format!("wall_pressure needs the point probe `{sensor}` in the scene")),
                 }
             }
+            Metric::PressureNoise { probe, window, from } => {
+                if !(window.is_finite() && *window > 0.0 && from.is_finite()) {
+                    return Err(format!(
+                        "pressure_noise needs a window > 0 and a finite `from`, got {window} and {from}"
+                    ));
+                }
+                gravity_and_depth(scene)?;
+                match scene.output.probes.iter().find(|p| p.name() == probe) {
+                    Some(Probe::Point { .. }) => Ok(()),
+                    _ => Err(format!("pressure_noise needs the point probe `{probe}` in the scene")),
+                }
+            }
+            Metric::Hydrostatic => gravity_and_depth(scene).map(|_| ()),
+            Metric::StageShare { stage } => {
+                if Stage::ALL.iter().any(|s| s.name() == stage) {
+                    Ok(())
+                } else {
+                    let names: Vec<&str> = Stage::ALL.iter().map(|s| s.name()).collect();
+                    Err(format!("no stage `{stage}` (the stages: {})", names.join(", ")))
+                }
+            }
             Metric::SurgeFront | Metric::ParticleDisorder | Metric::Pressure | Metric::MaxSpeed => Ok(()),
         }
     }
@@ -131,6 +180,28 @@ impl Metric {
                 vec![world.mean_fluid_pressure(), p.pressure[fluid].iter().copied().fold(f64::INFINITY, f64::min)]
             }
             Metric::MaxSpeed => vec![simulation.max_speed()],
+            Metric::PressureNoise { probe, window, from } => {
+                let (g, depth) = gravity_and_depth(&simulation.scene).map_err(anyhow::Error::msg)?;
+                let (time, pressure) = point_pressure(dir, probe)?;
+                let first = time.iter().position(|t| *t >= *from).unwrap_or(time.len());
+                if first == time.len() {
+                    bail!("the probe `{probe}` has no sample at t ≥ {from} s");
+                }
+                let scale = world.rho0 * g * depth;
+                let scaled: Vec<f64> = pressure[first..].iter().map(|p| p / scale).collect();
+                vec![high_pass_rms(&time[first..], &scaled, *window)?]
+            }
+            Metric::Hydrostatic => hydrostatic(simulation)?.to_vec(),
+            Metric::StageShare { stage } => {
+                let report = simulation.timer.report();
+                let step: f64 = report
+                    .iter()
+                    .filter(|t| !matches!(t.stage, Stage::Output | Stage::Measurement))
+                    .map(|t| t.seconds)
+                    .sum();
+                let seconds = report.iter().find(|t| t.stage.name() == stage).map(|t| t.seconds).unwrap_or(0.0);
+                vec![if step > 0.0 { seconds / step } else { f64::NAN }]
+            }
         })
     }
 }
@@ -183,31 +254,81 @@ fn channel_profile(dir: &Path, scene: &Scene) -> Result<[f64; 2]> {
     Ok([100.0 * worst / steady, line.value[centre]])
 }
 
-/// `[peak, peak_time, rms]` of a dam-break wall sensor against Buchner's record.
-fn wall_pressure(dir: &Path, sensor: &str, rho0: f64) -> Result<[f64; 3]> {
-    let path = dir.join("probes").join(format!("{sensor}.csv"));
+/// The time [s] and the pressure `Σ_j p_j W_ij V_j` [Pa] (0 where the probe's support holds
+/// no particle) of every sample of the point probe `probe` of the run in `dir`.
+fn point_pressure(dir: &Path, probe: &str) -> Result<(Vec<f64>, Vec<f64>)> {
+    let path = dir.join("probes").join(format!("{probe}.csv"));
     let text = std::fs::read_to_string(&path).with_context(|| format!("reading {}", path.display()))?;
     let mut lines = text.lines();
     let header: Vec<&str> = lines.next().context("empty probe file")?.split(',').collect();
     let col = |name: &str| header.iter().position(|h| *h == name).with_context(|| format!("no column {name}"));
     let (ct, cp, cw, cs) = (col("time")?, col("p")?, col("weight")?, col("support_count")?);
     let (mut time, mut pressure) = (Vec::new(), Vec::new());
-    let scale = rho0 * dam_break::GRAVITY * dam_break::HEIGHT;
     for (n, row) in lines.enumerate() {
         let cells: Vec<f64> = row.split(',').map(|c| c.parse().unwrap_or(f64::NAN)).collect();
         if cells.len() != header.len() {
             bail!("{}: row {n} has {} cells, the header {}", path.display(), cells.len(), header.len());
         }
-        let value = if cells[cs] > 0.0 { cells[cp] * cells[cw] / scale } else { 0.0 };
-        time.push(cells[ct] * (dam_break::GRAVITY / dam_break::HEIGHT).sqrt());
-        pressure.push(value);
+        time.push(cells[ct]);
+        pressure.push(if cells[cs] > 0.0 { cells[cp] * cells[cw] } else { 0.0 });
     }
+    Ok((time, pressure))
+}
+
+/// `[peak, peak_time, rms]` of a dam-break wall sensor against Buchner's record.
+fn wall_pressure(dir: &Path, sensor: &str, rho0: f64) -> Result<[f64; 3]> {
+    let (time, pressure) = point_pressure(dir, sensor)?;
+    let scale = rho0 * dam_break::GRAVITY * dam_break::HEIGHT;
+    let time: Vec<f64> = time.iter().map(|t| t * (dam_break::GRAVITY / dam_break::HEIGHT).sqrt()).collect();
+    let pressure: Vec<f64> = pressure.iter().map(|p| p / scale).collect();
     let smooth = moving_average(&time, &pressure, dam_break::WINDOW)?;
     let (from, to) = dam_break::IMPACT_WINDOW;
     let (t_peak, p_peak) = peak_in(&time, &smooth, from, to).unwrap_or((f64::NAN, f64::NAN));
     let experiment = dam_break::experiment()?;
     let record = if sensor == "p1" { &experiment.p1 } else { &experiment.p2 };
     Ok([p_peak, t_peak, dam_break::rms_against(&time, &smooth, record)])
+}
+
+/// `(|g|, H)` of a scene under gravity: the body force's magnitude and the height of its
+/// fluid blocks along the last axis (from the lowest bottom to the highest top).
+fn gravity_and_depth(scene: &Scene) -> Result<(f64, f64), String> {
+    let g = scene.physics.body_force.as_ref().map(|f| f.iter().map(|c| c * c).sum::<f64>().sqrt()).unwrap_or(0.0);
+    if g <= 0.0 {
+        return Err("the metric needs a body force (gravity)".into());
+    }
+    let (bottom, top) = fluid_extent(scene);
+    if top <= bottom {
+        return Err("the metric needs fluid blocks of positive height".into());
+    }
+    Ok((g, top - bottom))
+}
+
+/// The lowest bottom and the highest top of the fluid blocks along the last axis.
+fn fluid_extent(scene: &Scene) -> (f64, f64) {
+    let last = scene.dimension - 1;
+    scene.fluid.blocks.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), block| match block {
+        Block::Box { min, max } => (lo.min(min[last]), hi.max(max[last])),
+    })
+}
+
+/// `[hydrostatic_max_dev, hydrostatic_mean_dev, speed_over_sqrt_gh]` at the end of a run.
+fn hydrostatic<const D: usize>(simulation: &Simulation<D>) -> Result<[f64; 3]> {
+    let scene = &simulation.scene;
+    let (g, depth) = gravity_and_depth(scene).map_err(anyhow::Error::msg)?;
+    let (bottom, top) = fluid_extent(scene);
+    let rho0 = simulation.world.rho0;
+    let p = &simulation.world.particles;
+    let deviations: Vec<f64> = p
+        .range(Kind::Fluid)
+        .filter(|&i| p.position[i][D - 1] - bottom < 0.9 * depth)
+        .map(|i| (p.pressure[i] - rho0 * g * (top - p.position[i][D - 1])) / (rho0 * g * depth))
+        .collect();
+    if deviations.is_empty() {
+        bail!("no fluid particle below 0.9 H");
+    }
+    let max = deviations.iter().fold(0.0, |m: f64, d| m.max(d.abs()));
+    let mean = deviations.iter().sum::<f64>() / deviations.len() as f64;
+    Ok([max, mean, simulation.max_speed() / (g * depth).sqrt()])
 }
 
 /// `[nn_spread, nn_min_over_dx, nn_max_over_dx]`: nearest fluid neighbour of each fluid
