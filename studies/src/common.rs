@@ -225,9 +225,20 @@ pub fn read_line_samples(path: &Path, axis: usize, component: usize) -> Result<V
         header.iter().position(|h| *h == name).with_context(|| format!("{}: no column {name}", path.display()))
     };
     let (time, x, u, p) = (col("time")?, col(["x", "y", "z"][axis])?, col(["u", "v", "w"][component])?, col("p")?);
+    let needed = [time, x, u, p].into_iter().max().unwrap_or(0) + 1;
     let mut samples: Vec<(f64, Line)> = Vec::new();
-    for row in lines {
+    // Line 1 is the header.
+    for (n, row) in lines.enumerate() {
         let cells: Vec<f64> = row.split(',').map(|c| c.parse().unwrap_or(f64::NAN)).collect();
+        if cells.len() < needed {
+            bail!(
+                "{}: line {} has {} cells, the header {} (the columns read need {needed})",
+                path.display(),
+                n + 2,
+                cells.len(),
+                header.len()
+            );
+        }
         if samples.last().map(|s| s.0) != Some(cells[time]) {
             samples.push((cells[time], Line { coordinate: vec![], value: vec![], pressure: vec![] }));
         }
@@ -239,9 +250,105 @@ pub fn read_line_samples(path: &Path, axis: usize, component: usize) -> Result<V
     Ok(samples)
 }
 
+/// A CSV file's header and rows, as text.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CsvText {
+    pub headers: Vec<String>,
+    pub rows: Vec<Vec<String>>,
+}
+
+impl CsvText {
+    /// The index of the column `name`, if the file has it.
+    pub fn column(&self, name: &str) -> Option<usize> {
+        self.headers.iter().position(|h| h == name)
+    }
+}
+
+/// Parses CSV text as `exisph_analysis::table::Table::to_csv` writes it (RFC 4180: fields
+/// with commas, quotes or line breaks quoted, quotes doubled); every row must have as many
+/// fields as the header. `what` names the text in errors (the file's path).
+pub fn parse_csv(text: &str, what: &str) -> Result<CsvText> {
+    let mut records: Vec<(usize, Vec<String>)> = Vec::new();
+    let (mut record, mut field) = (Vec::new(), String::new());
+    let (mut quoted, mut line, mut start) = (false, 1usize, 1usize);
+    let mut chars = text.chars().peekable();
+    while let Some(c) = chars.next() {
+        match (quoted, c) {
+            (true, '"') if chars.peek() == Some(&'"') => {
+                chars.next();
+                field.push('"');
+            }
+            (true, '"') => quoted = false,
+            (false, '"') if field.is_empty() => quoted = true,
+            (false, ',') => record.push(std::mem::take(&mut field)),
+            (false, '\n') => {
+                record.push(std::mem::take(&mut field));
+                records.push((start, std::mem::take(&mut record)));
+                line += 1;
+                start = line;
+            }
+            (false, '\r') if chars.peek() == Some(&'\n') => {}
+            (_, c) => {
+                if c == '\n' {
+                    line += 1;
+                }
+                field.push(c);
+            }
+        }
+    }
+    if quoted {
+        bail!("{what}: a quoted field opened on line {start} is not closed");
+    }
+    if !field.is_empty() || !record.is_empty() {
+        record.push(field);
+        records.push((start, record));
+    }
+    let mut records = records.into_iter();
+    let (_, headers) = records.next().with_context(|| format!("{what}: no header"))?;
+    let mut rows = Vec::new();
+    for (line, row) in records {
+        if row.len() != headers.len() {
+            bail!("{what}: line {line} has {} fields, the header {}", row.len(), headers.len());
+        }
+        rows.push(row);
+    }
+    Ok(CsvText { headers, rows })
+}
+
+/// Reads a CSV file with [`parse_csv`].
+pub fn read_csv(path: &Path) -> Result<CsvText> {
+    let text = std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+    parse_csv(&text, &path.display().to_string())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn csv_written_by_a_table_reads_back_field_for_field() {
+        use exisph_analysis::table::{Cell, Table};
+        let mut table = Table::new(["name", "value", "note"]);
+        table.push_row(vec![Cell::text("a"), Cell::sig(0.125, 3), Cell::text("plain")]).unwrap();
+        table.push_row(vec![Cell::text("b, c"), Cell::Empty, Cell::text("said \"no\"\non two lines")]).unwrap();
+        let csv = parse_csv(&table.to_csv(), "test").unwrap();
+        assert_eq!(csv.headers, ["name", "value", "note"]);
+        assert_eq!(csv.rows[0], ["a", "0.125", "plain"]);
+        assert_eq!(csv.rows[1], ["b, c", "", "said \"no\"\non two lines"]);
+        assert_eq!(csv.column("note"), Some(2));
+        let error = parse_csv("a,b\n1,2\n3\n", "t.csv").unwrap_err().to_string();
+        assert!(error.contains("t.csv: line 3 has 1 fields, the header 2"), "{error}");
+        assert!(parse_csv("a\n\"open\n", "t.csv").unwrap_err().to_string().contains("not closed"));
+    }
+
+    #[test]
+    fn a_short_line_probe_row_is_an_error_naming_the_file_and_line() {
+        let path = std::env::temp_dir().join(format!("exisph-short-row-{}.csv", std::process::id()));
+        std::fs::write(&path, "time,y,u,v,p\n0,0,1,0,5\n0,0.5,1\n").unwrap();
+        let error = read_line_samples(&path, 1, 0).map(|_| ()).unwrap_err().to_string();
+        std::fs::remove_file(&path).unwrap();
+        assert!(error.contains(&format!("{}: line 3 has 3 cells", path.display())), "{error}");
+    }
 
     #[test]
     fn reference_tables_read_as_numbers_and_as_text() {
