@@ -4,7 +4,9 @@
 //!
 //! A case is finished when its `summary.json` says `completed` or `failed`, its `scene.toml`
 //! is the case's resolved scene (a changed spec or base scene reruns it) and, when completed,
-//! its `metrics.toml` has every column the spec asks for. A failed run is a result (the same
+//! its `metrics.toml` has every column the spec asks for, measured by the metrics the spec
+//! asks for now (`metrics.spec` lists them with their parameters: a changed window reruns the
+//! case; a case written before that file existed is taken as it is). A failed run is a result (the same
 //! scene fails the same way); `--force` reruns everything. An interrupted study leaves the
 //! case it was running without a summary, so running the study again resumes there.
 
@@ -201,6 +203,11 @@ fn finished(case: &Case, dir: &Path) -> Option<CaseResult> {
         "failed" => Status::Failed,
         _ => return None,
     };
+    if let Ok(measured) = std::fs::read_to_string(dir.join("metrics.spec")) {
+        if measured != metric_specs(case) {
+            return None;
+        }
+    }
     let metrics: BTreeMap<String, Option<f64>> = if status == Status::Completed {
         let m: BTreeMap<String, f64> = toml::from_str(&std::fs::read_to_string(dir.join("metrics.toml")).ok()?).ok()?;
         if !case.metrics.iter().flat_map(|m| m.columns()).all(|c| m.contains_key(&c)) {
@@ -211,6 +218,11 @@ fn finished(case: &Case, dir: &Path) -> Option<CaseResult> {
         BTreeMap::new()
     };
     Some(CaseResult { status, summary: Some(summary), metrics })
+}
+
+/// The metrics of `case` with their parameters, one a line (the text of `metrics.spec`).
+fn metric_specs(case: &Case) -> String {
+    case.metrics.iter().map(|m| format!("{m:?}\n")).collect()
 }
 
 /// Advances a case's bar and the study's bar (1000 units per case) with simulated time.
@@ -261,6 +273,7 @@ fn run_case<const D: usize>(case: &Case, dir: &Path, progress: &mut CaseProgress
     } else {
         Status::Failed
     };
+    std::fs::write(dir.join("metrics.spec"), metric_specs(case))?;
     // Written last: a case is finished only once its metrics are on disk (TOML: its floats,
     // NaN included, read back exactly).
     std::fs::write(dir.join("metrics.toml"), toml::to_string(&metrics)?)?;
@@ -842,6 +855,10 @@ end = 1.0
         assert_eq!((third.ran, third.skipped), (1, 3));
         let forced = run_spec(&spec, &SweepOptions { force: true, ..options(&dir) }).unwrap();
         assert_eq!((forced.ran, forced.skipped), (4, 0));
+        // A case measured by other metrics than the spec's now is run again.
+        std::fs::write(case_dir.join("metrics.spec"), "Pressure\n").unwrap();
+        let changed = run_spec(&spec, &options(&dir)).unwrap();
+        assert_eq!((changed.ran, changed.skipped), (1, 3));
         std::fs::remove_dir_all(&dir).unwrap();
     }
 
