@@ -13,6 +13,7 @@ mod hard_cases;
 mod jacobi_lag;
 mod metrics;
 mod operators;
+mod reading;
 mod report;
 mod scheme_cost;
 mod spec;

@@ -3,19 +3,82 @@
 //! self-contained page with the PNG plots embedded as base64 data, both stamped with the git
 //! revision and date they were assembled. A study's full results are used when present, else
 //! its quick ones (`<study>-quick/`).
+//!
+//! A study run from a spec contributes its `table.md`; a hand-written driver the Markdown files
+//! [`driver_files`] lists for it (e.g. `jacobi-lag`: `summary.md`, then `table.md`). Every
+//! section opens with a one-line reading computed from the study's CSV tables
+//! ([`crate::reading`]).
 
-use crate::common::{git_revision, utc_now};
+use crate::common::{git_revision, read_csv, repository_root, utc_now};
+use crate::reading::{driver_rules, spec_reading};
+use crate::spec::StudySpec;
 use crate::ReportArgs;
 use anyhow::{Context, Result};
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
-/// One study's section: its directory, its Markdown table and its PNG plots.
+/// One study's section: its directory, its reading, its Markdown tables and its PNG plots.
 struct Section {
     name: String,
     dir: PathBuf,
+    reading: Option<String>,
     markdown: String,
     plots: Vec<PathBuf>,
+}
+
+/// The Markdown files of a hand-written study's directory that the report shows, in order
+/// (none for a study run from a spec, whose `table.md` holds everything).
+fn driver_files(study: &str) -> &'static [&'static str] {
+    match study {
+        "jacobi-lag" => &["summary.md", "table.md"],
+        "dam-break" => &["table.md", "surge_front.md", "tank_at_rest.md"],
+        "free-surface" => &["table.md", "best.md", "notes.md"],
+        "hard-cases" => &["cases.md", "table.md"],
+        "cylinder" => &["table.md", "wake_lengths.md"],
+        "scheme-cost" => &["cost.md", "accuracy.md"],
+        "operators" => &["table.md", "orders.md"],
+        _ => &[],
+    }
+}
+
+/// The Markdown files of the study `name` in `dir` that exist, in the report's order.
+fn markdown_files(name: &str, dir: &Path) -> Vec<PathBuf> {
+    let study = name.strip_suffix("-quick").unwrap_or(name);
+    let listed = driver_files(study);
+    let files: &[&str] = if listed.is_empty() { &["table.md"] } else { listed };
+    files.iter().map(|f| dir.join(f)).filter(|p| p.is_file()).collect()
+}
+
+/// The reading of the study `name` from the CSV tables in `dir`: through its spec when
+/// `studies/specs/<name>.toml` exists, else by its driver's rules; `None` for a study with
+/// neither. A table that cannot be read is said in the reading.
+fn reading(name: &str, dir: &Path) -> Option<String> {
+    let study = name.strip_suffix("-quick").unwrap_or(name);
+    let spec_path = repository_root().join("studies/specs").join(format!("{study}.toml"));
+    if spec_path.is_file() {
+        let text = StudySpec::from_file(&spec_path).map_err(anyhow::Error::from).and_then(|spec| {
+            let table = read_csv(&dir.join("table.csv"))?;
+            let orders = dir.join("orders.csv");
+            let orders = if orders.is_file() { Some(read_csv(&orders)?) } else { None };
+            Ok(spec_reading(&spec, &table, orders.as_ref()))
+        });
+        return Some(text.unwrap_or_else(|e| format!("no reading: {e:#}")));
+    }
+    let rules = driver_rules(study);
+    if rules.is_empty() {
+        return None;
+    }
+    let phrases: Vec<String> = rules
+        .iter()
+        .map(|rule| {
+            let path = dir.join(rule.file());
+            match read_csv(&path) {
+                Ok(csv) => format!("{}: {}", rule.file(), rule.read(&csv)),
+                Err(e) => format!("{}: no reading ({e:#})", rule.file()),
+            }
+        })
+        .collect();
+    Some(phrases.join("; ") + ".")
 }
 
 /// The `.png` files under `dir` (recursively), sorted.
@@ -34,12 +97,15 @@ fn pngs(dir: &Path) -> Vec<PathBuf> {
     out
 }
 
-/// The studies under `results` that wrote a `table.md`, full results preferred to quick.
+/// The studies under `results` with Markdown tables to show, full results preferred to quick.
 fn sections(results: &Path) -> Result<Vec<Section>> {
     let mut names: Vec<String> = std::fs::read_dir(results)
         .with_context(|| format!("reading {}", results.display()))?
         .flatten()
-        .filter(|e| e.path().join("table.md").is_file())
+        .filter(|e| {
+            let name = e.file_name().to_string_lossy().into_owned();
+            !markdown_files(&name, &e.path()).is_empty()
+        })
         .map(|e| e.file_name().to_string_lossy().into_owned())
         .collect();
     names.sort();
@@ -51,10 +117,21 @@ fn sections(results: &Path) -> Result<Vec<Section>> {
             }
         }
         let dir = results.join(name);
-        let markdown = std::fs::read_to_string(dir.join("table.md"))?;
+        let mut markdown = String::new();
+        for (k, file) in markdown_files(name, &dir).iter().enumerate() {
+            let text = std::fs::read_to_string(file).with_context(|| format!("reading {}", file.display()))?;
+            // A file that opens without a heading gets its name as one (after the first).
+            if k > 0 && !text.trim_start().starts_with('#') {
+                let stem = file.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
+                let _ = write!(markdown, "\n# {stem}\n\n");
+            } else if k > 0 {
+                markdown.push('\n');
+            }
+            markdown.push_str(&text);
+        }
         // Plots under `plots/`; the per-case directories hold none.
         let plots = pngs(&dir.join("plots"));
-        out.push(Section { name: name.clone(), dir, markdown, plots });
+        out.push(Section { name: name.clone(), reading: reading(name, &dir), dir, markdown, plots });
     }
     Ok(out)
 }
@@ -144,6 +221,9 @@ pub fn run(args: &ReportArgs) -> Result<()> {
     );
     for section in &sections {
         let _ = write!(md, "\n## {}\n\n", section.name);
+        if let Some(reading) = &section.reading {
+            let _ = write!(md, "**Reading** (computed from the tables): {reading}\n\n");
+        }
         // The study's own headings move one level down.
         for line in section.markdown.lines() {
             if line.starts_with('#') {
@@ -152,7 +232,11 @@ pub fn run(args: &ReportArgs) -> Result<()> {
                 let _ = writeln!(md, "{line}");
             }
         }
-        let _ = write!(html, "<h2>{}</h2>\n{}", escape(&section.name), markdown_to_html(&section.markdown));
+        let _ = writeln!(html, "<h2>{}</h2>", escape(&section.name));
+        if let Some(reading) = &section.reading {
+            let _ = writeln!(html, "<p><b>Reading</b> (computed from the tables): {}</p>", escape(reading));
+        }
+        html.push_str(&markdown_to_html(&section.markdown));
         for plot in &section.plots {
             let relative = plot.strip_prefix(results).unwrap_or(plot);
             let title = plot.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
