@@ -9,7 +9,7 @@
 //!   precision and recall of the `FREE_SURFACE` flag, the mean and largest normal error over the
 //!   flagged surface particles, and the detection time per particle (median of several calls,
 //!   neighbour list built beforehand);
-//! - `best.md`: the detector with the highest F1 score `2PR/(P + R)` on each set;
+//! - `best.csv`, `best.md`: the detector with the highest F1 score `2PR/(P + R)` on each set;
 //! - `plots/<dim>d_<shape>_<lattice>_<detector>.{png,svg}`: particles coloured by outcome at the
 //!   coarsest resolution (3D: the slice `|z − ½| < ½ Δx`).
 //!
@@ -226,6 +226,7 @@ fn tables(rows: &[Row], dir: &Path) -> Result<()> {
             Cell::opt(second, |s| Cell::fixed(s.1, 3)),
         ])?;
     }
+    best.write_csv(dir.join("best.csv"))?;
     best.write_markdown(dir.join("best.md"))?;
     std::fs::write(dir.join("notes.md"), NOTES).with_context(|| format!("writing {}/notes.md", dir.display()))?;
     Ok(())

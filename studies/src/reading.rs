@@ -79,7 +79,9 @@ pub fn spec_reading(spec: &StudySpec, table: &CsvText, orders: Option<&CsvText>)
         let several = sweeps.iter().any(|s| *s != sweeps[0]);
         let keys = parameters(table);
         let name = |row: &[String]| {
-            let keys = describe(table, row, &keys);
+            // A key another sweep of the table sweeps is empty in this row's cell.
+            let set: Vec<&str> = keys.iter().copied().filter(|k| !cell(table, row, k).is_empty()).collect();
+            let keys = describe(table, row, &set);
             if several {
                 format!("`{}` {keys}", cell(table, row, "sweep"))
             } else {

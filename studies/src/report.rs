@@ -68,17 +68,20 @@ fn reading(name: &str, dir: &Path) -> Option<String> {
     if rules.is_empty() {
         return None;
     }
-    let phrases: Vec<String> = rules
-        .iter()
-        .map(|rule| {
-            let path = dir.join(rule.file());
-            match read_csv(&path) {
-                Ok(csv) => format!("{}: {}", rule.file(), rule.read(&csv)),
-                Err(e) => format!("{}: no reading ({e:#})", rule.file()),
-            }
-        })
-        .collect();
-    Some(phrases.join("; ") + ".")
+    // The phrases of consecutive rules on one file follow its name once.
+    let mut phrases: Vec<(&str, Vec<String>)> = Vec::new();
+    for rule in rules {
+        let phrase = match read_csv(&dir.join(rule.file())) {
+            Ok(csv) => rule.read(&csv),
+            Err(e) => format!("no reading ({e:#})"),
+        };
+        match phrases.last_mut() {
+            Some((file, list)) if *file == rule.file() => list.push(phrase),
+            _ => phrases.push((rule.file(), vec![phrase])),
+        }
+    }
+    let text: Vec<String> = phrases.iter().map(|(file, list)| format!("{file}: {}", list.join("; "))).collect();
+    Some(text.join(". ") + ".")
 }
 
 /// The `.png` files under `dir` (recursively), sorted.
@@ -269,6 +272,40 @@ mod tests {
         {
             assert_eq!(base64(input.as_bytes()), expected);
         }
+    }
+
+    #[test]
+    fn a_hand_written_study_shows_its_own_files_with_a_reading_and_full_results_win() {
+        let results = std::env::temp_dir().join(format!("exisph-report-{}", std::process::id()));
+        let lag = results.join("jacobi-lag");
+        std::fs::create_dir_all(&lag).unwrap();
+        std::fs::write(lag.join("summary.md"), "# Jacobi lag\n\nsummary text\n").unwrap();
+        std::fs::write(lag.join("table.md"), "| case |\n| :- |\n| a |\n").unwrap();
+        std::fs::write(
+            lag.join("table.csv"),
+            "case,flow,dx,cfl,sweeps,late_lag_l2,status\na,cavity,0.02,0.1,1,0.5,completed\n\
+             b,cavity,0.01,0.1,1,0.25,failed: nan\n",
+        )
+        .unwrap();
+        for name in ["cfl-sweep", "cfl-sweep-quick"] {
+            std::fs::create_dir_all(results.join(name)).unwrap();
+            std::fs::write(results.join(name).join("table.md"), format!("# {name}\n")).unwrap();
+        }
+        let sections = sections(&results).unwrap();
+        std::fs::remove_dir_all(&results).unwrap();
+        let names: Vec<&str> = sections.iter().map(|s| s.name.as_str()).collect();
+        assert_eq!(names, ["cfl-sweep", "jacobi-lag"]);
+        let lag = &sections[1];
+        let (summary, table) = (lag.markdown.find("summary text").unwrap(), lag.markdown.find("# table").unwrap());
+        assert!(summary < table, "{}", lag.markdown);
+        let reading = lag.reading.as_deref().unwrap();
+        assert!(
+            reading.contains("flow = cavity: late_lag_l2 lowest 0.25 (dx = 0.01, cfl = 0.1, sweeps = 1; 2 rows)"),
+            "{reading}"
+        );
+        assert!(reading.contains("status: 1 completed, 1 failed of 2 rows (failed: b)"), "{reading}");
+        // A spec study without its CSV says so instead of failing the report.
+        assert!(sections[0].reading.as_deref().unwrap().starts_with("no reading"), "{:?}", sections[0].reading);
     }
 
     #[test]
