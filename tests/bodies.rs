@@ -1,5 +1,6 @@
 //! A cylinder in fluid at rest: its ghosts, and the force on it (zero at uniform pressure,
-//! Archimedes' buoyancy in a hydrostatic field).
+//! Archimedes' buoyancy in a hydrostatic field), and the force integration against fields
+//! whose surface integrals are exact.
 
 use exisph::bodies;
 use exisph::particles::Kind;
@@ -74,7 +75,8 @@ fn force_on_a_body_in_a_fluid_at_rest_is_zero() {
 #[test]
 fn a_hydrostatic_field_gives_archimedes_buoyancy() {
     // Walls above and below, gravity down: the hydrostatic pressure field pushes the
-    // cylinder up with ρ g π R² per unit length.
+    // cylinder up with ρ g π R² per unit length (measured +1.0 % at R/Δx = 10, +1.2 % at 20:
+    // the kernel normalisation of the tests below; +3.5 % at R/Δx = 5).
     let text = scene_text(
         "[physics]\nbody_force = [0.0, -9.81]\n[fluid.initial_pressure]\nkind = \"hydrostatic\"\nreference = [0.0, 4.0]\n\
          [walls]\ny_min = { condition = \"free_slip\" }\ny_max = { condition = \"free_slip\" }\n",
@@ -84,8 +86,59 @@ fn a_hydrostatic_field_gives_archimedes_buoyancy() {
     let loads = bodies::measure(&mut simulation.world, None);
     let buoyancy = 1000.0 * 9.81 * std::f64::consts::PI * 0.25;
     let force = loads[0].total();
-    assert!((force[1] - buoyancy).abs() < 0.03 * buoyancy, "force {force:?}, Archimedes {buoyancy}");
+    assert!((force[1] - buoyancy).abs() < 0.015 * buoyancy, "force {force:?}, Archimedes {buoyancy}");
     assert!(force[0].abs() < 0.01 * buoyancy, "force {force:?}");
+}
+
+/// The cylinder's centre in [`scene`] and its radius [m].
+const CENTRE: [f64; 2] = [2.013, 1.968];
+const RADIUS: f64 = 0.5;
+
+/// Polar coordinates `(r, cos θ, sin θ)` of `x` about the cylinder's centre.
+fn polar(x: &nalgebra::Vector2<f64>) -> (f64, f64, f64) {
+    let (dx, dy) = (x[0] - CENTRE[0], x[1] - CENTRE[1]);
+    let r = dx.hypot(dy);
+    (r, dx / r, dy / r)
+}
+
+#[test]
+fn a_pressure_field_even_across_the_surface_gives_its_surface_integral() {
+    // p = p0 cos θ, independent of r, is its own mirror image (the ghosts' p_g = p_s is its exact
+    // continuation), so the pair sums should give F = −∮ p n dS = (−π R p0, 0). The measured
+    // excess, +0.8 % at R/Δx = 10 (+1.1 % at 20), is the lattice's kernel normalisation at
+    // h/Δx = 1.3, the 1.05 % of the gradient and Laplacian on a regular lattice in `study
+    // operators`.
+    let mut simulation = Simulation::<2>::new(&scene("[physics]\nviscosity = 0.01")).unwrap();
+    let p0 = 100.0;
+    let particles = &mut simulation.world.particles;
+    for i in particles.range(Kind::Fluid) {
+        particles.pressure[i] = p0 * polar(&particles.position[i]).1;
+    }
+    let force = bodies::measure(&mut simulation.world, None)[0].pressure;
+    let exact = -std::f64::consts::PI * RADIUS * p0;
+    assert!((force[0] / exact - 1.0).abs() < 0.015, "F_x = {} N/m, exact {exact}", force[0]);
+    assert!(force[1].abs() < 1e-9 * p0, "F_y = {}", force[1]);
+}
+
+#[test]
+fn the_viscous_force_of_a_wall_shear_gives_its_surface_integral() {
+    // u_θ = −U sin θ (r − R)/R, u_r = 0: no slip at r = R, wall shear τ = −μ U sin θ / R, so
+    // F_x = ∮ τ (e_θ · e_x) dS = π μ U (ρ = 1000 kg/m³, ν = 0.01 m²/s: 31.42 N/m). The
+    // no-slip ghosts u_g = −u_s are the linear field's exact continuation; measured +0.9 % at
+    // R/Δx = 10 (+1.1 % at 20), the kernel normalisation again.
+    let mut simulation = Simulation::<2>::new(&scene("[physics]\nviscosity = 0.01")).unwrap();
+    let speed = 1.0;
+    let particles = &mut simulation.world.particles;
+    for i in particles.range(Kind::Fluid) {
+        let (r, cos, sin) = polar(&particles.position[i]);
+        let u_theta = -speed * sin * (r - RADIUS) / RADIUS;
+        particles.velocity[i] = nalgebra::Vector2::new(-sin * u_theta, cos * u_theta);
+    }
+    let load = bodies::measure(&mut simulation.world, None)[0];
+    let exact = std::f64::consts::PI * 1000.0 * 0.01 * speed;
+    assert!((load.viscous[0] / exact - 1.0).abs() < 0.015, "F_x = {} N/m, exact {exact}", load.viscous[0]);
+    assert!(load.viscous[1].abs() < 1e-9 * exact, "F_y = {}", load.viscous[1]);
+    assert_eq!(load.pressure.norm(), 0.0, "no pressure, no pressure force");
 }
 
 #[test]

@@ -20,6 +20,10 @@
 //! - the volume flux `Q = Σ V u_x / (4 Δx)` of the particles within 2 Δx of a section, at
 //!   `x_min + D` (inflow) and `3 Δx` before the damping zone (outflow); `U H` if mass is
 //!   conserved through the domain;
+//! - the bulk velocity `U_b = Σ m u_x / Σ m` of the whole fluid [m/s]: in a periodic channel
+//!   the volume flux is the same through every section, so `U_b` is the mean stream speed
+//!   the cylinder sees (the flux through the blocked section is carried by `H − D`); the
+//!   drag referred to it, `Cd_bulk = Cd (U/U_b)²`, is reported beside `Cd`;
 //! - at the end, the empty cells of a 2Δx grid over the wake `x ∈ [x_c + R, x_c + R + 4D]`,
 //!   `|y − y_c| < 1.5 D` (holes), and the particles put back out of the cylinder over the run
 //!   (a particle left inside would have stopped the run).
@@ -27,10 +31,11 @@
 use crate::common::{read_line_samples, read_reference, read_reference_text, run_scene, scene};
 use crate::CommonArgs;
 use anyhow::{bail, Context, Result};
-use exisph::bodies::Shape;
+use exisph::bodies::{BodySpec, Shape};
 use exisph::output::probes::ProbeSet;
 use exisph::particles::Kind;
 use exisph::runner::Observer;
+use exisph::scene::{Block, Probe, Scene, Scheme};
 use exisph::simulation::{Simulation, StepInfo};
 use exisph_analysis::plot::{line_plot, scatter_plot, LinePlotOptions, ScatterPlotOptions, XySeries};
 use exisph_analysis::table::{Cell, Table};
@@ -55,6 +60,24 @@ pub struct CylinderArgs {
     /// The background pressure of eq 12 [Pa] instead of the scene's.
     #[arg(long)]
     pub background_pressure: Option<f64>,
+    /// The particle spacing Δx [m] instead of the scene's (the resolution sweep: D/Δx = 1/Δx).
+    #[arg(long)]
+    pub dx: Option<f64>,
+    /// The domain height H [m] instead of the scene's, the cylinder and the wake probe kept at
+    /// mid-height (the blockage sweep: D/H).
+    #[arg(long)]
+    pub height: Option<f64>,
+    /// The cylinder's distance from the inflow end x_min [m] instead of the scene's: the domain,
+    /// the cylinder, the wake probe and the damping zone move downstream by the change (the
+    /// upstream-length check).
+    #[arg(long)]
+    pub upstream: Option<f64>,
+    /// Jacobi sweeps of the PPE per step instead of the scene's (explicit ISPH only).
+    #[arg(long)]
+    pub jacobi_sweeps: Option<usize>,
+    /// The shifting coefficient A instead of the scene's (0: no shifting).
+    #[arg(long)]
+    pub shifting: Option<f64>,
     /// Only recompute the recirculation lengths from the wake probes of earlier runs under
     /// `--results` (no simulation).
     #[arg(long)]
@@ -67,9 +90,8 @@ fn wake_lengths_of_earlier_runs(args: &CylinderArgs, cases: &[u32]) -> Result<()
     let literature = read_reference_text("cylinder_steady_re20_re40_literature.csv", &["source", "Re", "L_over_D"])?;
     let mut table = Table::new(["Re", "t_from", "t_end", "L_over_D", "L_over_D_Wu2009", "dev_pct"]);
     for &re in cases {
-        let suffix = if args.large_domain { "_large" } else { "" };
-        let run_dir = args.common.results.join("cylinder").join(format!("re{re}{suffix}"));
-        let Ok(s) = exisph::scene::Scene::from_file(&run_dir.join("scene.toml")) else { continue };
+        let run_dir = args.common.results.join("cylinder").join(case_label(args, re));
+        let Ok(s) = Scene::from_file(&run_dir.join("scene.toml")) else { continue };
         let recorder = Recorder::new(&s)?;
         let (diameter, rear) = (2.0 * recorder.radius, recorder.centre[0] + recorder.radius);
         let wake = wake_length(&run_dir, recorder.average_from, rear, diameter)?;
@@ -106,8 +128,8 @@ struct Recorder {
     x_min: f64,
     outflow_x: f64,
     average_from: f64,
-    /// `(t, Fp_x, Fp_y, Fv_x, Fv_y, damping_x)`.
-    forces: Vec<[f64; 6]>,
+    /// `(t, Fp_x, Fp_y, Fv_x, Fv_y, damping_x, U_b)`.
+    forces: Vec<[f64; 7]>,
     /// Per θ bin: Σ Cp, Σ u_t, count.
     cp_sum: Vec<f64>,
     ut_sum: Vec<f64>,
@@ -116,7 +138,7 @@ struct Recorder {
 }
 
 impl Recorder {
-    fn new(simulation_scene: &exisph::scene::Scene) -> Result<Self> {
+    fn new(simulation_scene: &Scene) -> Result<Self> {
         let Some(exisph::bodies::BodySpec::Circle { centre, radius, .. }) = simulation_scene.bodies.first() else {
             bail!("the cylinder scene has no circle body");
         };
@@ -144,14 +166,19 @@ impl Recorder {
         0.5 * self.density * self.speed * self.speed * 2.0 * self.radius
     }
 
-    fn averaged<'a>(&'a self) -> impl Iterator<Item = &'a [f64; 6]> + 'a {
+    fn averaged<'a>(&'a self) -> impl Iterator<Item = &'a [f64; 7]> + 'a {
         self.forces.iter().filter(move |f| f[0] >= self.average_from)
     }
 
-    /// Mean of column `c` of the force record over the averaging window, over `½ρU²D`.
-    fn mean_coefficient(&self, c: usize) -> f64 {
+    /// Mean of column `c` of the force record over the averaging window.
+    fn mean(&self, c: usize) -> f64 {
         let (sum, n) = self.averaged().fold((0.0, 0usize), |(s, n), f| (s + f[c], n + 1));
-        sum / n.max(1) as f64 / self.dynamic_force()
+        sum / n.max(1) as f64
+    }
+
+    /// [`Recorder::mean`] of a force column over `½ρU²D`.
+    fn mean_coefficient(&self, c: usize) -> f64 {
+        self.mean(c) / self.dynamic_force()
     }
 
     /// Half the peak-to-peak total lift coefficient over the averaging window.
@@ -188,6 +215,9 @@ impl Observer<2> for Recorder {
     fn step(&mut self, simulation: &Simulation<2>, info: &StepInfo) {
         if let Some(load) = simulation.loads.first() {
             let damping = simulation.damping_force[0];
+            let p = &simulation.world.particles;
+            let (momentum, mass) =
+                p.range(Kind::Fluid).fold((0.0, 0.0), |(q, m), i| (q + p.mass[i] * p.velocity[i][0], m + p.mass[i]));
             self.forces.push([
                 info.time,
                 load.pressure[0],
@@ -195,6 +225,7 @@ impl Observer<2> for Recorder {
                 load.viscous[0],
                 load.viscous[1],
                 damping,
+                momentum / mass,
             ]);
         }
     }
@@ -245,6 +276,14 @@ impl Observer<2> for Recorder {
 /// The scene and literature values for one Reynolds number.
 struct Measured {
     reynolds: u32,
+    /// The run's directory name ([`case_label`]).
+    label: String,
+    /// Diameter D, particle spacing Δx and domain height H [m].
+    diameter: f64,
+    /// The stream speed U of the damping zone [m/s].
+    speed: f64,
+    dx: f64,
+    height: f64,
     particles: usize,
     end: f64,
     steps: u64,
@@ -253,6 +292,8 @@ struct Measured {
     cd_pressure: f64,
     cd_viscous: f64,
     cd_damping: f64,
+    /// Mean `U_b` over the averaging window [m/s].
+    bulk_velocity: f64,
     cl_amplitude: f64,
     wake: Option<f64>,
     separation_from_rear: Option<f64>,
@@ -316,8 +357,8 @@ fn scene_name(args: &CylinderArgs, reynolds: u32) -> String {
     format!("cylinder_re{reynolds}{}.toml", if args.large_domain { "_large" } else { "" })
 }
 
-fn run_case(args: &CylinderArgs, reynolds: u32) -> Result<Measured> {
-    let dir = args.common.results.join("cylinder");
+/// The scene of one Reynolds number with the command line's overrides applied (and checked).
+fn case_scene(args: &CylinderArgs, reynolds: u32) -> Result<Scene> {
     let mut s = scene(&scene_name(args, reynolds))?;
     if let Some(end) = args.end {
         s.time.end = end;
@@ -325,27 +366,119 @@ fn run_case(args: &CylinderArgs, reynolds: u32) -> Result<Measured> {
     if let Some(p_b) = args.background_pressure {
         s.stabilisation.background_pressure = Some(p_b);
     }
+    if let Some(dx) = args.dx {
+        s.resolution.dx = dx;
+    }
+    if let Some(height) = args.height {
+        // Every y coordinate of the cylinder scenes moves with the mid-height.
+        let (bottom, middle) = (s.domain.min[1], 0.5 * (s.domain.min[1] + s.domain.max[1]));
+        let shift = bottom + 0.5 * height - middle;
+        s.domain.max[1] = bottom + height;
+        for Block::Box { max, .. } in &mut s.fluid.blocks {
+            max[1] = s.domain.max[1];
+        }
+        for body in &mut s.bodies {
+            let (BodySpec::Circle { centre, .. } | BodySpec::Sphere { centre, .. }) = body;
+            centre[1] += shift;
+        }
+        move_probes(&mut s.output.probes, 1, shift);
+    }
+    if let Some(upstream) = args.upstream {
+        let centre = match s.bodies.first() {
+            Some(BodySpec::Circle { centre, .. } | BodySpec::Sphere { centre, .. }) => centre[0],
+            None => bail!("the cylinder scene has no body"),
+        };
+        let shift = upstream - (centre - s.domain.min[0]);
+        s.domain.max[0] += shift;
+        for Block::Box { max, .. } in &mut s.fluid.blocks {
+            max[0] = s.domain.max[0];
+        }
+        for body in &mut s.bodies {
+            let (BodySpec::Circle { centre, .. } | BodySpec::Sphere { centre, .. }) = body;
+            centre[0] += shift;
+        }
+        move_probes(&mut s.output.probes, 0, shift);
+        if let Some(zone) = &mut s.damping_zone {
+            zone.from += shift;
+            zone.to += shift;
+        }
+    }
+    if let Some(k) = args.jacobi_sweeps {
+        let Scheme::ExplicitIsph { jacobi_sweeps } = &mut s.scheme else {
+            bail!("--jacobi-sweeps needs the explicit scheme");
+        };
+        *jacobi_sweeps = k;
+    }
+    if let Some(a) = args.shifting {
+        s.stabilisation.shifting = (a > 0.0).then_some(a);
+    }
     if args.common.quick {
         s.time.end = s.time.end.min(2.0);
     }
+    s.validate().context("the scene with the command line's overrides")?;
+    Ok(s)
+}
+
+/// Moves every probe by `shift` [m] along `axis`.
+fn move_probes(probes: &mut [Probe], axis: usize, shift: f64) {
+    for probe in probes {
+        match probe {
+            Probe::Point { position, .. } => position[axis] += shift,
+            Probe::Line { from, to, .. } => {
+                from[axis] += shift;
+                to[axis] += shift;
+            }
+        }
+    }
+}
+
+/// One `_<key><value>` per command-line override that changes the flow (so the runs of a
+/// sweep keep their own directories and tables); empty without overrides.
+fn override_suffix(args: &CylinderArgs) -> String {
+    let overrides = [
+        ("dx", args.dx),
+        ("H", args.height),
+        ("up", args.upstream),
+        ("k", args.jacobi_sweeps.map(|k| k as f64)),
+        ("A", args.shifting),
+        ("pb", args.background_pressure),
+    ];
+    let mut suffix = String::new();
+    for (key, value) in overrides {
+        if let Some(v) = value {
+            let _ = write!(suffix, "_{key}{v}");
+        }
+    }
+    suffix
+}
+
+/// The run's label: `re<Re>`, then `_large`, then the [`override_suffix`].
+fn case_label(args: &CylinderArgs, reynolds: u32) -> String {
+    format!("re{reynolds}{}{}", if args.large_domain { "_large" } else { "" }, override_suffix(args))
+}
+
+fn run_case(args: &CylinderArgs, reynolds: u32) -> Result<Measured> {
+    let dir = args.common.results.join("cylinder");
+    let s = case_scene(args, reynolds)?;
     let mut recorder = Recorder::new(&s)?;
-    let label = format!("re{reynolds}{}", if args.large_domain { "_large" } else { "" });
+    let label = case_label(args, reynolds);
     let run_dir = dir.join(&label);
     let outcome = run_scene::<2>(&s, &run_dir, &label, &mut recorder)?;
     let (diameter, rear) = (2.0 * recorder.radius, recorder.centre[0] + recorder.radius);
     let wake = wake_length(&run_dir, recorder.average_from, rear, diameter)?;
-    let mut csv = String::from("time,cd_pressure,cl_pressure,cd_viscous,cl_viscous,cd_damping_zone\n");
+    let mut csv = String::from("time,cd_pressure,cl_pressure,cd_viscous,cl_viscous,cd_damping_zone,u_bulk\n");
     let scale = recorder.dynamic_force();
     for f in &recorder.forces {
         let _ = writeln!(
             csv,
-            "{},{},{},{},{},{}",
+            "{},{},{},{},{},{},{}",
             f[0],
             f[1] / scale,
             f[2] / scale,
             f[3] / scale,
             f[4] / scale,
-            f[5] / scale
+            f[5] / scale,
+            f[6]
         );
     }
     std::fs::write(run_dir.join("force_coefficients.csv"), csv)?;
@@ -360,7 +493,7 @@ fn run_case(args: &CylinderArgs, reynolds: u32) -> Result<Measured> {
         &LinePlotOptions::new(format!("Cylinder Re = {reynolds}: force coefficients"), "t U / D", "coefficient"),
     )?;
     if reynolds == 40 {
-        velocity_picture(&dir, &outcome.simulation, &recorder)?;
+        velocity_picture(&dir, &label, &outcome.simulation, &recorder)?;
     }
     let n_flux = recorder.flux.len().max(1) as f64;
     let q_in = recorder.flux.iter().map(|f| f.1).sum::<f64>() / n_flux;
@@ -368,6 +501,11 @@ fn run_case(args: &CylinderArgs, reynolds: u32) -> Result<Measured> {
     let (cd_pressure, cd_viscous) = (recorder.mean_coefficient(1), recorder.mean_coefficient(3));
     Ok(Measured {
         reynolds,
+        diameter,
+        speed: recorder.speed,
+        dx: s.resolution.dx,
+        height: s.domain.max[1] - s.domain.min[1],
+        label,
         particles: outcome.summary.particles,
         end: outcome.summary.simulated_time,
         steps: outcome.summary.steps,
@@ -376,6 +514,7 @@ fn run_case(args: &CylinderArgs, reynolds: u32) -> Result<Measured> {
         cd_pressure,
         cd_viscous,
         cd_damping: recorder.mean_coefficient(5),
+        bulk_velocity: recorder.mean(6),
         cl_amplitude: recorder.lift_amplitude(),
         wake,
         separation_from_rear: recorder.separation_from_front().map(|front| 180.0 - front),
@@ -388,7 +527,7 @@ fn run_case(args: &CylinderArgs, reynolds: u32) -> Result<Measured> {
 }
 
 /// The fluid around the cylinder at the end of the run, coloured by u/U in bands.
-fn velocity_picture(dir: &std::path::Path, simulation: &Simulation<2>, recorder: &Recorder) -> Result<()> {
+fn velocity_picture(dir: &std::path::Path, label: &str, simulation: &Simulation<2>, recorder: &Recorder) -> Result<()> {
     let p = &simulation.world.particles;
     let c = recorder.centre;
     let bands = [-1.0, 0.0, 0.25, 0.5, 0.75, 1.0, 1.25, 10.0];
@@ -429,7 +568,7 @@ fn velocity_picture(dir: &std::path::Path, simulation: &Simulation<2>, recorder:
     groups.push(XySeries::from_points("cylinder surface", &outline));
     scatter_plot(
         dir.join("plots"),
-        "re40_velocity_field",
+        &format!("{label}_velocity_field"),
         &groups,
         &ScatterPlotOptions::new(
             format!("Cylinder Re = 40, t = {:.1}: particles coloured by u/U", simulation.time),
@@ -467,7 +606,9 @@ pub fn run(args: &CylinderArgs) -> Result<()> {
     let sucker_brauer = |re: f64| correlations[0].iter().position(|r| *r == re).map(|k| correlations[2][k]);
     let mut table = Table::new([
         "Re",
+        "run",
         "D_over_dx",
+        "H_over_D",
         "particles",
         "t_end",
         "steps",
@@ -476,6 +617,8 @@ pub fn run(args: &CylinderArgs) -> Result<()> {
         "Cd_pressure",
         "Cd_viscous",
         "Cd_damping_zone",
+        "U_bulk",
+        "Cd_bulk",
         "Cd_Wu2009",
         "dev_vs_Wu2009_pct",
         "Cd_Sucker_Brauer",
@@ -506,11 +649,12 @@ pub fn run(args: &CylinderArgs) -> Result<()> {
         let wu_wake = lit(re, 3).into_iter().find(|(s, _)| s == "Wu2009").map(|(_, v)| v);
         let dennis_sep = lit(re, 4).into_iter().find(|(s, _)| s == "Dennis1970").map(|(_, v)| v);
         let sb = sucker_brauer(re as f64);
-        let s = scene(&scene_name(args, re))?;
         let deviation = |reference: Option<f64>| Cell::opt(reference, |r| Cell::fixed(100.0 * (m.cd / r - 1.0), 1));
         table.push_row(vec![
             Cell::Int(re as i64),
-            Cell::fixed(1.0 / s.resolution.dx, 0),
+            Cell::Text(m.label.clone()),
+            Cell::fixed(m.diameter / m.dx, 0),
+            Cell::fixed(m.height / m.diameter, 0),
             Cell::Int(m.particles as i64),
             Cell::fixed(m.end, 1),
             Cell::Int(m.steps as i64),
@@ -519,6 +663,8 @@ pub fn run(args: &CylinderArgs) -> Result<()> {
             Cell::fixed(m.cd_pressure, 3),
             Cell::fixed(m.cd_viscous, 3),
             Cell::fixed(m.cd_damping, 3),
+            Cell::fixed(m.bulk_velocity, 4),
+            Cell::fixed(m.cd * (m.speed / m.bulk_velocity).powi(2), 3),
             Cell::opt(wu, |v| Cell::fixed(v, 3)),
             deviation(wu),
             Cell::opt(sb, |v| Cell::fixed(v, 3)),
@@ -543,11 +689,11 @@ pub fn run(args: &CylinderArgs) -> Result<()> {
             for (theta, cp) in &m.cp {
                 let _ = writeln!(csv, "{theta},{cp}");
             }
-            std::fs::write(dir.join("re40").join("pressure_coefficient.csv"), csv)?;
+            std::fs::write(dir.join(&m.label).join("pressure_coefficient.csv"), csv)?;
             line_plot(
                 dir.join("plots"),
-                "re40_pressure_coefficient",
-                &[XySeries::from_points(format!("explicit ISPH, D/Δx = {:.0}", 1.0 / s.resolution.dx), &m.cp)],
+                &format!("{}_pressure_coefficient", m.label),
+                &[XySeries::from_points(format!("explicit ISPH, D/Δx = {:.0}", m.diameter / m.dx), &m.cp)],
                 &[],
                 &LinePlotOptions::new(
                     "Cylinder Re = 40: pressure coefficient on the surface",
@@ -565,9 +711,21 @@ pub fn run(args: &CylinderArgs) -> Result<()> {
     } else {
         args.re.map(|r| format!("re{r}")).unwrap_or_else(|| "all".into())
     };
-    for name in ["table".to_string(), format!("table_{tag}")] {
+    // A run with overrides is one point of a sweep: its own table only, not the study's
+    // table and drag curve.
+    let suffix = override_suffix(args);
+    let names = if suffix.is_empty() { vec!["table".to_string()] } else { Vec::new() };
+    for name in names.into_iter().chain(std::iter::once(format!("table_{tag}{suffix}"))) {
         table.write_csv(dir.join(format!("{name}.csv")))?;
         table.write_markdown(dir.join(format!("{name}.md")))?;
+    }
+    if !suffix.is_empty() {
+        println!("wrote {}", dir.display());
+        return if failed.is_empty() {
+            Ok(())
+        } else {
+            bail!("{} case(s) failed: {}", failed.len(), failed.join("; "))
+        };
     }
     let mut sph: Vec<(f64, f64)> = measured.iter().map(|m| (m.reynolds as f64, m.cd)).collect();
     sph.sort_by(|a, b| a.0.total_cmp(&b.0));
