@@ -52,6 +52,36 @@ pub fn peak_in(time: &[f64], values: &[f64], from: f64, to: f64) -> Option<(f64,
     )
 }
 
+/// The first impact of a signal that rests near zero before it: the first sample with
+/// `from ≤ t ≤ to` that reaches `threshold` (the arrival), and the largest value over
+/// `[arrival, arrival + duration]` (the peak). `None` if no sample there reaches the threshold.
+///
+/// A wall-pressure record after an impact can later rise above its impact peak (the run-up
+/// settling on the wall); the largest value of a wide window then names that, not the impact.
+pub fn first_impact(
+    time: &[f64],
+    values: &[f64],
+    window: (f64, f64),
+    threshold: f64,
+    duration: f64,
+) -> Option<FirstImpact> {
+    let (from, to) = window;
+    let arrival = time.iter().zip(values).find(|(t, v)| **t >= from && **t <= to && **v >= threshold)?.0;
+    let (time_of_peak, peak) = peak_in(time, values, *arrival, arrival + duration)?;
+    Some(FirstImpact { arrival: *arrival, time: time_of_peak, peak })
+}
+
+/// What [`first_impact`] finds, in the units of the series.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FirstImpact {
+    /// The first time the signal reaches the threshold.
+    pub arrival: f64,
+    /// The time of the peak.
+    pub time: f64,
+    /// The peak value.
+    pub peak: f64,
+}
+
 /// RMS of `values − moving_average(values, window)`: the noise above the frequency `1/window`.
 pub fn high_pass_rms(time: &[f64], values: &[f64], window: f64) -> Result<f64> {
     let smooth = moving_average(time, values, window)?;
@@ -62,6 +92,26 @@ pub fn high_pass_rms(time: &[f64], values: &[f64], window: f64) -> Result<f64> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_first_impact_is_the_peak_after_arrival_not_a_later_larger_value() {
+        // Zero, an impact peak of 0.7 at t = 1.2 decaying to 0.5, then a rise to 0.9 at t = 3.
+        let time: Vec<f64> = (0..401).map(|k| k as f64 * 0.01).collect();
+        let signal: Vec<f64> = time
+            .iter()
+            .map(|&t| match t {
+                t if t < 1.0 => 0.0,
+                t if t < 1.2 => 3.5 * (t - 1.0),
+                t if t < 1.6 => 0.7 - 0.5 * (t - 1.2),
+                t => 0.5 + 0.4 * ((t - 1.6) / 1.4).min(1.0),
+            })
+            .collect();
+        let impact = first_impact(&time, &signal, (0.5, 4.0), 0.1, 0.5).unwrap();
+        assert!((impact.arrival - 1.03).abs() < 1e-9, "{impact:?}");
+        assert!((impact.time - 1.2).abs() < 1e-9 && (impact.peak - 0.7).abs() < 1e-9, "{impact:?}");
+        assert!((peak_in(&time, &signal, 0.5, 4.0).unwrap().1 - 0.9).abs() < 1e-9);
+        assert_eq!(first_impact(&time, &signal, (0.5, 0.9), 0.1, 0.5), None);
+    }
 
     #[test]
     fn a_moving_average_keeps_a_line_and_removes_an_alternation() {

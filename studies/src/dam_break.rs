@@ -29,7 +29,7 @@ use exisph::scene::{FreeSurface, FreeSurfaceDetector, Scene, Scheme};
 use exisph::simulation::Simulation;
 use exisph::stages::Stage;
 use exisph_analysis::plot::{line_plot, LinePlotOptions, XySeries};
-use exisph_analysis::signal::{moving_average, peak_in};
+use exisph_analysis::signal::{first_impact, moving_average, peak_in, FirstImpact};
 use exisph_analysis::table::{Cell, Table};
 use rayon::prelude::*;
 use std::path::Path;
@@ -41,6 +41,20 @@ pub(crate) const HEIGHT: f64 = 0.6;
 pub(crate) const WINDOW: f64 = 0.1;
 /// Where the first impact is looked for, in `t √(g/H)`.
 pub(crate) const IMPACT_WINDOW: (f64, f64) = (2.0, 4.0);
+/// The pressure that marks the surge's arrival at a sensor, in `ρ g H`.
+pub(crate) const ARRIVAL_PRESSURE: f64 = 0.1;
+/// How long after the arrival the first-impact peak is looked for, in `t √(g/H)`: Buchner's P1
+/// arrives at 2.49 and peaks at 2.74–2.79 in the three digitisations, then settles on a
+/// plateau near 0.54 that an SPH record can exceed later in [`IMPACT_WINDOW`] (the run-up
+/// falling back), which is not the impact.
+pub(crate) const IMPACT_DURATION: f64 = 0.5;
+
+/// The first impact of a pressure record in `(t √(g/H), p/(ρ g H))`: its arrival and peak
+/// ([`exisph_analysis::signal::first_impact`] with [`ARRIVAL_PRESSURE`] and [`IMPACT_DURATION`]
+/// within [`IMPACT_WINDOW`]).
+pub(crate) fn impact_of(time: &[f64], pressure: &[f64]) -> Option<FirstImpact> {
+    first_impact(time, pressure, IMPACT_WINDOW, ARRIVAL_PRESSURE, IMPACT_DURATION)
+}
 /// Width of the n² = 2 column of the surge-front runs [m].
 const FRONT_COLUMN: f64 = 0.3;
 /// The end of the surge-front runs, in `T = t √(2g/a)`: before the SPH front (ahead of Martin &
@@ -244,8 +258,8 @@ pub(crate) fn experiment() -> Result<Experiment> {
     let mut p1_peaks = Vec::new();
     for source in ["Buchner2002_Trixi", "Buchner2002_PySPH", "Buchner2002_JAXSPH"] {
         let (t, p) = series(source, "P1")?;
-        let (tp, pp) = peak_in(&t, &p, IMPACT_WINDOW.0, IMPACT_WINDOW.1).context("no P1 point in the impact window")?;
-        p1_peaks.push((source.to_string(), tp, pp));
+        let impact = impact_of(&t, &p).context("no P1 impact in the impact window")?;
+        p1_peaks.push((source.to_string(), impact.time, impact.peak));
     }
     Ok(Experiment { p1: series("Buchner2002_Trixi", "P1")?, p2: series("Buchner2002_Trixi", "P2")?, p1_peaks })
 }
@@ -325,9 +339,11 @@ fn pressure_study(args: &DamBreakArgs, dir: &Path, base: &Scene, spacings: &[f64
         "steps",
         "wall_s",
         "free_surface_share",
+        "p1_arrival",
         "p1_peak_raw",
         "p1_peak",
         "t_peak",
+        "p1_max_2_4",
         "peak_error_pct",
         "t_peak_error",
         "p1_rms",
@@ -363,6 +379,8 @@ fn pressure_study(args: &DamBreakArgs, dir: &Path, base: &Scene, spacings: &[f64
                     Cell::Empty,
                     Cell::Empty,
                     Cell::Empty,
+                    Cell::Empty,
+                    Cell::Empty,
                     Cell::text("failed"),
                 ])?;
                 continue;
@@ -370,9 +388,14 @@ fn pressure_study(args: &DamBreakArgs, dir: &Path, base: &Scene, spacings: &[f64
         };
         let smooth_p1 = moving_average(&recorder.time, &recorder.p1, WINDOW)?;
         let smooth_p2 = moving_average(&recorder.time, &recorder.p2, WINDOW)?;
-        let (_, raw_p) = peak_in(&recorder.time, &recorder.p1, IMPACT_WINDOW.0, IMPACT_WINDOW.1).unwrap_or((0.0, 0.0));
-        let (t_peak, p_peak) =
-            peak_in(&recorder.time, &smooth_p1, IMPACT_WINDOW.0, IMPACT_WINDOW.1).unwrap_or((0.0, 0.0));
+        // The arrival and the impact window from the averaged signal; the raw peak in the same
+        // window.
+        let impact = impact_of(&recorder.time, &smooth_p1);
+        let (arrival, t_peak, p_peak) = impact.map_or((f64::NAN, f64::NAN, 0.0), |i| (i.arrival, i.time, i.peak));
+        let raw_p = impact
+            .and_then(|i| peak_in(&recorder.time, &recorder.p1, i.arrival, i.arrival + IMPACT_DURATION))
+            .map_or(0.0, |(_, p)| p);
+        let (_, max_p) = peak_in(&recorder.time, &smooth_p1, IMPACT_WINDOW.0, IMPACT_WINDOW.1).unwrap_or((0.0, 0.0));
         let peak_error = (p_peak - exp_p) / exp_p;
         let t_error = t_peak - exp_t;
         let judged = (case.dx - 0.005).abs() < 1e-12 && matches!(case.scheme, SchemeCase::Explicit(_));
@@ -386,9 +409,11 @@ fn pressure_study(args: &DamBreakArgs, dir: &Path, base: &Scene, spacings: &[f64
             Cell::Int(outcome.summary.steps as i64),
             Cell::fixed(outcome.summary.wall_seconds, 1),
             Cell::fixed(stage_share(&outcome, Stage::FreeSurface), 3),
+            Cell::fixed(arrival, 3),
             Cell::fixed(raw_p, 3),
             Cell::fixed(p_peak, 3),
             Cell::fixed(t_peak, 3),
+            Cell::fixed(max_p, 3),
             Cell::fixed(100.0 * peak_error, 1),
             Cell::fixed(t_error, 3),
             Cell::fixed(rms_against(&recorder.time, &smooth_p1, &experiment.p1), 3),
@@ -401,8 +426,8 @@ fn pressure_study(args: &DamBreakArgs, dir: &Path, base: &Scene, spacings: &[f64
             }),
         ])?;
         println!(
-            "{label}: p1 first impact {p_peak:.3} at t√(g/H) = {t_peak:.3} (raw max {raw_p:.3}; experiment \
-             {exp_p:.3} at {exp_t:.3})"
+            "{label}: p1 arrives at t√(g/H) = {arrival:.3}, first impact {p_peak:.3} at {t_peak:.3} (raw \
+             {raw_p:.3}; largest in [2, 4] {max_p:.3}; experiment {exp_p:.3} at {exp_t:.3})"
         );
         recorder.p1 = smooth_p1;
         recorder.p2 = smooth_p2;

@@ -13,7 +13,7 @@ use exisph::particles::Kind;
 use exisph::scene::{Block, InitialVelocity, Probe, Scene};
 use exisph::simulation::Simulation;
 use exisph::stages::Stage;
-use exisph_analysis::signal::{high_pass_rms, moving_average, peak_in};
+use exisph_analysis::signal::{high_pass_rms, moving_average};
 use serde::Deserialize;
 use std::f64::consts::PI;
 use std::path::Path;
@@ -38,7 +38,8 @@ pub enum Metric {
     ChannelProfile,
     /// The dam break's wall pressure at the point probe `sensor` (`p1` or `p2`) against
     /// Buchner (2002), as `p/(ρ g H)` averaged over 0.1 in `t √(g/H)`: the first-impact peak
-    /// and its time (`<sensor>_peak`, `<sensor>_peak_time`, for `t √(g/H)` in [2, 4]) and the
+    /// and its time (`<sensor>_peak`, `<sensor>_peak_time`: the largest value within 0.5 of the
+    /// first time in [2, 4] the averaged signal reaches 0.1, `dam_break::impact_of`) and the
     /// RMS deviation over the experimental record the run covers (`<sensor>_rms`).
     WallPressure { sensor: String },
     /// The largest x of a fluid particle at the end [m] (`front_x`).
@@ -282,8 +283,7 @@ fn wall_pressure(dir: &Path, sensor: &str, rho0: f64) -> Result<[f64; 3]> {
     let time: Vec<f64> = time.iter().map(|t| t * (dam_break::GRAVITY / dam_break::HEIGHT).sqrt()).collect();
     let pressure: Vec<f64> = pressure.iter().map(|p| p / scale).collect();
     let smooth = moving_average(&time, &pressure, dam_break::WINDOW)?;
-    let (from, to) = dam_break::IMPACT_WINDOW;
-    let (t_peak, p_peak) = peak_in(&time, &smooth, from, to).unwrap_or((f64::NAN, f64::NAN));
+    let (t_peak, p_peak) = dam_break::impact_of(&time, &smooth).map_or((f64::NAN, f64::NAN), |i| (i.time, i.peak));
     let experiment = dam_break::experiment()?;
     let record = if sensor == "p1" { &experiment.p1 } else { &experiment.p2 };
     Ok([p_peak, t_peak, dam_break::rms_against(&time, &smooth, record)])
