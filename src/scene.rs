@@ -481,7 +481,8 @@ pub struct Time {
     #[serde(default)]
     pub dt: Option<f64>,
     /// The smallest `u_max` used in eq 24 [m/s] (flows that start at rest); default: the
-    /// largest of the initial speed, the wall speeds and `√(|F| L)` with `L` the longest edge.
+    /// largest of the initial speed, the wall speeds, the damping zone's stream speed and
+    /// `√(|F| L)` with `L` the longest edge.
     #[serde(default)]
     pub velocity_floor: Option<f64>,
 }

@@ -516,9 +516,14 @@ impl<const D: usize> Simulation<D> {
                 .filter_map(|(_, _, w, _)| w.velocity.as_ref())
                 .map(|v| v.iter().map(|c| c * c).sum::<f64>().sqrt())
                 .fold(0.0, f64::max);
+            let stream = scene
+                .damping_zone
+                .as_ref()
+                .map(|zone| zone.velocity.iter().map(|c| c * c).sum::<f64>().sqrt())
+                .unwrap_or(0.0);
             let longest = world.domain.lengths().max();
             let gravity = world.body_force.map(|f| (f.norm() * longest).sqrt()).unwrap_or(0.0);
-            let floor = initial.max(walls).max(gravity);
+            let floor = initial.max(walls).max(stream).max(gravity);
             (floor > 0.0).then_some(floor)
         });
         let mean_pressure = (world.closed() && world.free_surface.is_none()).then(|| world.mean_fluid_pressure());
