@@ -84,6 +84,10 @@ pub struct DamBreakArgs {
     /// this coefficient `A` (tangential at the detected surface; not in the paper).
     #[arg(long)]
     pub shifting: Option<f64>,
+    /// End the pressure runs at this `t √(g/H)` instead of the scene's 8 (4 covers the first
+    /// impact; the quick version's).
+    #[arg(long)]
+    pub end: Option<f64>,
 }
 
 /// The parts of `study dam-break`.
@@ -324,7 +328,11 @@ fn pressure_study(args: &DamBreakArgs, dir: &Path, base: &Scene, spacings: &[f64
         cases.extend(isph.into_iter().map(|c| Case { shifting: Some(coefficient), ..c }));
     }
     // The quick version stops after the first impact.
-    let end = if quick { 4.0 * (HEIGHT / GRAVITY).sqrt() } else { base.time.end };
+    let end = match (args.end, quick) {
+        (Some(end), _) => end * (HEIGHT / GRAVITY).sqrt(),
+        (None, true) => 4.0 * (HEIGHT / GRAVITY).sqrt(),
+        (None, false) => base.time.end,
+    };
 
     let (exp_t, exp_p) = (experiment.p1_peaks[0].1, experiment.p1_peaks[0].2);
     for (source, t, p) in &experiment.p1_peaks {
