@@ -209,6 +209,11 @@ pub struct FitSpec {
     pub y: String,
     #[serde(default = "by_sweep")]
     pub by: Vec<String>,
+    /// The order the discretisation should show (Richardson tables only): a sequence whose
+    /// observed order is outside `[q/2, 2q]` is reported as not in the asymptotic range, not as
+    /// clean (three values that reach a plateau give any large order).
+    #[serde(default)]
+    pub expected_order: Option<f64>,
 }
 
 /// One case of a study: a sweep's scene with one value of each axis.
@@ -432,6 +437,16 @@ impl StudySpec {
                 return Err(invalid(format!("fit of `{}`: no column `{c}` (columns: {})", fit.y, columns.join(", "))));
             }
         }
+        if let Some(fit) = self.orders.iter().find(|f| f.expected_order.is_some()) {
+            return Err(invalid(format!("order fit of `{}`: `expected_order` belongs to [[richardson]] only", fit.y)));
+        }
+        if let Some((fit, q)) = self
+            .richardson
+            .iter()
+            .find_map(|f| f.expected_order.filter(|q| !(q.is_finite() && *q > 0.0)).map(|q| (f, q)))
+        {
+            return Err(invalid(format!("richardson of `{}`: `expected_order` must be positive, got {q}", fit.y)));
+        }
         Ok(cases)
     }
 }
@@ -580,6 +595,21 @@ mod tests {
             count += 1;
         }
         assert!(count >= 6, "{count} specs");
+    }
+
+    #[test]
+    fn an_expected_order_belongs_to_richardson_and_must_be_positive() {
+        let path = crate::common::repository_root().join("studies/specs/convergence.toml");
+        let text = std::fs::read_to_string(&path).unwrap();
+        let check = |edited: String| {
+            let spec: StudySpec = toml::from_str(&edited).unwrap();
+            spec.cases(&path, true).map(|_| ()).map_err(|e| e.to_string())
+        };
+        assert_eq!(check(text.clone()), Ok(()));
+        let on_order = text.replacen("y = \"tg_l2_error\"\n", "y = \"tg_l2_error\"\nexpected_order = 2.0\n", 1);
+        assert!(check(on_order).unwrap_err().contains("`expected_order` belongs to [[richardson]] only"));
+        let negative = text.replacen("expected_order = 2.0", "expected_order = -1.0", 1);
+        assert!(check(negative).unwrap_err().contains("`expected_order` must be positive"));
     }
 
     #[test]

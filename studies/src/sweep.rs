@@ -639,14 +639,29 @@ fn richardson_table(fits: &[FitSpec], rows: &[(&Case, &CaseResult)]) -> Result<O
                 Cell::opt(ok, |g| Cell::sig(g.extrapolated, 5)),
                 Cell::opt(ok.and_then(|g| g.gci_fine), |v| Cell::sci(v, 3)),
                 Cell::opt(ok.and_then(|g| g.asymptotic_ratio), |v| Cell::fixed(v, 3)),
-                Cell::text(match &gc {
-                    Ok(_) => "clean".to_string(),
-                    Err(e) => format!("not clean: {e}"),
-                }),
+                Cell::text(richardson_note(&gc, fit.expected_order)),
             ])?;
         }
     }
     Ok(Some(table))
+}
+
+/// The verdict on a three-grid sequence: clean, not clean (why), or not asymptotic when its
+/// observed order is outside `[q/2, 2q]` around the `expected` order `q`.
+fn richardson_note(
+    grids: &exisph_analysis::Result<exisph_analysis::convergence::GridConvergence>,
+    expected: Option<f64>,
+) -> String {
+    match (grids, expected) {
+        (Ok(g), Some(q)) if !(0.5 * q..=2.0 * q).contains(&g.observed_order) => format!(
+            "not asymptotic: observed order {:.2} outside [{:.2}, {:.2}] around the expected {q}",
+            g.observed_order,
+            0.5 * q,
+            2.0 * q
+        ),
+        (Ok(_), _) => "clean".to_string(),
+        (Err(e), _) => format!("not clean: {e}"),
+    }
 }
 
 /// Draws one plot of the spec under `plots/`, its x label stamped with `stamp` (revision and
@@ -884,6 +899,20 @@ end = 1.0
         let again = run_spec(&spec, &options(&dir)).unwrap();
         assert_eq!((again.ran, again.skipped, again.not_run), (0, 2, 1));
         std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn a_plateau_is_not_asymptotic_against_its_expected_order() {
+        // Second-order values f = 1 + h²: clean; a plateau (differences 0.0127 then 0.00034,
+        // the Taylor–Green u_max of `study convergence`) has an observed order of 5.2.
+        let second = richardson_three_grids([0.01, 0.02, 0.04], [1.0001, 1.0004, 1.0016]);
+        assert_eq!(richardson_note(&second, Some(2.0)), "clean");
+        let plateau = richardson_three_grids([0.005, 0.01, 0.02], [0.99221, 0.99187, 0.97917]);
+        assert_eq!(richardson_note(&plateau, None), "clean");
+        let note = richardson_note(&plateau, Some(2.0));
+        assert!(note.starts_with("not asymptotic: observed order 5.2"), "{note}");
+        let oscillating = richardson_three_grids([0.01, 0.02, 0.04], [1.0, 1.1, 1.05]);
+        assert!(richardson_note(&oscillating, Some(2.0)).starts_with("not clean"));
     }
 
     #[test]
