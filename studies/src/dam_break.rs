@@ -370,27 +370,16 @@ fn pressure_study(args: &DamBreakArgs, dir: &Path, base: &Scene, spacings: &[f64
             Err(e) => {
                 // A failing case is reported in the table and the study goes on.
                 println!("{label}: {e:#}");
-                table.push_row(vec![
+                let mut row = vec![
                     Cell::text(case.scheme_label()),
                     Cell::text(case.scheme.detector_name()),
                     Cell::sig(case.dx, 3),
                     Cell::Empty,
                     Cell::opt(recorder.time.last().copied(), |t| Cell::fixed(t, 2)),
-                    Cell::Empty,
-                    Cell::Empty,
-                    Cell::Empty,
-                    Cell::Empty,
-                    Cell::Empty,
-                    Cell::Empty,
-                    Cell::Empty,
-                    Cell::Empty,
-                    Cell::Empty,
-                    Cell::Empty,
-                    Cell::Empty,
-                    Cell::Empty,
-                    Cell::Empty,
-                    Cell::text("failed"),
-                ])?;
+                ];
+                row.resize(table.n_cols() - 1, Cell::Empty);
+                row.push(Cell::text("failed"));
+                table.push_row(row)?;
                 continue;
             }
         };
