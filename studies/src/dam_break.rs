@@ -21,7 +21,7 @@
 use crate::common::{interpolate_linear, read_reference_text, run_scene, scene};
 use crate::CommonArgs;
 
-use anyhow::{Context, Result};
+use anyhow::{bail, Context, Result};
 use exisph::output::probes::ProbeSet;
 use exisph::particles::Kind;
 use exisph::runner::Observer;
@@ -289,6 +289,9 @@ pub fn run(args: &DamBreakArgs) -> Result<()> {
     let dir = args.common.results.join("dam-break");
     let base = scene("dam_break_2d.toml")?;
     let quick = args.common.quick;
+    if let Some(end) = args.end.filter(|end| !(end.is_finite() && *end > 0.0)) {
+        bail!("`--end` must be a positive t √(g/H), got {end}");
+    }
     let spacings = if quick { vec![0.02] } else { args.dx.clone() };
     let wanted = |part: Part| args.part.is_empty() || args.part.contains(&part);
     if wanted(Part::Pressure) {
