@@ -809,6 +809,23 @@ end = 1.0
     }
 
     #[test]
+    fn the_repositorys_cheapest_quick_studies_run_end_to_end() {
+        // The quick versions of these spec studies take 1–7 s each on one thread: CI runs them
+        // from the repository's specs and scenes, as `study <name> --quick` does.
+        let dir = std::env::temp_dir().join(format!("exisph-quick-studies-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        for name in ["xsph-sweep", "kernel-sweep", "background-pressure", "cost-accuracy"] {
+            let spec = crate::common::repository_root().join("studies/specs").join(format!("{name}.toml"));
+            let report = run_spec(&spec, &SweepOptions { quick: true, ..options(&dir) }).unwrap();
+            assert_eq!((report.ran, report.skipped, report.not_run), (report.cases, 0, 0), "{name}");
+            assert!(report.cases >= 2, "{name}: {} cases", report.cases);
+            let table = std::fs::read_to_string(report.dir.join("table.csv")).unwrap();
+            assert_eq!(table.lines().count(), report.cases + 1, "{name}: one row per case");
+        }
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
     fn an_unknown_sweep_key_is_an_error_naming_it() {
         let (spec, dir) = setup("unknown-key", "axes = [{ key = \"stabilisation.xsph_epz\", values = [0.1] }]\n");
         let error = run_spec(&spec, &options(&dir)).unwrap_err().to_string();
