@@ -165,43 +165,9 @@ mod tests {
         assert!((added - sum).norm() < 1e-14);
     }
 
-    #[test]
-    fn a_zone_on_a_non_periodic_axis_is_rejected_by_key() {
-        let text = r#"
-            dimension = 2
-            [domain]
-            min = [0.0, 0.0]
-            max = [1.0, 1.0]
-            periodic = [true, false]
-            [resolution]
-            dx = 0.05
-            [fluid]
-            density = 1000.0
-            blocks = [{ shape = "box", min = [0.0, 0.0], max = [1.0, 1.0] }]
-            [walls]
-            y_min = { condition = "free_slip" }
-            y_max = { condition = "free_slip" }
-            [damping_zone]
-            velocity = [1.0, 0.0]
-            from = 0.8
-            to = 1.0
-            relaxation_time = 0.1
-        "#;
-        assert!(Scene::from_toml(text).is_ok());
-        let e = Scene::from_toml(&text.replace("from = 0.8", "from = 0.8\naxis = 1")).unwrap_err().to_string();
-        assert!(e.contains("`damping_zone.axis`"), "{e}");
-        let e = Scene::from_toml(&text.replace("to = 1.0", "to = 0.7")).unwrap_err().to_string();
-        assert!(e.contains("`damping_zone.to`"), "{e}");
-        let e =
-            Scene::from_toml(&text.replace("relaxation_time = 0.1", "relaxation_time = 0.0")).unwrap_err().to_string();
-        assert!(e.contains("`damping_zone.relaxation_time`"), "{e}");
-    }
-
-    #[test]
-    fn a_stream_that_starts_at_rest_is_guarded_at_the_zone_speed() {
-        // The fluid starts at rest and only the zone sets it moving: the zone's speed is the
-        // reference of the speed guard (10 × 1 m/s), so a particle at 20 m/s stops the run.
-        let text = r#"
+    /// A channel periodic along x, free-slip walls above and below, fluid at rest, with a
+    /// damping zone restoring `U = (1, 0)` m/s over its last fifth.
+    const CHANNEL: &str = r#"
             dimension = 2
             [domain]
             min = [0.0, 0.0]
@@ -223,7 +189,25 @@ mod tests {
             to = 1.0
             relaxation_time = 0.1
         "#;
-        let mut simulation = crate::simulation::Simulation::<2>::new(&Scene::from_toml(text).unwrap()).unwrap();
+
+    #[test]
+    fn a_zone_on_a_non_periodic_axis_is_rejected_by_key() {
+        let text = CHANNEL;
+        assert!(Scene::from_toml(text).is_ok());
+        let e = Scene::from_toml(&text.replace("from = 0.8", "from = 0.8\naxis = 1")).unwrap_err().to_string();
+        assert!(e.contains("`damping_zone.axis`"), "{e}");
+        let e = Scene::from_toml(&text.replace("to = 1.0", "to = 0.7")).unwrap_err().to_string();
+        assert!(e.contains("`damping_zone.to`"), "{e}");
+        let e =
+            Scene::from_toml(&text.replace("relaxation_time = 0.1", "relaxation_time = 0.0")).unwrap_err().to_string();
+        assert!(e.contains("`damping_zone.relaxation_time`"), "{e}");
+    }
+
+    #[test]
+    fn a_stream_that_starts_at_rest_is_guarded_at_the_zone_speed() {
+        // The fluid starts at rest and only the zone sets it moving: the zone's speed is the
+        // reference of the speed guard (10 × 1 m/s), so a particle at 20 m/s stops the run.
+        let mut simulation = crate::simulation::Simulation::<2>::new(&Scene::from_toml(CHANNEL).unwrap()).unwrap();
         let particle = simulation.world.particles.range(crate::particles::Kind::Fluid).start + 45;
         simulation.world.particles.velocity[particle] = Vector::<2>::new(0.0, 20.0);
         let error = simulation.advance().unwrap_err();

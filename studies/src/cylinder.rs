@@ -373,15 +373,7 @@ fn case_scene(args: &CylinderArgs, reynolds: u32) -> Result<Scene> {
         // Every y coordinate of the cylinder scenes moves with the mid-height.
         let (bottom, middle) = (s.domain.min[1], 0.5 * (s.domain.min[1] + s.domain.max[1]));
         let shift = bottom + 0.5 * height - middle;
-        s.domain.max[1] = bottom + height;
-        for Block::Box { max, .. } in &mut s.fluid.blocks {
-            max[1] = s.domain.max[1];
-        }
-        for body in &mut s.bodies {
-            let (BodySpec::Circle { centre, .. } | BodySpec::Sphere { centre, .. }) = body;
-            centre[1] += shift;
-        }
-        move_probes(&mut s.output.probes, 1, shift);
+        extend_and_move_body(&mut s, 1, bottom + height, shift);
     }
     if let Some(upstream) = args.upstream {
         let centre = match s.bodies.first() {
@@ -389,15 +381,8 @@ fn case_scene(args: &CylinderArgs, reynolds: u32) -> Result<Scene> {
             None => bail!("the cylinder scene has no body"),
         };
         let shift = upstream - (centre - s.domain.min[0]);
-        s.domain.max[0] += shift;
-        for Block::Box { max, .. } in &mut s.fluid.blocks {
-            max[0] = s.domain.max[0];
-        }
-        for body in &mut s.bodies {
-            let (BodySpec::Circle { centre, .. } | BodySpec::Sphere { centre, .. }) = body;
-            centre[0] += shift;
-        }
-        move_probes(&mut s.output.probes, 0, shift);
+        let end = s.domain.max[0] + shift;
+        extend_and_move_body(&mut s, 0, end, shift);
         if let Some(zone) = &mut s.damping_zone {
             zone.from += shift;
             zone.to += shift;
@@ -417,6 +402,20 @@ fn case_scene(args: &CylinderArgs, reynolds: u32) -> Result<Scene> {
     }
     s.validate().context("the scene with the command line's overrides")?;
     Ok(s)
+}
+
+/// Sets the domain's (and the fluid blocks') upper end along `axis` to `end` [m], and moves the
+/// bodies and the probes by `shift` [m] along it.
+fn extend_and_move_body(s: &mut Scene, axis: usize, end: f64, shift: f64) {
+    s.domain.max[axis] = end;
+    for Block::Box { max, .. } in &mut s.fluid.blocks {
+        max[axis] = end;
+    }
+    for body in &mut s.bodies {
+        let (BodySpec::Circle { centre, .. } | BodySpec::Sphere { centre, .. }) = body;
+        centre[axis] += shift;
+    }
+    move_probes(&mut s.output.probes, axis, shift);
 }
 
 /// Moves every probe by `shift` [m] along `axis`.
