@@ -238,6 +238,17 @@ mod tests {
 
         /// Runs the default detector: flags, normals and the detector (for its eigenvalues).
         fn detect(&self) -> (Vec<Flags>, Vec<Vector<D>>, Marrone<D>) {
+            let n = self.position.len();
+            self.detect_with(MarroneParams::default(), vec![Flags::empty(); n], vec![Vector::<D>::zeros(); n])
+        }
+
+        /// Runs the detector of `params` over `flags` and `normal` as they stand.
+        fn detect_with(
+            &self,
+            params: MarroneParams,
+            mut flags: Vec<Flags>,
+            mut normal: Vec<Vector<D>>,
+        ) -> (Vec<Flags>, Vec<Vector<D>>, Marrone<D>) {
             let volume = vec![self.dx.powi(D as i32); self.position.len()];
             let mass = vec![1000.0 * volume[0]; self.position.len()];
             let sph = Sph {
@@ -247,9 +258,7 @@ mod tests {
                 position: &self.position,
                 volume: &volume,
             };
-            let mut detector = Marrone::<D>::new(MarroneParams::default());
-            let mut flags = vec![Flags::empty(); self.position.len()];
-            let mut normal = vec![Vector::<D>::zeros(); self.position.len()];
+            let mut detector = Marrone::<D>::new(params);
             detector.detect(&sph, &mass, &mut flags, &mut normal);
             (flags, normal, detector)
         }
@@ -379,19 +388,9 @@ mod tests {
         assert!(detector.eigenvalues().iter().all(|&l| l < 1e-3), "{:?}", detector.eigenvalues());
         assert!(flags.iter().all(|&f| !surface(f)), "{flags:?}");
         assert!(normal.iter().all(|n| *n == Vector::<2>::zeros()));
-        let volume = vec![dx * dx; set.position.len()];
-        let mass = vec![1000.0 * dx * dx; set.position.len()];
-        let sph = Sph {
-            domain: &set.domain,
-            kernel: &set.kernel,
-            neighbours: &set.list,
-            position: &set.position,
-            volume: &volume,
-        };
-        let mut plain = Marrone::<2>::new(MarroneParams { compressed_above: f64::INFINITY, ..Default::default() });
-        let mut flags = vec![Flags::empty(); set.position.len()];
-        let mut normal = vec![Vector::<2>::zeros(); set.position.len()];
-        plain.detect(&sph, &mass, &mut flags, &mut normal);
+        let plain = MarroneParams { compressed_above: f64::INFINITY, ..Default::default() };
+        let n = set.position.len();
+        let (flags, _, _) = set.detect_with(plain, vec![Flags::empty(); n], vec![Vector::<2>::zeros(); n]);
         assert!(flags.iter().all(|f| f.contains(Flags::FREE_SURFACE) && f.contains(Flags::ISOLATED)), "{flags:?}");
     }
 
@@ -399,19 +398,9 @@ mod tests {
     fn stale_flags_and_normals_are_overwritten() {
         let dx = 0.05;
         let set = Set::new(lattice::regular(&Vector::<2>::zeros(), &Vector::<2>::repeat(1.0), dx), dx);
-        let volume = vec![dx * dx; set.position.len()];
-        let mass = vec![1000.0 * dx * dx; set.position.len()];
-        let sph = Sph {
-            domain: &set.domain,
-            kernel: &set.kernel,
-            neighbours: &set.list,
-            position: &set.position,
-            volume: &volume,
-        };
-        let mut detector = Marrone::<2>::new(MarroneParams::default());
-        let mut flags = vec![Flags::FREE_SURFACE; set.position.len()];
-        let mut normal = vec![Vector::<2>::repeat(1.0); set.position.len()];
-        detector.detect(&sph, &mass, &mut flags, &mut normal);
+        let n = set.position.len();
+        let (flags, normal, _) =
+            set.detect_with(MarroneParams::default(), vec![Flags::FREE_SURFACE; n], vec![Vector::<2>::repeat(1.0); n]);
         let centre = set.position.iter().position(|x| (x - Vector::<2>::repeat(0.5)).amax() < dx).unwrap();
         assert!(!surface(flags[centre]));
         assert_eq!(normal[centre], Vector::<2>::zeros());
