@@ -94,8 +94,7 @@ pub fn spec_reading(spec: &StudySpec, table: &CsvText, orders: Option<&CsvText>)
             PlotSpec::Line { .. } => groups
                 .iter()
                 .map(|(label, group)| {
-                    let low = group.iter().min_by(|p, q| y(p).total_cmp(&y(q))).expect("a group has a row");
-                    let high = group.iter().max_by(|p, q| y(p).total_cmp(&y(q))).expect("a group has a row");
+                    let (low, high) = extremes(group, y).expect("a group has a row");
                     format!(
                         "`{label}`: {} lowest {} at {} = {}, highest {} at {} = {}",
                         a.y,
@@ -135,8 +134,7 @@ pub fn spec_reading(spec: &StudySpec, table: &CsvText, orders: Option<&CsvText>)
                 )
             }
             PlotSpec::Scatter { .. } => {
-                let low = rows.iter().min_by(|p, q| y(p).total_cmp(&y(q))).expect("rows are not empty");
-                let high = rows.iter().max_by(|p, q| y(p).total_cmp(&y(q))).expect("rows are not empty");
+                let (low, high) = extremes(&rows, y).expect("rows are not empty");
                 format!(
                     "{} lowest {} ({}, {} = {}), highest {} ({}, {} = {})",
                     a.y,
@@ -424,6 +422,13 @@ pub fn driver_rules(study: &str) -> &'static [Rule] {
         }],
         _ => &[],
     }
+}
+
+/// The items of `items` with the lowest and the highest `key`; `None` when there is none.
+fn extremes<T>(items: &[T], key: impl Fn(&T) -> f64) -> Option<(&T, &T)> {
+    let low = items.iter().min_by(|p, q| key(p).total_cmp(&key(q)))?;
+    let high = items.iter().max_by(|p, q| key(p).total_cmp(&key(q)))?;
+    Some((low, high))
 }
 
 #[cfg(test)]
