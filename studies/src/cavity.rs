@@ -6,7 +6,9 @@
 //! points, where both solutions hold the boundary value exactly, are left out), with the SPH
 //! profile linearly interpolated from the 101-point line probe at the end of the run.
 
-use crate::common::{interpolate_linear, read_line_samples, read_reference, run_scene, scene, Line};
+use crate::common::{
+    interpolate_linear, read_line_samples, read_reference, run_scene, scene, Line, ShiftCorrectionArg,
+};
 use crate::CommonArgs;
 
 use anyhow::{Context, Result};
@@ -45,19 +47,101 @@ pub struct GhiaDeviation {
     pub ghia_v: Vec<Vec<f64>>,
 }
 
+/// The centre-line profiles averaged over the probe samples of the last `window` seconds of
+/// a cavity run (Ghia's solution is steady: the average keeps the steady profile and damps
+/// the particle noise of one instant), their deviation from Ghia et al., and how steady they
+/// are.
+pub struct AveragedGhiaDeviation {
+    pub rms_u: f64,
+    pub rms_v: f64,
+    /// The probe samples averaged, and the first and last of their times [s].
+    pub samples: usize,
+    pub from: f64,
+    pub to: f64,
+    /// RMS difference of the last sample's u profile from the average: the noise of one instant.
+    pub instant_noise_u: f64,
+    /// RMS difference between the u profile averaged over the window and over the window
+    /// before it: how far the flow still is from steady (NaN if the run is shorter than two
+    /// windows).
+    pub drift_u: f64,
+    pub u_line: Line,
+    pub v_line: Line,
+}
+
+/// The probe samples of one line probe in `run_dir` as `(time, line)` pairs.
+fn line_samples(run_dir: &Path, probe: &str, axis: usize, component: usize) -> Result<Vec<(f64, Line)>> {
+    let samples = read_line_samples(&run_dir.join(format!("probes/{probe}.csv")), axis, component)?;
+    anyhow::ensure!(!samples.is_empty(), "{}: no samples of probe {probe}", run_dir.display());
+    Ok(samples)
+}
+
+/// The pointwise mean of the samples with time in `[from, to]` (the probe's points are fixed).
+fn mean_line(samples: &[(f64, Line)], from: f64, to: f64) -> Option<(usize, Line)> {
+    let chosen: Vec<&Line> = samples.iter().filter(|(t, _)| *t >= from && *t <= to).map(|(_, l)| l).collect();
+    let first = chosen.first()?;
+    let n = chosen.len() as f64;
+    let mean = |field: fn(&Line) -> &Vec<f64>| -> Vec<f64> {
+        (0..field(first).len()).map(|i| chosen.iter().map(|l| field(l)[i]).sum::<f64>() / n).collect()
+    };
+    Some((
+        chosen.len(),
+        Line { coordinate: first.coordinate.clone(), value: mean(|l| &l.value), pressure: mean(|l| &l.pressure) },
+    ))
+}
+
+/// RMS over the points of the difference of two samples of one line probe.
+fn rms_difference(a: &[f64], b: &[f64]) -> f64 {
+    (a.iter().zip(b).map(|(x, y)| (x - y).powi(2)).sum::<f64>() / a.len() as f64).sqrt()
+}
+
+fn ghia_columns(reynolds: u32) -> Result<(Vec<Vec<f64>>, Vec<Vec<f64>>)> {
+    Ok((
+        read_reference("ghia1982_u_centerline.csv", &["y", &format!("u_Re{reynolds}")])?,
+        read_reference("ghia1982_v_centerline.csv", &["x", &format!("v_Re{reynolds}")])?,
+    ))
+}
+
 /// Reads the last centre-line samples of the cavity run in `run_dir` and compares them with
 /// Ghia et al.'s profiles at `reynolds`.
 pub fn ghia_deviation(run_dir: &Path, reynolds: u32) -> Result<GhiaDeviation> {
     let last = |samples: Vec<(f64, Line)>| samples.into_iter().last().map(|s| s.1);
-    let u_line =
-        last(read_line_samples(&run_dir.join("probes/u_vertical_centreline.csv"), 1, 0)?).context("no u profile")?;
-    let v_line =
-        last(read_line_samples(&run_dir.join("probes/v_horizontal_centreline.csv"), 0, 1)?).context("no v profile")?;
-    let ghia_u = read_reference("ghia1982_u_centerline.csv", &["y", &format!("u_Re{reynolds}")])?;
-    let ghia_v = read_reference("ghia1982_v_centerline.csv", &["x", &format!("v_Re{reynolds}")])?;
+    let u_line = last(line_samples(run_dir, "u_vertical_centreline", 1, 0)?).context("no u profile")?;
+    let v_line = last(line_samples(run_dir, "v_horizontal_centreline", 0, 1)?).context("no v profile")?;
+    let (ghia_u, ghia_v) = ghia_columns(reynolds)?;
     let (rms_u, max_u) = rms_deviation(&u_line.coordinate, &u_line.value, &ghia_u[0], &ghia_u[1]);
     let (rms_v, max_v) = rms_deviation(&v_line.coordinate, &v_line.value, &ghia_v[0], &ghia_v[1]);
     Ok(GhiaDeviation { rms_u, max_u, rms_v, max_v, u_line, v_line, ghia_u, ghia_v })
+}
+
+/// The centre-line profiles of the cavity run in `run_dir` averaged over its last `window`
+/// seconds of probe samples, compared with Ghia et al.'s at `reynolds`.
+pub fn averaged_ghia_deviation(run_dir: &Path, reynolds: u32, window: f64) -> Result<AveragedGhiaDeviation> {
+    let u_samples = line_samples(run_dir, "u_vertical_centreline", 1, 0)?;
+    let v_samples = line_samples(run_dir, "v_horizontal_centreline", 0, 1)?;
+    let end = u_samples.last().expect("not empty").0;
+    let from = end - window;
+    let (samples, u_line) = mean_line(&u_samples, from, end).expect("the last sample is in the window");
+    let (_, v_line) = mean_line(&v_samples, from, end).context("no v samples in the averaging window")?;
+    let first_time = u_samples.iter().find(|(t, _)| *t >= from).expect("the last sample is in the window").0;
+    let drift_u = match mean_line(&u_samples, from - window, from - 1e-9 * window) {
+        Some((_, before)) if u_samples[0].0 <= from - window => rms_difference(&before.value, &u_line.value),
+        _ => f64::NAN,
+    };
+    let instant_noise_u = rms_difference(&u_samples.last().expect("not empty").1.value, &u_line.value);
+    let (ghia_u, ghia_v) = ghia_columns(reynolds)?;
+    let (rms_u, _) = rms_deviation(&u_line.coordinate, &u_line.value, &ghia_u[0], &ghia_u[1]);
+    let (rms_v, _) = rms_deviation(&v_line.coordinate, &v_line.value, &ghia_v[0], &ghia_v[1]);
+    Ok(AveragedGhiaDeviation {
+        rms_u,
+        rms_v,
+        samples,
+        from: first_time,
+        to: end,
+        instant_noise_u,
+        drift_u,
+        u_line,
+        v_line,
+    })
 }
 
 /// Options of `study cavity`.
@@ -72,6 +156,56 @@ pub struct CavityArgs {
     /// Only this Reynolds number (100 or 1000).
     #[arg(long)]
     pub re: Option<u32>,
+    /// The shifting coefficient A instead of the scene's (0: no shifting).
+    #[arg(long)]
+    pub shifting: Option<f64>,
+    /// How a shifted particle's velocity and pressure follow it, instead of the scene's
+    /// `stabilisation.shift_correction`.
+    #[arg(long, value_enum)]
+    pub shift_correction: Option<ShiftCorrectionArg>,
+    /// The centre-line profiles are also averaged over the probe samples of the run's last
+    /// this many seconds [s] and compared with Ghia's (beside the last instant's).
+    #[arg(long, default_value_t = 5.0)]
+    pub average_window: f64,
+    /// Only recompute the tables and plots from the runs already under `--results` (no
+    /// simulation).
+    #[arg(long)]
+    pub analyse_only: bool,
+}
+
+/// The fields of a run's `summary.json` the table shows.
+#[derive(serde::Deserialize)]
+struct RunFigures {
+    particles: usize,
+    simulated_time: f64,
+    steps: u64,
+    wall_seconds: f64,
+    particle_steps_per_second: f64,
+}
+
+impl CavityArgs {
+    /// Applies the command line's overrides to a cavity scene.
+    fn apply_overrides(&self, s: &mut exisph::scene::Scene) -> Result<()> {
+        if let Some(a) = self.shifting {
+            s.stabilisation.shifting = (a > 0.0).then_some(a);
+        }
+        if let Some(correction) = self.shift_correction {
+            s.stabilisation.shift_correction = correction.correction();
+        }
+        if s.stabilisation.shifting.is_none() {
+            s.stabilisation.shift_correction = None;
+        }
+        s.validate().context("the scene with the command line's overrides")
+    }
+
+    /// The run label's suffix for the overrides that change the flow (empty without).
+    fn label_suffix(&self) -> String {
+        let mut suffix = self.shifting.map(|a| format!("_A{a}")).unwrap_or_default();
+        if let Some(correction) = self.shift_correction {
+            suffix.push_str(correction.label());
+        }
+        suffix
+    }
 }
 
 pub fn run(args: &CavityArgs) -> Result<()> {
@@ -92,6 +226,7 @@ pub fn run(args: &CavityArgs) -> Result<()> {
             .collect()
     };
     let mut table = Table::new([
+        "run",
         "Re",
         "dx",
         "particles",
@@ -103,46 +238,80 @@ pub fn run(args: &CavityArgs) -> Result<()> {
         "max_u_dev",
         "rms_v_vs_ghia",
         "max_v_dev",
+        "average_from_s",
+        "average_samples",
+        "rms_u_averaged",
+        "rms_v_averaged",
+        "instant_noise_u",
+        "drift_u_between_windows",
         "target_rms_u",
         "meets_target",
+        "meets_target_averaged",
     ]);
     for case in &cases {
         let mut s = scene(&format!("cavity_re{}.toml", case.reynolds))?;
         s.resolution.dx = case.dx;
         s.time.end = case.end;
-        let label = format!("re{}_dx{}", case.reynolds, case.dx);
-        let outcome = run_scene::<2>(&s, &dir.join(&label), &label, &mut Silent)?;
+        args.apply_overrides(&mut s)?;
+        let label = format!("re{}_dx{}{}", case.reynolds, case.dx, args.label_suffix());
+        let run_dir = dir.join(&label);
+        if !args.analyse_only {
+            run_scene::<2>(&s, &run_dir, &label, &mut Silent)?;
+        }
+        let summary = run_dir.join("summary.json");
+        let run: RunFigures =
+            serde_json::from_slice(&std::fs::read(&summary).with_context(|| format!("reading {}", summary.display()))?)
+                .with_context(|| format!("parsing {}", summary.display()))?;
         let GhiaDeviation { rms_u, max_u, rms_v, max_v, u_line, v_line, ghia_u, ghia_v } =
-            ghia_deviation(&dir.join(&label), case.reynolds)?;
+            ghia_deviation(&run_dir, case.reynolds)?;
+        let averaged = averaged_ghia_deviation(&run_dir, case.reynolds, args.average_window)?;
+        let verdict = |rms: f64| {
+            Cell::text(match case.target {
+                Some(t) if rms <= t => "yes",
+                Some(_) => "no",
+                None => "-",
+            })
+        };
         table.push_row(vec![
+            Cell::text(&label),
             Cell::Int(case.reynolds as i64),
             Cell::sig(case.dx, 3),
-            Cell::Int(outcome.summary.particles as i64),
-            Cell::fixed(outcome.summary.simulated_time, 2),
-            Cell::Int(outcome.summary.steps as i64),
-            Cell::fixed(outcome.summary.wall_seconds, 1),
-            Cell::fixed(outcome.summary.particle_steps_per_second / 1e6, 2),
+            Cell::Int(run.particles as i64),
+            Cell::fixed(run.simulated_time, 2),
+            Cell::Int(run.steps as i64),
+            Cell::fixed(run.wall_seconds, 1),
+            Cell::fixed(run.particle_steps_per_second / 1e6, 2),
             Cell::fixed(rms_u, 4),
             Cell::fixed(max_u, 4),
             Cell::fixed(rms_v, 4),
             Cell::fixed(max_v, 4),
+            Cell::fixed(averaged.from, 2),
+            Cell::Int(averaged.samples as i64),
+            Cell::fixed(averaged.rms_u, 4),
+            Cell::fixed(averaged.rms_v, 4),
+            Cell::fixed(averaged.instant_noise_u, 4),
+            Cell::fixed(averaged.drift_u, 4),
             Cell::opt(case.target, |t| Cell::fixed(t, 3)),
-            Cell::text(match case.target {
-                Some(t) if rms_u <= t => "yes",
-                Some(_) => "no",
-                None => "-",
-            }),
+            verdict(rms_u),
+            verdict(averaged.rms_u),
         ])?;
         let plots = dir.join("plots");
-        let name = format!("re{}", case.reynolds);
+        let name = format!("re{}{}", case.reynolds, args.label_suffix());
         line_plot(
             &plots,
             &format!("{name}_u_vertical_centreline"),
-            &[XySeries::new(
-                format!("explicit ISPH, Δx = {}", case.dx),
-                u_line.coordinate.clone(),
-                u_line.value.clone(),
-            )],
+            &[
+                XySeries::new(
+                    format!("explicit ISPH, Δx = {}, t = {}", case.dx, case.end),
+                    u_line.coordinate.clone(),
+                    u_line.value.clone(),
+                ),
+                XySeries::new(
+                    format!("mean over t = {:.1}–{:.1}", averaged.from, averaged.to),
+                    averaged.u_line.coordinate.clone(),
+                    averaged.u_line.value.clone(),
+                ),
+            ],
             &[XySeries::new("Ghia et al. 1982", ghia_u[0].clone(), ghia_u[1].clone())],
             &LinePlotOptions::new(
                 format!("Cavity Re = {}: u on x = 0.5 (t = {})", case.reynolds, case.end),
@@ -153,11 +322,18 @@ pub fn run(args: &CavityArgs) -> Result<()> {
         line_plot(
             &plots,
             &format!("{name}_v_horizontal_centreline"),
-            &[XySeries::new(
-                format!("explicit ISPH, Δx = {}", case.dx),
-                v_line.coordinate.clone(),
-                v_line.value.clone(),
-            )],
+            &[
+                XySeries::new(
+                    format!("explicit ISPH, Δx = {}, t = {}", case.dx, case.end),
+                    v_line.coordinate.clone(),
+                    v_line.value.clone(),
+                ),
+                XySeries::new(
+                    format!("mean over t = {:.1}–{:.1}", averaged.from, averaged.to),
+                    averaged.v_line.coordinate.clone(),
+                    averaged.v_line.value.clone(),
+                ),
+            ],
             &[XySeries::new("Ghia et al. 1982", ghia_v[0].clone(), ghia_v[1].clone())],
             &LinePlotOptions::new(
                 format!("Cavity Re = {}: v on y = 0.5 (t = {})", case.reynolds, case.end),
@@ -180,15 +356,42 @@ pub fn run(args: &CavityArgs) -> Result<()> {
                 "p / (ρ U²)",
             ),
         )?;
-        println!("{label}: RMS deviation from Ghia: u {rms_u:.4}, v {rms_v:.4}");
+        println!(
+            "{label}: RMS deviation from Ghia: u {rms_u:.4}, v {rms_v:.4}; averaged over t = {:.1}–{:.1}: u {:.4}, v {:.4}",
+            averaged.from, averaged.to, averaged.rms_u, averaged.rms_v
+        );
     }
     // `table.*` holds this invocation; a copy tagged by resolution keeps the paper's Δx
     // table when another Δx is run later.
-    let tag = if args.common.quick { "quick".to_string() } else { format!("dx{}", args.dx) };
+    let tag = if args.common.quick { "quick".to_string() } else { format!("dx{}{}", args.dx, args.label_suffix()) };
     for name in ["table".to_string(), format!("table_{tag}")] {
         table.write_csv(dir.join(format!("{name}.csv")))?;
         table.write_markdown(dir.join(format!("{name}.md")))?;
     }
     println!("wrote {}", dir.display());
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn line(values: &[f64]) -> Line {
+        Line {
+            coordinate: (0..values.len()).map(|i| i as f64).collect(),
+            value: values.to_vec(),
+            pressure: values.iter().map(|v| 2.0 * v).collect(),
+        }
+    }
+
+    #[test]
+    fn the_mean_line_averages_only_the_samples_in_the_window() {
+        let samples = vec![(1.0, line(&[100.0, 100.0])), (2.0, line(&[1.0, 2.0])), (3.0, line(&[3.0, 6.0]))];
+        let (n, mean) = mean_line(&samples, 1.5, 3.0).unwrap();
+        assert_eq!(n, 2);
+        assert_eq!(mean.value, vec![2.0, 4.0]);
+        assert_eq!(mean.pressure, vec![4.0, 8.0]);
+        assert!(mean_line(&samples, 3.5, 4.0).is_none());
+        assert!((rms_difference(&[1.0, 1.0], &[2.0, 0.0]) - 1.0).abs() < 1e-15);
+    }
 }

@@ -3,7 +3,7 @@
 
 use anyhow::{bail, Context, Result};
 use exisph::runner::{self, Observer, RunOptions, RunOutcome};
-use exisph::scene::Scene;
+use exisph::scene::{Scene, ShiftCorrection};
 use exisph::simulation::{Simulation, StepInfo};
 use indicatif::{ProgressBar, ProgressStyle};
 use std::path::{Path, PathBuf};
@@ -319,6 +319,32 @@ pub fn parse_csv(text: &str, what: &str) -> Result<CsvText> {
 pub fn read_csv(path: &Path) -> Result<CsvText> {
     let text = std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
     parse_csv(&text, &path.display().to_string())
+}
+
+/// `--shift-correction`: the scene's `stabilisation.shift_correction`, or none.
+#[derive(clap::ValueEnum, Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ShiftCorrectionArg {
+    /// A shifted particle keeps its velocity and pressure.
+    None,
+    /// Lind et al.'s Taylor-series correction.
+    TaylorSeries,
+}
+
+impl ShiftCorrectionArg {
+    pub fn correction(self) -> Option<ShiftCorrection> {
+        match self {
+            ShiftCorrectionArg::None => None,
+            ShiftCorrectionArg::TaylorSeries => Some(ShiftCorrection::TaylorSeries),
+        }
+    }
+
+    /// The run label's suffix.
+    pub fn label(self) -> &'static str {
+        match self {
+            ShiftCorrectionArg::None => "_uncorrected",
+            ShiftCorrectionArg::TaylorSeries => "_taylor",
+        }
+    }
 }
 
 #[cfg(test)]

@@ -28,14 +28,14 @@
 //!   `|y − y_c| < 1.5 D` (holes), and the particles put back out of the cylinder over the run
 //!   (a particle left inside would have stopped the run).
 
-use crate::common::{read_line_samples, read_reference, read_reference_text, run_scene, scene};
+use crate::common::{read_line_samples, read_reference, read_reference_text, run_scene, scene, ShiftCorrectionArg};
 use crate::CommonArgs;
 use anyhow::{bail, Context, Result};
 use exisph::bodies::{BodySpec, Shape};
 use exisph::output::probes::ProbeSet;
 use exisph::particles::Kind;
 use exisph::runner::Observer;
-use exisph::scene::{Block, Probe, Scene, Scheme, ShiftCorrection};
+use exisph::scene::{Block, Probe, Scene, Scheme};
 use exisph::simulation::{Simulation, StepInfo};
 use exisph_analysis::plot::{line_plot, scatter_plot, LinePlotOptions, ScatterPlotOptions, XySeries};
 use exisph_analysis::table::{Cell, Table};
@@ -86,32 +86,6 @@ pub struct CylinderArgs {
     /// `--results` (no simulation).
     #[arg(long)]
     pub wake_only: bool,
-}
-
-/// `--shift-correction`: the scene's `stabilisation.shift_correction`, or none.
-#[derive(clap::ValueEnum, Debug, Clone, Copy, PartialEq, Eq)]
-pub enum ShiftCorrectionArg {
-    /// A shifted particle keeps its velocity and pressure.
-    None,
-    /// Lind et al.'s Taylor-series correction.
-    TaylorSeries,
-}
-
-impl ShiftCorrectionArg {
-    fn correction(self) -> Option<ShiftCorrection> {
-        match self {
-            ShiftCorrectionArg::None => None,
-            ShiftCorrectionArg::TaylorSeries => Some(ShiftCorrection::TaylorSeries),
-        }
-    }
-
-    /// The run label's suffix.
-    fn label(self) -> &'static str {
-        match self {
-            ShiftCorrectionArg::None => "_uncorrected",
-            ShiftCorrectionArg::TaylorSeries => "_taylor",
-        }
-    }
 }
 
 /// `--wake-only`: the recirculation length of each earlier run found under the results,

@@ -389,8 +389,8 @@ pub fn driver_rules(study: &str) -> &'static [Rule] {
             Extreme { file: "cost.csv", column: "wall_s", goal: Lowest, by: &["dx"], label: &["scheme"] },
         ],
         "cavity" => &[
-            Extreme { file: "table.csv", column: "rms_u_vs_ghia", goal: Lowest, by: &["Re"], label: &["dx"] },
-            Count { file: "table.csv", column: "meets_target", named: &["no"], label: &["Re", "dx"] },
+            Extreme { file: "table.csv", column: "rms_u_vs_ghia", goal: Lowest, by: &["Re"], label: &["run"] },
+            Count { file: "table.csv", column: "meets_target", named: &["no"], label: &["run"] },
         ],
         "taylor-green" => &[Extreme {
             file: "table.csv",
