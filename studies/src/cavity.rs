@@ -94,7 +94,11 @@ fn rms_difference(a: &[f64], b: &[f64]) -> f64 {
     (a.iter().zip(b).map(|(x, y)| (x - y).powi(2)).sum::<f64>() / a.len() as f64).sqrt()
 }
 
-fn ghia_columns(reynolds: u32) -> Result<(Vec<Vec<f64>>, Vec<Vec<f64>>)> {
+/// Columns of a reference table, one `Vec` per column.
+type Columns = Vec<Vec<f64>>;
+
+/// Ghia et al.'s `(y, u)` and `(x, v)` columns at `reynolds`.
+fn ghia_columns(reynolds: u32) -> Result<(Columns, Columns)> {
     Ok((
         read_reference("ghia1982_u_centerline.csv", &["y", &format!("u_Re{reynolds}")])?,
         read_reference("ghia1982_v_centerline.csv", &["x", &format!("v_Re{reynolds}")])?,
