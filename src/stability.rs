@@ -29,6 +29,9 @@ pub struct StabilityRecorder {
     /// Smallest and largest fluid pressure seen [Pa].
     pub min_pressure: f64,
     pub max_pressure: f64,
+    /// Where and when each was seen: the simulated time [s] and the particle's position [m].
+    pub min_pressure_at: PressureSite,
+    pub max_pressure_at: PressureSite,
     /// Level of the free surface (mean height of the highest 2 % of the fluid along the last
     /// axis) at the start and its largest departure from it [m].
     pub initial_level: f64,
@@ -37,6 +40,15 @@ pub struct StabilityRecorder {
     pub max_speed: f64,
     /// Steps recorded.
     pub samples: u64,
+}
+
+/// When and where an extreme value was seen.
+#[derive(Debug, Clone, Default, PartialEq, Serialize)]
+pub struct PressureSite {
+    /// Simulated time [s].
+    pub time: f64,
+    /// The particle's position [m].
+    pub position: Vec<f64>,
 }
 
 impl StabilityRecorder {
@@ -51,6 +63,8 @@ impl StabilityRecorder {
             final_kinetic_energy: 0.0,
             min_pressure: f64::INFINITY,
             max_pressure: f64::NEG_INFINITY,
+            min_pressure_at: PressureSite::default(),
+            max_pressure_at: PressureSite::default(),
             initial_level: f64::NAN,
             max_level_drift: 0.0,
             max_speed: 0.0,
@@ -86,9 +100,17 @@ impl StabilityRecorder {
         self.mass_drift = self.mass_drift.max(((mass - self.initial_mass) / self.initial_mass).abs());
         self.max_kinetic_energy = self.max_kinetic_energy.max(energy);
         self.final_kinetic_energy = energy;
-        for &pressure in &p.pressure[fluid.clone()] {
-            self.min_pressure = self.min_pressure.min(pressure);
-            self.max_pressure = self.max_pressure.max(pressure);
+        let site = |i: usize| PressureSite { time: simulation.time, position: p.position[i].iter().copied().collect() };
+        for i in fluid.clone() {
+            let pressure = p.pressure[i];
+            if pressure < self.min_pressure {
+                self.min_pressure = pressure;
+                self.min_pressure_at = site(i);
+            }
+            if pressure > self.max_pressure {
+                self.max_pressure = pressure;
+                self.max_pressure_at = site(i);
+            }
         }
         self.max_level_drift = self.max_level_drift.max((level - self.initial_level).abs());
         let speed = p.velocity[fluid].iter().map(|u| u.norm()).fold(0.0, f64::max);

@@ -44,6 +44,10 @@ fn check(name: &str) {
         }
     }
     recorder.finish(&simulation);
+    for (extreme, site) in [("min", &recorder.min_pressure_at), ("max", &recorder.max_pressure_at)] {
+        assert_eq!(site.position.len(), 2, "{name}: the {extreme} pressure's particle position");
+        assert!((0.0..=simulation.time).contains(&site.time), "{name}: the {extreme} pressure at t = {}", site.time);
+    }
     let verdicts: Vec<_> =
         case.criteria.iter().map(|c| c.judge(&recorder, failure.is_none(), simulation.world.wall_put_backs)).collect();
     let failed: Vec<String> = verdicts

@@ -7,7 +7,7 @@
 //! profile linearly interpolated from the 101-point line probe at the end of the run.
 
 use crate::common::{
-    interpolate_linear, read_line_samples, read_reference, run_scene, scene, Line, ShiftCorrectionArg,
+    interpolate_linear, kernel_named, read_line_samples, read_reference, run_scene, scene, Line, ShiftCorrectionArg,
 };
 use crate::CommonArgs;
 
@@ -160,6 +160,19 @@ pub struct CavityArgs {
     /// Only this Reynolds number (100 or 1000).
     #[arg(long)]
     pub re: Option<u32>,
+    /// The kernel instead of the scene's cubic spline (cubic_spline, wendland_c2,
+    /// quintic_spline, truncated_gaussian).
+    #[arg(long, value_parser = kernel_named)]
+    pub kernel: Option<exisph::KernelKind>,
+    /// The smoothing length over the particle spacing instead of the scene's 1.3.
+    #[arg(long)]
+    pub h_over_dx: Option<f64>,
+    /// The convective CFL of eq 24 instead of the scene's.
+    #[arg(long)]
+    pub cfl: Option<f64>,
+    /// The end time [s] instead of the study's (30 s at Re = 100, 50 s at Re = 1000).
+    #[arg(long)]
+    pub end: Option<f64>,
     /// The shifting coefficient A instead of the scene's (0: no shifting).
     #[arg(long)]
     pub shifting: Option<f64>,
@@ -190,6 +203,18 @@ struct RunFigures {
 impl CavityArgs {
     /// Applies the command line's overrides to a cavity scene.
     fn apply_overrides(&self, s: &mut exisph::scene::Scene) -> Result<()> {
+        if let Some(kernel) = self.kernel {
+            s.kernel = kernel;
+        }
+        if let Some(ratio) = self.h_over_dx {
+            s.resolution.h_over_dx = ratio;
+        }
+        if let Some(cfl) = self.cfl {
+            s.time.cfl = cfl;
+        }
+        if let Some(end) = self.end {
+            s.time.end = end;
+        }
         if let Some(a) = self.shifting {
             s.stabilisation.shifting = (a > 0.0).then_some(a);
         }
@@ -204,7 +229,12 @@ impl CavityArgs {
 
     /// The run label's suffix for the overrides that change the flow (empty without).
     fn label_suffix(&self) -> String {
-        let mut suffix = self.shifting.map(|a| format!("_A{a}")).unwrap_or_default();
+        let mut suffix = self.kernel.map(|k| format!("_{}", k.name())).unwrap_or_default();
+        for (key, value) in [("h", self.h_over_dx), ("cfl", self.cfl), ("t", self.end), ("A", self.shifting)] {
+            if let Some(v) = value {
+                suffix.push_str(&format!("_{key}{v}"));
+            }
+        }
         if let Some(correction) = self.shift_correction {
             suffix.push_str(correction.label());
         }
@@ -306,7 +336,7 @@ pub fn run(args: &CavityArgs) -> Result<()> {
             &format!("{name}_u_vertical_centreline"),
             &[
                 XySeries::new(
-                    format!("explicit ISPH, Δx = {}, t = {}", case.dx, case.end),
+                    format!("explicit ISPH, Δx = {}, t = {}", case.dx, s.time.end),
                     u_line.coordinate.clone(),
                     u_line.value.clone(),
                 ),
@@ -318,7 +348,7 @@ pub fn run(args: &CavityArgs) -> Result<()> {
             ],
             &[XySeries::new("Ghia et al. 1982", ghia_u[0].clone(), ghia_u[1].clone())],
             &LinePlotOptions::new(
-                format!("Cavity Re = {}: u on x = 0.5 (t = {})", case.reynolds, case.end),
+                format!("Cavity Re = {}: u on x = 0.5 (t = {})", case.reynolds, s.time.end),
                 "y",
                 "u / U",
             ),
@@ -328,7 +358,7 @@ pub fn run(args: &CavityArgs) -> Result<()> {
             &format!("{name}_v_horizontal_centreline"),
             &[
                 XySeries::new(
-                    format!("explicit ISPH, Δx = {}, t = {}", case.dx, case.end),
+                    format!("explicit ISPH, Δx = {}, t = {}", case.dx, s.time.end),
                     v_line.coordinate.clone(),
                     v_line.value.clone(),
                 ),
@@ -340,7 +370,7 @@ pub fn run(args: &CavityArgs) -> Result<()> {
             ],
             &[XySeries::new("Ghia et al. 1982", ghia_v[0].clone(), ghia_v[1].clone())],
             &LinePlotOptions::new(
-                format!("Cavity Re = {}: v on y = 0.5 (t = {})", case.reynolds, case.end),
+                format!("Cavity Re = {}: v on y = 0.5 (t = {})", case.reynolds, s.time.end),
                 "x",
                 "v / U",
             ),
@@ -355,7 +385,7 @@ pub fn run(args: &CavityArgs) -> Result<()> {
             )],
             &[],
             &LinePlotOptions::new(
-                format!("Cavity Re = {}: p on y = 0.5 (t = {})", case.reynolds, case.end),
+                format!("Cavity Re = {}: p on y = 0.5 (t = {})", case.reynolds, s.time.end),
                 "x",
                 "p / (ρ U²)",
             ),

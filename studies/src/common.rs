@@ -5,6 +5,7 @@ use anyhow::{bail, Context, Result};
 use exisph::runner::{self, Observer, RunOptions, RunOutcome};
 use exisph::scene::{Scene, ShiftCorrection};
 use exisph::simulation::{Simulation, StepInfo};
+use exisph::KernelKind;
 use indicatif::{ProgressBar, ProgressStyle};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -319,6 +320,14 @@ pub fn parse_csv(text: &str, what: &str) -> Result<CsvText> {
 pub fn read_csv(path: &Path) -> Result<CsvText> {
     let text = std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
     parse_csv(&text, &path.display().to_string())
+}
+
+/// The kernel whose scene-file name is `name`.
+pub fn kernel_named(name: &str) -> Result<KernelKind, String> {
+    KernelKind::ALL.into_iter().find(|k| k.name() == name).ok_or_else(|| {
+        let names: Vec<&str> = KernelKind::ALL.iter().map(|k| k.name()).collect();
+        format!("no kernel `{name}`: the kernels are {}", names.join(", "))
+    })
 }
 
 /// `--shift-correction`: the scene's `stabilisation.shift_correction`, or none.

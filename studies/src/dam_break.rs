@@ -18,7 +18,7 @@
 //! (1996) MPS simulation of the same collapse as a numerical cross-check. The front is the largest x of a fluid
 //! particle; `surge_front_<case>.csv` holds the SPH front at every reference time with its error.
 
-use crate::common::{interpolate_linear, read_reference_text, run_scene, scene};
+use crate::common::{interpolate_linear, kernel_named, read_reference_text, run_scene, scene};
 use crate::CommonArgs;
 
 use anyhow::{bail, Context, Result};
@@ -97,14 +97,6 @@ pub struct DamBreakArgs {
     /// quintic_spline, truncated_gaussian); the study then writes `dam-break-<kernel>/`.
     #[arg(long, value_parser = kernel_named)]
     pub kernel: Option<KernelKind>,
-}
-
-/// The kernel whose scene-file name is `name`.
-fn kernel_named(name: &str) -> Result<KernelKind, String> {
-    KernelKind::ALL.into_iter().find(|k| k.name() == name).ok_or_else(|| {
-        let names: Vec<&str> = KernelKind::ALL.iter().map(|k| k.name()).collect();
-        format!("no kernel `{name}`: the kernels are {}", names.join(", "))
-    })
 }
 
 /// The parts of `study dam-break`.

@@ -61,6 +61,8 @@ fn run_case(case: &HardCase, scene: &Scene, dir: &Path) -> Result<CaseResult> {
     let Watch(progress, mut recorder) = watch;
     drop(progress);
     recorder.finish(&outcome.simulation);
+    // What the criteria were judged on, with when and where the pressure extremes were seen.
+    std::fs::write(dir.join("stability.json"), serde_json::to_string_pretty(&recorder)?)?;
     let completed = outcome.completed();
     let put_backs = outcome.simulation.world.wall_put_backs;
     let mut rows = Vec::new();
@@ -110,6 +112,10 @@ pub struct HardCasesArgs {
     /// theirs in the existing tables, whose other rows are kept.
     #[arg(long = "case", value_delimiter = ',')]
     pub cases: Vec<String>,
+    /// Run the cases at this CFL instead of their scenes' (a diagnostic of how the measured
+    /// values move with Δt): each case's rows and run directory are named `<case>-cfl<C>`.
+    #[arg(long)]
+    pub cfl: Option<f64>,
 }
 
 /// How a column of the tables is shown, to read a row written before back into the same
@@ -241,8 +247,14 @@ pub fn run(args: &HardCasesArgs) -> Result<()> {
     for case in cases.case.iter().filter(|c| only.is_empty() || only.contains(&c.name)) {
         let path = hard.join(&case.scene);
         let scene = Scene::from_file(&path).with_context(|| format!("loading {}", path.display()))?;
-        let scene = case.sized(scene, if quick { case.small } else { case.full });
-        let result = run_case(case, &scene, &dir.join(&case.name))?;
+        let mut scene = case.sized(scene, if quick { case.small } else { case.full });
+        let mut case = case.clone();
+        if let Some(cfl) = args.cfl {
+            scene.time.cfl = cfl;
+            scene.validate().with_context(|| format!("{} with --cfl {cfl}", case.name))?;
+            case.name = format!("{}-cfl{cfl}", case.name);
+        }
+        let result = run_case(&case, &scene, &dir.join(&case.name))?;
         table.replace(&case.name, result.rows, &order);
         summary.replace(&case.name, vec![result.summary], &order);
         // Written after every case, so an interrupted study keeps the cases it finished.
