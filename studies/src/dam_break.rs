@@ -93,6 +93,11 @@ pub struct DamBreakArgs {
     /// paper's scheme).
     #[arg(long, value_delimiter = ',', default_values_t = vec![1])]
     pub jacobi_sweeps: Vec<usize>,
+    /// The convective CFL of eq 24 of the explicit cases instead of the scene's 0.1 (each value
+    /// a run). δ-SPH's acoustic step, which the paper gives every scheme, is
+    /// `0.2 h / (c0 + u_max)` with `c0 = 10 √(g L)` = 56 m/s: about CFL 0.02 of eq 24.
+    #[arg(long, value_delimiter = ',')]
+    pub cfl: Vec<f64>,
     /// The kernel of every run instead of the scene's cubic spline (cubic_spline, wendland_c2,
     /// quintic_spline, truncated_gaussian); the study then writes `dam-break-<kernel>/`.
     #[arg(long, value_parser = kernel_named)]
@@ -124,6 +129,8 @@ struct Case {
     shifting: Option<f64>,
     /// Jacobi sweeps per step (explicit ISPH; 1 for the other schemes).
     jacobi_sweeps: usize,
+    /// The convective CFL instead of the scene's.
+    cfl: Option<f64>,
 }
 
 #[derive(Debug, Clone, Copy)]
@@ -172,14 +179,16 @@ impl Case {
     fn label(&self) -> String {
         let shift = self.shifting.map(|a| format!("_shift{a}")).unwrap_or_default();
         let sweeps = if self.jacobi_sweeps == 1 { String::new() } else { format!("_k{}", self.jacobi_sweeps) };
-        format!("{}_{}{shift}{sweeps}_dx{}", self.scheme.scheme_name(), self.scheme.detector_name(), self.dx)
+        let cfl = self.cfl.map(|c| format!("_cfl{c}")).unwrap_or_default();
+        format!("{}_{}{shift}{sweeps}{cfl}_dx{}", self.scheme.scheme_name(), self.scheme.detector_name(), self.dx)
     }
 
     /// The scheme's name with `+shifting` when the case shifts (tables and plots).
     fn scheme_label(&self) -> String {
         let shift = self.shifting.map(|a| format!("+shifting {a}")).unwrap_or_default();
         let sweeps = if self.jacobi_sweeps == 1 { String::new() } else { format!(", {} sweeps", self.jacobi_sweeps) };
-        format!("{}{shift}{sweeps}", self.scheme.scheme_name())
+        let cfl = self.cfl.map(|c| format!(", CFL {c}")).unwrap_or_default();
+        format!("{}{shift}{sweeps}{cfl}", self.scheme.scheme_name())
     }
 
     /// The scene of this case, from `base`.
@@ -187,6 +196,9 @@ impl Case {
         let mut s = base.clone();
         s.resolution.dx = self.dx;
         s.stabilisation.shifting = self.shifting;
+        if let Some(cfl) = self.cfl {
+            s.time.cfl = cfl;
+        }
         match self.scheme {
             SchemeCase::Explicit(detector) => {
                 s.free_surface = Some(FreeSurface { detector });
@@ -335,19 +347,24 @@ fn pressure_study(args: &DamBreakArgs, dir: &Path, base: &Scene, spacings: &[f64
     let mut cases = Vec::new();
     for &dx in spacings {
         for d in selected(&args.detector) {
-            cases.extend(args.jacobi_sweeps.iter().map(|&jacobi_sweeps| Case {
-                dx,
-                scheme: SchemeCase::Explicit(d),
-                shifting: None,
-                jacobi_sweeps,
-            }));
+            let cfls: Vec<Option<f64>> =
+                if args.cfl.is_empty() { vec![None] } else { args.cfl.iter().copied().map(Some).collect() };
+            for cfl in cfls {
+                cases.extend(args.jacobi_sweeps.iter().map(|&jacobi_sweeps| Case {
+                    dx,
+                    scheme: SchemeCase::Explicit(d),
+                    shifting: None,
+                    jacobi_sweeps,
+                    cfl,
+                }));
+            }
         }
     }
     if !quick && !args.explicit_only {
         let dx = spacings.iter().copied().fold(0.0, f64::max);
         let marrone = detectors()[0];
-        cases.push(Case { dx, scheme: SchemeCase::SemiImplicit(marrone), shifting: None, jacobi_sweeps: 1 });
-        cases.push(Case { dx, scheme: SchemeCase::DeltaSph, shifting: None, jacobi_sweeps: 1 });
+        cases.push(Case { dx, scheme: SchemeCase::SemiImplicit(marrone), shifting: None, jacobi_sweeps: 1, cfl: None });
+        cases.push(Case { dx, scheme: SchemeCase::DeltaSph, shifting: None, jacobi_sweeps: 1, cfl: None });
     }
     if let Some(coefficient) = args.shifting {
         let isph: Vec<Case> = cases.iter().filter(|c| !matches!(c.scheme, SchemeCase::DeltaSph)).cloned().collect();
