@@ -176,6 +176,12 @@ pub struct CavityArgs {
     /// The shifting coefficient A instead of the scene's (0: no shifting).
     #[arg(long)]
     pub shifting: Option<f64>,
+    /// The background pressure of eq 12 [Pa] instead of the scene's (0: none).
+    #[arg(long)]
+    pub background_pressure: Option<f64>,
+    /// XSPH's ε of eq 23 instead of the scene's (0: no XSPH).
+    #[arg(long)]
+    pub xsph_eps: Option<f64>,
     /// How a shifted particle's velocity and pressure follow it, instead of the scene's
     /// `stabilisation.shift_correction`.
     #[arg(long, value_enum)]
@@ -218,6 +224,12 @@ impl CavityArgs {
         if let Some(a) = self.shifting {
             s.stabilisation.shifting = (a > 0.0).then_some(a);
         }
+        if let Some(eps) = self.xsph_eps {
+            s.stabilisation.xsph_eps = (eps > 0.0).then_some(eps);
+        }
+        if let Some(pb) = self.background_pressure {
+            s.stabilisation.background_pressure = (pb > 0.0).then_some(pb);
+        }
         if let Some(correction) = self.shift_correction {
             s.stabilisation.shift_correction = correction.correction();
         }
@@ -230,7 +242,14 @@ impl CavityArgs {
     /// The run label's suffix for the overrides that change the flow (empty without).
     fn label_suffix(&self) -> String {
         let mut suffix = self.kernel.map(|k| format!("_{}", k.name())).unwrap_or_default();
-        for (key, value) in [("h", self.h_over_dx), ("cfl", self.cfl), ("t", self.end), ("A", self.shifting)] {
+        for (key, value) in [
+            ("h", self.h_over_dx),
+            ("cfl", self.cfl),
+            ("t", self.end),
+            ("A", self.shifting),
+            ("pb", self.background_pressure),
+            ("xsph", self.xsph_eps),
+        ] {
             if let Some(v) = value {
                 suffix.push_str(&format!("_{key}{v}"));
             }
