@@ -7,9 +7,11 @@
 //! energy past its guard; a hard case passes when it also meets the bounds of its
 //! [`Criteria`].
 
+use crate::operators::Sph;
 use crate::particles::Kind;
 use crate::runner::Observer;
 use crate::simulation::{Simulation, StepInfo};
+use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 /// Records what the criteria of a hard case need, every `every` steps (and at the first and
@@ -30,21 +32,26 @@ pub struct StabilityRecorder {
     pub min_pressure: f64,
     pub max_pressure: f64,
     /// Where and when each was seen: the simulated time [s] and the particle's position [m].
-    pub min_pressure_at: PressureSite,
-    pub max_pressure_at: PressureSite,
+    pub min_pressure_at: Site,
+    pub max_pressure_at: Site,
     /// Level of the free surface (mean height of the highest 2 % of the fluid along the last
     /// axis) at the start and its largest departure from it [m].
     pub initial_level: f64,
     pub max_level_drift: f64,
     /// Largest speed seen [m/s].
     pub max_speed: f64,
+    /// Smallest Shepard sum `Σ_j V_j W_ij` (self and ghosts included) of a fluid particle
+    /// seen, and when and where, if the recorder computes it ([`Self::with_kernel_sum`]):
+    /// about 1 inside a fluid that fills its support, lower beside a void.
+    pub min_kernel_sum: Option<f64>,
+    pub min_kernel_sum_at: Site,
     /// Steps recorded.
     pub samples: u64,
 }
 
 /// When and where an extreme value was seen.
 #[derive(Debug, Clone, Default, PartialEq, Serialize)]
-pub struct PressureSite {
+pub struct Site {
     /// Simulated time [s].
     pub time: f64,
     /// The particle's position [m].
@@ -63,13 +70,43 @@ impl StabilityRecorder {
             final_kinetic_energy: 0.0,
             min_pressure: f64::INFINITY,
             max_pressure: f64::NEG_INFINITY,
-            min_pressure_at: PressureSite::default(),
-            max_pressure_at: PressureSite::default(),
+            min_pressure_at: Site::default(),
+            max_pressure_at: Site::default(),
             initial_level: f64::NAN,
             max_level_drift: 0.0,
             max_speed: 0.0,
+            min_kernel_sum: None,
+            min_kernel_sum_at: Site::default(),
             samples: 0,
         }
+    }
+
+    /// Also records the smallest Shepard sum of a fluid particle (one more neighbour pass
+    /// per recorded step; for the criterion [`Criterion::KernelSumAbove`]).
+    pub fn with_kernel_sum(mut self) -> Self {
+        self.min_kernel_sum = Some(f64::INFINITY);
+        self
+    }
+
+    /// The smallest Shepard sum `Σ_j V_j W_ij + V_i W(0)` over the fluid particles, and the
+    /// particle. The neighbour list is the step's, so a pair that came within the support
+    /// during the step is missed: it would add at most `W` near the support's edge.
+    fn smallest_kernel_sum<const D: usize>(simulation: &Simulation<D>) -> Option<(f64, usize)> {
+        let world = &simulation.world;
+        let particles = &world.particles;
+        let sph = Sph {
+            domain: &world.domain,
+            kernel: &world.kernel,
+            neighbours: &world.neighbours,
+            position: &particles.position,
+            volume: &particles.volume,
+        };
+        let self_weight = world.kernel.value(0.0);
+        let rows = world.neighbours.len().min(particles.range(Kind::Fluid).end);
+        (0..rows)
+            .into_par_iter()
+            .map(|i| (sph.sum(i, 0.0, |j, _, w, _| w * particles.volume[j]) + self_weight * particles.volume[i], i))
+            .min_by(|a, b| a.0.total_cmp(&b.0))
     }
 
     /// Mean height of the highest 2 % of the fluid (at least one particle) [m].
@@ -100,7 +137,7 @@ impl StabilityRecorder {
         self.mass_drift = self.mass_drift.max(((mass - self.initial_mass) / self.initial_mass).abs());
         self.max_kinetic_energy = self.max_kinetic_energy.max(energy);
         self.final_kinetic_energy = energy;
-        let site = |i: usize| PressureSite { time: simulation.time, position: p.position[i].iter().copied().collect() };
+        let site = |i: usize| Site { time: simulation.time, position: p.position[i].iter().copied().collect() };
         for i in fluid.clone() {
             let pressure = p.pressure[i];
             if pressure < self.min_pressure {
@@ -115,6 +152,14 @@ impl StabilityRecorder {
         self.max_level_drift = self.max_level_drift.max((level - self.initial_level).abs());
         let speed = p.velocity[fluid].iter().map(|u| u.norm()).fold(0.0, f64::max);
         self.max_speed = self.max_speed.max(speed);
+        if let Some(smallest) = self.min_kernel_sum {
+            if let Some((sum, i)) = Self::smallest_kernel_sum(simulation) {
+                if sum < smallest {
+                    self.min_kernel_sum = Some(sum);
+                    self.min_kernel_sum_at = site(i);
+                }
+            }
+        }
         self.samples += 1;
     }
 
@@ -155,6 +200,11 @@ pub enum Criterion {
     LevelDriftBelow { metres: f64 },
     /// No fluid particle had to be put back inside a wall more than this many times.
     PutBacksAtMost { count: u64 },
+    /// Every fluid particle's Shepard sum `Σ_j V_j W_ij` stays at least this: no void opens
+    /// inside a flow that fills its box (a particle at the edge of a void misses the part of
+    /// its support the void takes; at a free surface it is about 0.5, so this is for internal
+    /// flows only).
+    KernelSumAbove { min: f64 },
 }
 
 /// One criterion judged: its bound, the measured value and whether it passed.
@@ -201,6 +251,10 @@ impl Criterion {
                 (recorder.max_level_drift, format!("≤ {metres} m"), recorder.max_level_drift <= metres)
             }
             Criterion::PutBacksAtMost { count } => (put_backs as f64, format!("≤ {count}"), put_backs <= count),
+            Criterion::KernelSumAbove { min } => {
+                let smallest = recorder.min_kernel_sum.unwrap_or(f64::NAN);
+                (smallest, format!("≥ {min}"), smallest >= min)
+            }
         };
         Verdict { criterion: self, measured, bound, passed: passed && measured.is_finite() }
     }
@@ -215,6 +269,7 @@ impl Criterion {
             Criterion::PressureWithin { .. } => "extreme pressure [Pa]",
             Criterion::LevelDriftBelow { .. } => "surface level drift [m]",
             Criterion::PutBacksAtMost { .. } => "wall put-backs",
+            Criterion::KernelSumAbove { .. } => "smallest kernel sum",
         }
     }
 }
@@ -269,6 +324,17 @@ pub struct HardCases {
 }
 
 impl HardCase {
+    /// A recorder of every step that records what this case's criteria need (the kernel sum
+    /// only when a criterion bounds it).
+    pub fn recorder(&self) -> StabilityRecorder {
+        let recorder = StabilityRecorder::new(1);
+        if self.criteria.iter().any(|c| matches!(c, Criterion::KernelSumAbove { .. })) {
+            recorder.with_kernel_sum()
+        } else {
+            recorder
+        }
+    }
+
     /// `scene` resized to `size`, with the case's kernel if it names one.
     pub fn sized(&self, mut scene: crate::scene::Scene, size: CaseSize) -> crate::scene::Scene {
         if let Some(kernel) = self.kernel {

@@ -31,7 +31,7 @@ fn check(name: &str) {
         return;
     }
     let mut simulation = Simulation::<2>::new(&scene).unwrap();
-    let mut recorder = StabilityRecorder::new(1);
+    let mut recorder = case.recorder();
     recorder.start(&simulation);
     let mut failure = None;
     while !simulation.finished() {
@@ -108,4 +108,63 @@ hard_cases! {
     particle_started_on_a_wall => "particle-on-wall",
     particle_started_on_a_wall_with_the_quintic_spline => "particle-on-wall-quintic",
     coincident_particles_are_refused_at_setup => "coincident-particles",
+}
+
+/// A closed box with walls on every side, its fluid filling the box up to `fill` [m] of its
+/// 1 m height (with a free surface if below), at rest without gravity.
+fn box_filled_to(fill: f64) -> Scene {
+    let surface = if fill < 1.0 { "[free_surface]\ndetector = { kind = \"marrone\" }" } else { "" };
+    Scene::from_toml(&format!(
+        r#"
+name = "kernel-sum-check"
+dimension = 2
+kernel = "cubic_spline"
+[domain]
+min = [0.0, 0.0]
+max = [1.0, 1.0]
+[resolution]
+dx = 0.05
+h_over_dx = 1.3
+[fluid]
+density = 1.0
+blocks = [{{ shape = "box", min = [0.0, 0.0], max = [1.0, {fill}] }}]
+[walls]
+x_min = {{ condition = "free_slip" }}
+x_max = {{ condition = "free_slip" }}
+y_min = {{ condition = "free_slip" }}
+y_max = {{ condition = "free_slip" }}
+[time]
+end = 0.01
+dt = 0.001
+{surface}
+"#
+    ))
+    .unwrap()
+}
+
+#[test]
+fn the_kernel_sum_criterion_sees_a_void_and_passes_a_full_box() {
+    let criterion = exisph::stability::Criterion::KernelSumAbove { min: 0.8 };
+    let measure = |fill: f64| {
+        let simulation = Simulation::<2>::new(&box_filled_to(fill)).unwrap();
+        let mut recorder = StabilityRecorder::new(1).with_kernel_sum();
+        recorder.start(&simulation);
+        recorder
+    };
+    let full = measure(1.0);
+    let verdict = criterion.judge(&full, true, 0);
+    assert!(verdict.passed, "a box full of fluid on a lattice: {verdict:?}");
+    assert!((full.min_kernel_sum.unwrap() - 1.0).abs() < 0.05, "{:?}", full.min_kernel_sum);
+    // The top layer of a half-full box, Δx/2 below the empty half, misses the kernel's weight
+    // beyond a line 0.38 h away: about a quarter for the cubic spline (0.763 on this lattice).
+    let half = measure(0.5);
+    let verdict = criterion.judge(&half, true, 0);
+    assert!(!verdict.passed, "the particles beside the empty half: {verdict:?}");
+    let (smallest, site) = (half.min_kernel_sum.unwrap(), &half.min_kernel_sum_at);
+    assert!((0.7..0.8).contains(&smallest), "{smallest}");
+    assert!(site.position[1] > 0.45, "the smallest sum is on the top layer, not at {:?}", site.position);
+    // Without `with_kernel_sum` nothing is recorded, and the criterion cannot pass.
+    let mut plain = StabilityRecorder::new(1);
+    plain.start(&Simulation::<2>::new(&box_filled_to(1.0)).unwrap());
+    assert!(!criterion.judge(&plain, true, 0).passed);
 }

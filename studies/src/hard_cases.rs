@@ -56,7 +56,7 @@ fn run_case(case: &HardCase, scene: &Scene, dir: &Path) -> Result<CaseResult> {
         return Ok(CaseResult { rows, summary, passed });
     }
     let options = RunOptions { out_dir: dir.to_path_buf(), git_revision: git_revision(), restart: None };
-    let mut watch = Watch(Progress::new(&case.name, scene.time.end), StabilityRecorder::new(1));
+    let mut watch = Watch(Progress::new(&case.name, scene.time.end), case.recorder());
     let outcome = runner::run::<2>(scene, &options, &mut watch)?;
     let Watch(progress, mut recorder) = watch;
     drop(progress);
