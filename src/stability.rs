@@ -202,8 +202,8 @@ pub enum Criterion {
     PutBacksAtMost { count: u64 },
     /// Every fluid particle's Shepard sum `Σ_j V_j W_ij` stays at least this: no void opens
     /// inside a flow that fills its box (a particle at the edge of a void misses the part of
-    /// its support the void takes; at a free surface it is about 0.5, so this is for internal
-    /// flows only).
+    /// its support the void takes; the top layer of a free surface on a lattice has 0.76 with
+    /// the cubic spline, so this is for internal flows only).
     KernelSumAbove { min: f64 },
 }
 
