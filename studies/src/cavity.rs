@@ -11,7 +11,7 @@ use crate::common::{
 };
 use crate::CommonArgs;
 
-use anyhow::{Context, Result};
+use anyhow::{bail, Context, Result};
 use exisph::runner::Silent;
 use exisph_analysis::plot::{line_plot, LinePlotOptions, XySeries};
 use exisph_analysis::table::{Cell, Table};
@@ -262,6 +262,9 @@ impl CavityArgs {
 }
 
 pub fn run(args: &CavityArgs) -> Result<()> {
+    if !(args.average_window.is_finite() && args.average_window >= 0.0) {
+        bail!("`--average-window` must be a time of at least 0 s, got {}", args.average_window);
+    }
     let dir = args.common.results.join("cavity");
     let at_paper_resolution = (args.dx - 0.005).abs() < 1e-12;
     let cases: Vec<Case> = if args.common.quick {
