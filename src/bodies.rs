@@ -350,13 +350,7 @@ pub fn measure<const D: usize>(world: &mut World<D>, background_pressure: Option
     world.update_ghosts();
     let Some(ghosts) = &world.ghosts else { return Vec::new() };
     let particles = &world.particles;
-    let sph = Sph {
-        domain: &world.domain,
-        kernel: &world.kernel,
-        neighbours: &world.neighbours,
-        position: &particles.position,
-        volume: &particles.volume,
-    };
+    let sph = world.sph();
     loads(&LoadInput {
         sph,
         mass: &particles.mass,

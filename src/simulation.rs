@@ -17,6 +17,7 @@ use crate::ghosts::{GhostWalls, PlanarWall};
 use crate::inflow::DampingZone;
 use crate::kernel::Kernel;
 use crate::neighbours::{NeighbourError, NeighbourList, NeighbourSearch};
+use crate::operators::Sph;
 use crate::particles::{Flags, Kind, ParticleError, Particles};
 use crate::scene::{Scene, SceneError, Scheme, ShiftCorrection};
 use crate::schemes::explicit_isph::{ExplicitIsph, Shifting};
@@ -94,6 +95,18 @@ pub struct World<const D: usize> {
 }
 
 impl<const D: usize> World<D> {
+    /// The SPH operators over the current positions and volumes of every particle (fluid and
+    /// ghosts) and the neighbour list of the last search.
+    pub fn sph(&self) -> Sph<'_, D> {
+        Sph {
+            domain: &self.domain,
+            kernel: &self.kernel,
+            neighbours: &self.neighbours,
+            position: &self.particles.position,
+            volume: &self.particles.volume,
+        }
+    }
+
     fn new(scene: &Scene) -> Result<Self, SimulationError> {
         let setup = scene.build::<D>()?;
         let to_vector = |v: &[f64]| Vector::<D>::from_iterator(v.iter().copied());

@@ -7,7 +7,6 @@
 //! energy past its guard; a hard case passes when it also meets the bounds of its
 //! [`Criteria`].
 
-use crate::operators::Sph;
 use crate::particles::Kind;
 use crate::runner::Observer;
 use crate::simulation::{Simulation, StepInfo};
@@ -94,13 +93,7 @@ impl StabilityRecorder {
     fn smallest_kernel_sum<const D: usize>(simulation: &Simulation<D>) -> Option<(f64, usize)> {
         let world = &simulation.world;
         let particles = &world.particles;
-        let sph = Sph {
-            domain: &world.domain,
-            kernel: &world.kernel,
-            neighbours: &world.neighbours,
-            position: &particles.position,
-            volume: &particles.volume,
-        };
+        let sph = world.sph();
         let self_weight = world.kernel.value(0.0);
         let rows = world.neighbours.len().min(particles.range(Kind::Fluid).end);
         (0..rows)
