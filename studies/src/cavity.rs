@@ -7,7 +7,7 @@
 //! profile linearly interpolated from the 101-point line probe at the end of the run.
 
 use crate::common::{
-    interpolate_linear, kernel_named, read_line_samples, read_reference, run_scene, scene, Line, ShiftCorrectionArg,
+    interpolate_linear, kernel_named, read_line_samples, read_reference, run_scene, scene, Line, ShiftingArgs,
 };
 use crate::CommonArgs;
 
@@ -173,19 +173,14 @@ pub struct CavityArgs {
     /// The end time [s] instead of the study's (30 s at Re = 100, 50 s at Re = 1000).
     #[arg(long)]
     pub end: Option<f64>,
-    /// The shifting coefficient A instead of the scene's (0: no shifting).
-    #[arg(long)]
-    pub shifting: Option<f64>,
+    #[command(flatten)]
+    pub shift: ShiftingArgs,
     /// The background pressure of eq 12 [Pa] instead of the scene's (0: none).
     #[arg(long)]
     pub background_pressure: Option<f64>,
     /// XSPH's ε of eq 23 instead of the scene's (0: no XSPH).
     #[arg(long)]
     pub xsph_eps: Option<f64>,
-    /// How a shifted particle's velocity and pressure follow it, instead of the scene's
-    /// `stabilisation.shift_correction`.
-    #[arg(long, value_enum)]
-    pub shift_correction: Option<ShiftCorrectionArg>,
     /// The centre-line profiles are also averaged over the probe samples of the run's last
     /// this many seconds [s] and compared with Ghia's (beside the last instant's).
     #[arg(long, default_value_t = 5.0)]
@@ -221,20 +216,12 @@ impl CavityArgs {
         if let Some(end) = self.end {
             s.time.end = end;
         }
-        if let Some(a) = self.shifting {
-            s.stabilisation.shifting = (a > 0.0).then_some(a);
-        }
+        self.shift.apply(s);
         if let Some(eps) = self.xsph_eps {
             s.stabilisation.xsph_eps = (eps > 0.0).then_some(eps);
         }
         if let Some(pb) = self.background_pressure {
             s.stabilisation.background_pressure = (pb > 0.0).then_some(pb);
-        }
-        if let Some(correction) = self.shift_correction {
-            s.stabilisation.shift_correction = correction.correction();
-        }
-        if s.stabilisation.shifting.is_none() {
-            s.stabilisation.shift_correction = None;
         }
         s.validate().context("the scene with the command line's overrides")
     }
@@ -246,7 +233,7 @@ impl CavityArgs {
             ("h", self.h_over_dx),
             ("cfl", self.cfl),
             ("t", self.end),
-            ("A", self.shifting),
+            ("A", self.shift.shifting),
             ("pb", self.background_pressure),
             ("xsph", self.xsph_eps),
         ] {
@@ -254,7 +241,7 @@ impl CavityArgs {
                 suffix.push_str(&format!("_{key}{v}"));
             }
         }
-        if let Some(correction) = self.shift_correction {
+        if let Some(correction) = self.shift.shift_correction {
             suffix.push_str(correction.label());
         }
         suffix

@@ -330,6 +330,34 @@ pub fn kernel_named(name: &str) -> Result<KernelKind, String> {
     })
 }
 
+/// `--shifting` and `--shift-correction`: the scene's shifting overridden from the command
+/// line (the cavity and cylinder studies).
+#[derive(clap::Args, Debug, Clone, Default)]
+pub struct ShiftingArgs {
+    /// The shifting coefficient A instead of the scene's (0: no shifting).
+    #[arg(long)]
+    pub shifting: Option<f64>,
+    /// How a shifted particle's velocity and pressure follow it, instead of the scene's
+    /// `stabilisation.shift_correction`.
+    #[arg(long, value_enum)]
+    pub shift_correction: Option<ShiftCorrectionArg>,
+}
+
+impl ShiftingArgs {
+    /// Sets the scene's shifting and its correction (none without shifting).
+    pub fn apply(&self, s: &mut Scene) {
+        if let Some(a) = self.shifting {
+            s.stabilisation.shifting = (a > 0.0).then_some(a);
+        }
+        if let Some(correction) = self.shift_correction {
+            s.stabilisation.shift_correction = correction.correction();
+        }
+        if s.stabilisation.shifting.is_none() {
+            s.stabilisation.shift_correction = None;
+        }
+    }
+}
+
 /// `--shift-correction`: the scene's `stabilisation.shift_correction`, or none.
 #[derive(clap::ValueEnum, Debug, Clone, Copy, PartialEq, Eq)]
 pub enum ShiftCorrectionArg {

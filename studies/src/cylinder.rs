@@ -28,7 +28,7 @@
 //!   `|y − y_c| < 1.5 D` (holes), and the particles put back out of the cylinder over the run
 //!   (a particle left inside would have stopped the run).
 
-use crate::common::{read_line_samples, read_reference, read_reference_text, run_scene, scene, ShiftCorrectionArg};
+use crate::common::{read_line_samples, read_reference, read_reference_text, run_scene, scene, ShiftingArgs};
 use crate::CommonArgs;
 use anyhow::{bail, Context, Result};
 use exisph::bodies::{BodySpec, Shape};
@@ -75,13 +75,8 @@ pub struct CylinderArgs {
     /// Jacobi sweeps of the PPE per step instead of the scene's (explicit ISPH only).
     #[arg(long)]
     pub jacobi_sweeps: Option<usize>,
-    /// The shifting coefficient A instead of the scene's (0: no shifting).
-    #[arg(long)]
-    pub shifting: Option<f64>,
-    /// How a shifted particle's velocity and pressure follow it, instead of the scene's
-    /// `stabilisation.shift_correction`.
-    #[arg(long, value_enum)]
-    pub shift_correction: Option<ShiftCorrectionArg>,
+    #[command(flatten)]
+    pub shift: ShiftingArgs,
     /// Only recompute the recirculation lengths from the wake probes of earlier runs under
     /// `--results` (no simulation).
     #[arg(long)]
@@ -398,15 +393,7 @@ fn case_scene(args: &CylinderArgs, reynolds: u32) -> Result<Scene> {
         };
         *jacobi_sweeps = k;
     }
-    if let Some(a) = args.shifting {
-        s.stabilisation.shifting = (a > 0.0).then_some(a);
-    }
-    if let Some(correction) = args.shift_correction {
-        s.stabilisation.shift_correction = correction.correction();
-    }
-    if s.stabilisation.shifting.is_none() {
-        s.stabilisation.shift_correction = None;
-    }
+    args.shift.apply(&mut s);
     if args.common.quick {
         s.time.end = s.time.end.min(2.0);
     }
@@ -449,7 +436,7 @@ fn override_suffix(args: &CylinderArgs) -> String {
         ("H", args.height),
         ("up", args.upstream),
         ("k", args.jacobi_sweeps.map(|k| k as f64)),
-        ("A", args.shifting),
+        ("A", args.shift.shifting),
         ("pb", args.background_pressure),
     ];
     let mut suffix = String::new();
@@ -458,7 +445,7 @@ fn override_suffix(args: &CylinderArgs) -> String {
             let _ = write!(suffix, "_{key}{v}");
         }
     }
-    if let Some(correction) = args.shift_correction {
+    if let Some(correction) = args.shift.shift_correction {
         suffix.push_str(correction.label());
     }
     suffix
