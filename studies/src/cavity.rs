@@ -340,50 +340,34 @@ pub fn run(args: &CavityArgs) -> Result<()> {
         ])?;
         let plots = dir.join("plots");
         let name = format!("re{}{}", case.reynolds, args.label_suffix());
-        line_plot(
-            &plots,
-            &format!("{name}_u_vertical_centreline"),
-            &[
-                XySeries::new(
-                    format!("explicit ISPH, Δx = {}, t = {}", case.dx, s.time.end),
-                    u_line.coordinate.clone(),
-                    u_line.value.clone(),
+        let profiles = [
+            ("u_vertical_centreline", "u on x = 0.5", "y", "u / U", &u_line, &averaged.u_line, &ghia_u),
+            ("v_horizontal_centreline", "v on y = 0.5", "x", "v / U", &v_line, &averaged.v_line, &ghia_v),
+        ];
+        for (probe, what, axis, value, instant, mean, ghia) in profiles {
+            line_plot(
+                &plots,
+                &format!("{name}_{probe}"),
+                &[
+                    XySeries::new(
+                        format!("explicit ISPH, Δx = {}, t = {}", case.dx, s.time.end),
+                        instant.coordinate.clone(),
+                        instant.value.clone(),
+                    ),
+                    XySeries::new(
+                        format!("mean over t = {:.1}–{:.1}", averaged.from, averaged.to),
+                        mean.coordinate.clone(),
+                        mean.value.clone(),
+                    ),
+                ],
+                &[XySeries::new("Ghia et al. 1982", ghia[0].clone(), ghia[1].clone())],
+                &LinePlotOptions::new(
+                    format!("Cavity Re = {}: {what} (t = {})", case.reynolds, s.time.end),
+                    axis,
+                    value,
                 ),
-                XySeries::new(
-                    format!("mean over t = {:.1}–{:.1}", averaged.from, averaged.to),
-                    averaged.u_line.coordinate.clone(),
-                    averaged.u_line.value.clone(),
-                ),
-            ],
-            &[XySeries::new("Ghia et al. 1982", ghia_u[0].clone(), ghia_u[1].clone())],
-            &LinePlotOptions::new(
-                format!("Cavity Re = {}: u on x = 0.5 (t = {})", case.reynolds, s.time.end),
-                "y",
-                "u / U",
-            ),
-        )?;
-        line_plot(
-            &plots,
-            &format!("{name}_v_horizontal_centreline"),
-            &[
-                XySeries::new(
-                    format!("explicit ISPH, Δx = {}, t = {}", case.dx, s.time.end),
-                    v_line.coordinate.clone(),
-                    v_line.value.clone(),
-                ),
-                XySeries::new(
-                    format!("mean over t = {:.1}–{:.1}", averaged.from, averaged.to),
-                    averaged.v_line.coordinate.clone(),
-                    averaged.v_line.value.clone(),
-                ),
-            ],
-            &[XySeries::new("Ghia et al. 1982", ghia_v[0].clone(), ghia_v[1].clone())],
-            &LinePlotOptions::new(
-                format!("Cavity Re = {}: v on y = 0.5 (t = {})", case.reynolds, s.time.end),
-                "x",
-                "v / U",
-            ),
-        )?;
+            )?;
+        }
         line_plot(
             &plots,
             &format!("{name}_pressure_horizontal_centreline"),
