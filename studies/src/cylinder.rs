@@ -57,7 +57,7 @@ pub struct CylinderArgs {
     /// as `re<Re>_large`: the check that the result does not move when the domain grows.
     #[arg(long)]
     pub large_domain: bool,
-    /// The background pressure of eq 12 [Pa] instead of the scene's.
+    /// The background pressure of eq 12 [Pa] instead of the scene's (0: none).
     #[arg(long)]
     pub background_pressure: Option<f64>,
     /// The particle spacing Δx [m] instead of the scene's (the resolution sweep: D/Δx = 1/Δx).
@@ -363,7 +363,7 @@ fn case_scene(args: &CylinderArgs, reynolds: u32) -> Result<Scene> {
         s.time.end = end;
     }
     if let Some(p_b) = args.background_pressure {
-        s.stabilisation.background_pressure = Some(p_b);
+        s.stabilisation.background_pressure = (p_b > 0.0).then_some(p_b);
     }
     if let Some(dx) = args.dx {
         s.resolution.dx = dx;
