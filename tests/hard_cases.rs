@@ -102,6 +102,7 @@ hard_cases! {
     cavity_re3200 => "cavity-re3200",
     taylor_green_with_xsph => "taylor-green-xsph",
     taylor_green_without_xsph => "taylor-green-no-xsph",
+    taylor_green_with_shifting => "taylor-green-shifting",
     falling_drop => "falling-drop",
     thin_jet => "thin-jet",
     corner_impact => "corner-impact",
