@@ -9,7 +9,10 @@
 //! stagnation point:
 //! - `Cd = 2 F_x / (ρ U² D)`, `Cl = 2 F_y / (ρ U² D)` with `F` the force of the ghost
 //!   interaction ([`exisph::bodies::loads`]), every step; the damping zone's momentum input,
-//!   which balances the drag in a steady state, is reported beside it as a check;
+//!   which balances the drag in a steady state, is reported beside it as a check, with the
+//!   rate of change of the fluid's momentum over the window (`Cd_momentum_change`, from `U_b`
+//!   below) and what the balance leaves, `momentum_residual = Cd_damping_zone − Cd −
+//!   Cd_momentum_change` (the operators conserve momentum, so it is the sampling's error);
 //! - `Cp(θ) = (p − p_∞) / (½ ρ U²)` of the fluid particles within Δx of the surface in 5°
 //!   bins (both sides folded), `p_∞` the mean pressure of the slab `x ∈ [x_min, x_min + D]`
 //!   where the restored stream re-enters;
@@ -129,6 +132,8 @@ struct Recorder {
     average_from: f64,
     /// `(t, Fp_x, Fp_y, Fv_x, Fv_y, damping_x, U_b)`.
     forces: Vec<[f64; 7]>,
+    /// The fluid's mass [kg/m] (constant: the stream is periodic).
+    fluid_mass: f64,
     /// Per θ bin: Σ Cp, Σ u_t, count.
     cp_sum: Vec<f64>,
     ut_sum: Vec<f64>,
@@ -153,6 +158,7 @@ impl Recorder {
             outflow_x: zone.from - 3.0 * dx,
             average_from: 0.75 * simulation_scene.time.end,
             forces: Vec::new(),
+            fluid_mass: 0.0,
             cp_sum: vec![0.0; BINS],
             ut_sum: vec![0.0; BINS],
             bin_count: vec![0.0; BINS],
@@ -178,6 +184,16 @@ impl Recorder {
     /// [`Recorder::mean`] of a force column over `½ρU²D`.
     fn mean_coefficient(&self, c: usize) -> f64 {
         self.mean(c) / self.dynamic_force()
+    }
+
+    /// The rate of change of the fluid's stream-wise momentum over the averaging window, over
+    /// `½ρU²D`: in a steady flow the damping zone's input equals the body's drag, and otherwise
+    /// `Cd_damping_zone = Cd + this` up to the operators' non-conservation.
+    fn momentum_change_coefficient(&self) -> f64 {
+        let mut window = self.averaged();
+        let Some(first) = window.next() else { return f64::NAN };
+        let Some(last) = window.last() else { return f64::NAN };
+        self.fluid_mass * (last[6] - first[6]) / (last[0] - first[0]) / self.dynamic_force()
     }
 
     /// Half the peak-to-peak total lift coefficient over the averaging window.
@@ -226,6 +242,7 @@ impl Observer<2> for Recorder {
                 damping,
                 momentum / mass,
             ]);
+            self.fluid_mass = mass;
         }
     }
 
@@ -291,6 +308,8 @@ struct Measured {
     cd_pressure: f64,
     cd_viscous: f64,
     cd_damping: f64,
+    /// [`Recorder::momentum_change_coefficient`].
+    cd_momentum_change: f64,
     /// Mean `U_b` over the averaging window [m/s].
     bulk_velocity: f64,
     cl_amplitude: f64,
@@ -513,6 +532,7 @@ fn run_case(args: &CylinderArgs, reynolds: u32) -> Result<Measured> {
         cd_pressure,
         cd_viscous,
         cd_damping: recorder.mean_coefficient(5),
+        cd_momentum_change: recorder.momentum_change_coefficient(),
         bulk_velocity: recorder.mean(6),
         cl_amplitude: recorder.lift_amplitude(),
         wake,
@@ -616,6 +636,8 @@ pub fn run(args: &CylinderArgs) -> Result<()> {
         "Cd_pressure",
         "Cd_viscous",
         "Cd_damping_zone",
+        "Cd_momentum_change",
+        "momentum_residual",
         "U_bulk",
         "Cd_bulk",
         "Cd_Wu2009",
@@ -662,6 +684,8 @@ pub fn run(args: &CylinderArgs) -> Result<()> {
             Cell::fixed(m.cd_pressure, 3),
             Cell::fixed(m.cd_viscous, 3),
             Cell::fixed(m.cd_damping, 3),
+            Cell::fixed(m.cd_momentum_change, 3),
+            Cell::fixed(m.cd_damping - m.cd - m.cd_momentum_change, 3),
             Cell::fixed(m.bulk_velocity, 4),
             Cell::fixed(m.cd * (m.speed / m.bulk_velocity).powi(2), 3),
             Cell::opt(wu, |v| Cell::fixed(v, 3)),
@@ -680,8 +704,8 @@ pub fn run(args: &CylinderArgs) -> Result<()> {
             Cell::Int(m.put_backs as i64),
         ])?;
         println!(
-            "Re {re}: Cd {:.3} (pressure {:.3}, viscous {:.3}; damping zone {:.3}), L/D {:?}, separation {:?}° from the rear, Q in {:.3} out {:.3}, {} of {} wake cells empty, {} put back",
-            m.cd, m.cd_pressure, m.cd_viscous, m.cd_damping, m.wake, m.separation_from_rear, m.q_in, m.q_out, m.holes.0, m.holes.1, m.put_backs
+            "Re {re}: Cd {:.3} (pressure {:.3}, viscous {:.3}; damping zone {:.3}, fluid momentum's change {:.3}), L/D {:?}, separation {:?}° from the rear, Q in {:.3} out {:.3}, {} of {} wake cells empty, {} put back",
+            m.cd, m.cd_pressure, m.cd_viscous, m.cd_damping, m.cd_momentum_change, m.wake, m.separation_from_rear, m.q_in, m.q_out, m.holes.0, m.holes.1, m.put_backs
         );
         if re == 40 {
             let mut csv = String::from("theta_from_front_deg,cp\n");
