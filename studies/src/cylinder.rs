@@ -451,6 +451,7 @@ fn move_probes(probes: &mut [Probe], axis: usize, shift: f64) {
 /// sweep keep their own directories and tables); empty without overrides.
 fn override_suffix(args: &CylinderArgs) -> String {
     let overrides = [
+        ("t", args.end),
         ("dx", args.dx),
         ("H", args.height),
         ("up", args.upstream),
