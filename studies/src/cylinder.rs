@@ -188,7 +188,8 @@ impl Recorder {
 
     /// The rate of change of the fluid's stream-wise momentum over the averaging window, over
     /// `½ρU²D`: in a steady flow the damping zone's input equals the body's drag, and otherwise
-    /// `Cd_damping_zone = Cd + this` up to the operators' non-conservation.
+    /// `Cd_damping_zone = Cd + this`; the operators conserve momentum, so what is left is the
+    /// sampling's error.
     fn momentum_change_coefficient(&self) -> f64 {
         let mut window = self.averaged();
         let Some(first) = window.next() else { return f64::NAN };
