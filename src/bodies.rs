@@ -309,7 +309,11 @@ pub struct LoadInput<'a, const D: usize> {
 /// `F_p = Σ_i Σ_g (m_i/ρ0) V_g (p_i + p_g + 2 p_b) ∇W_ig` (eq 8),
 /// `F_v = −Σ_i Σ_g m_i 2 ν V_g (u_i − u_g) F_ig` (eq 7, `u_g` the viscous ghost velocity),
 ///
-/// summed over fluid particles `i` and the ghosts `g` of the body within the support. A
+/// summed over fluid particles `i` and the ghosts `g` of the body within the support. The
+/// symmetric pair sum is a quadrature of `−∮ p n dS` (tests/bodies.rs) whichever pair form
+/// moves the fluid: with the difference form or the tensile control
+/// ([`crate::scene::PressureGradientForm`]) the fluid's pair forces are not antisymmetric, so
+/// the rate of momentum the ghosts give it is not the body's load. A
 /// fluid particle within the support of a body ghost is within the ghost layer of the body,
 /// so it is a body ghost's source: only those are visited.
 pub fn loads<const D: usize>(input: &LoadInput<'_, D>) -> Vec<Load<D>> {

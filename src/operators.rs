@@ -10,11 +10,44 @@
 use crate::domain::{Domain, Vector};
 use crate::kernel::Kernel;
 use crate::neighbours::NeighbourList;
+use crate::scene::PressureGradientForm;
 use nalgebra::SMatrix;
 use rayon::prelude::*;
 
 /// A `D × D` matrix.
 pub type Matrix<const D: usize> = SMatrix<f64, D, D>;
+
+/// The pressure term of a pair `(i, j)` in the correction's gradient
+/// `∇p_i = Σ_j V_j P_ij ∇W_ij` (eq 8, with the background pressure `p_b` of eq 12), in the
+/// form `P_ij = p_j + own_i` where `own_i` depends on particle `i` alone, so the inner loop
+/// over neighbours is one addition whatever the form ([`PressureGradientForm`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PressurePairs {
+    pub form: PressureGradientForm,
+    /// The background pressure `p_b` [Pa] (0 if none is declared).
+    pub background: f64,
+}
+
+impl PressurePairs {
+    /// `own_i` of particle `i` at pressure `pressure_i` [Pa]: `P_i + p_b` for the symmetric
+    /// pair `P_i + P_j`, `p_b − P_i` for the difference `P_j − P_i` (`P = p + p_b`).
+    /// `free_surface`: `i` is flagged free surface (the tensile control keeps the symmetric
+    /// form there, Sun et al. 2017).
+    #[inline(always)]
+    pub fn own(&self, pressure_i: f64, free_surface: bool) -> f64 {
+        let symmetric = match self.form {
+            PressureGradientForm::Symmetric => true,
+            PressureGradientForm::Difference => false,
+            PressureGradientForm::TensileControl => pressure_i + self.background >= 0.0 || free_surface,
+        };
+        // p_b + P_i and p_b − P_i.
+        if symmetric {
+            pressure_i + 2.0 * self.background
+        } else {
+            -pressure_i
+        }
+    }
+}
 
 /// What an operator needs: the geometry of one particle set and its neighbour list.
 #[derive(Debug, Clone, Copy)]
@@ -190,5 +223,82 @@ impl<'a, const D: usize> Sph<'a, D> {
                     (velocity[j] - u_i) * (mass[j] / (rho_i + density[j]) * w)
                 });
         });
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::kernel::KernelKind;
+    use crate::lattice;
+    use crate::neighbours::NeighbourSearch;
+
+    /// `∇p_i = Σ_j V_j (p_j + own_i) ∇W_ij` at every particle of a periodic lattice perturbed
+    /// by `perturbation` Δx,
+    /// with `p = level + 3 x + 2 y` [Pa] (a linear field on the periodic box is continued by
+    /// the minimum image only near x, y = 0.5, so the particles judged are those near the
+    /// centre).
+    fn gradients(pairs: PressurePairs, level: f64, perturbation: f64) -> Vec<Vector<2>> {
+        let dx = 0.02;
+        let domain = Domain::<2>::new(Vector::<2>::zeros(), Vector::<2>::repeat(1.0), [true; 2]).unwrap();
+        let kernel = Kernel::<2>::new(KernelKind::CubicSpline, 1.3 * dx).unwrap();
+        let mut position = lattice::regular(domain.min(), domain.max(), dx);
+        lattice::perturb(&mut position, perturbation * dx, 7, &domain);
+        let n = position.len();
+        let volume = vec![dx * dx; n];
+        let mut neighbours = NeighbourList::new();
+        NeighbourSearch::new(&domain, kernel.support()).unwrap().build(&position, n, &mut neighbours).unwrap();
+        let sph =
+            Sph { domain: &domain, kernel: &kernel, neighbours: &neighbours, position: &position, volume: &volume };
+        let pressure: Vec<f64> = position.iter().map(|x| level + 3.0 * x[0] + 2.0 * x[1]).collect();
+        (0..n)
+            .filter(|&i| (position[i] - Vector::<2>::repeat(0.5)).norm() < 0.2)
+            .map(|i| {
+                let own = pairs.own(pressure[i], false);
+                sph.sum(i, Vector::<2>::zeros(), |j, r_ij, _, f| r_ij * (volume[j] * f * (pressure[j] + own)))
+            })
+            .collect()
+    }
+
+    fn largest_difference(a: &[Vector<2>], b: &[Vector<2>]) -> f64 {
+        a.iter().zip(b).map(|(x, y)| (x - y).norm()).fold(0.0, f64::max)
+    }
+
+    #[test]
+    fn the_pair_term_is_the_declared_form() {
+        let pairs = |form, background| PressurePairs { form, background };
+        let (p_i, p_j, p_b) = (-2.0, 5.0, 0.5);
+        // P_i = p_i + p_b = −1.5 < 0 and P_j = 5.5.
+        assert_eq!(p_j + pairs(PressureGradientForm::Symmetric, p_b).own(p_i, false), -1.5 + 5.5);
+        assert_eq!(p_j + pairs(PressureGradientForm::Difference, 0.0).own(p_i, false), 7.0);
+        assert_eq!(p_j + pairs(PressureGradientForm::TensileControl, p_b).own(p_i, false), 5.5 + 1.5);
+        // The tensile control keeps the symmetric form where P_i ≥ 0 and on the free surface.
+        assert_eq!(pairs(PressureGradientForm::TensileControl, p_b).own(p_i, true), p_i + 2.0 * p_b);
+        assert_eq!(pairs(PressureGradientForm::TensileControl, p_b).own(1.0, false), 1.0 + 2.0 * p_b);
+        assert_eq!(pairs(PressureGradientForm::TensileControl, 3.0).own(p_i, false), p_i + 6.0);
+    }
+
+    #[test]
+    fn the_difference_form_is_blind_to_the_pressure_level_and_the_symmetric_is_not() {
+        let form = |form| PressurePairs { form, background: 0.0 };
+        let difference = form(PressureGradientForm::Difference);
+        let symmetric = form(PressureGradientForm::Symmetric);
+        let exact = Vector::<2>::new(3.0, 2.0);
+        let (low, high) = (gradients(difference, 0.0, 0.1), gradients(difference, -1.0e4, 0.1));
+        assert!(largest_difference(&low, &high) < 1e-9, "{}", largest_difference(&low, &high));
+        // On the regular lattice it is the kernel normalisation's 1 % (`study operators`).
+        let regular = gradients(difference, -1.0e4, 0.0);
+        let error = regular.iter().map(|g| (g - exact).norm()).fold(0.0, f64::max);
+        assert!(error < 0.02 * exact.norm(), "difference-form error {error}");
+        // The symmetric form's error at a level of −1e4 Pa is that level times the kernel
+        // gradient's sum over the perturbed lattice, hundreds of times the gradient itself.
+        let shifted = gradients(symmetric, -1.0e4, 0.1);
+        let error = shifted.iter().map(|g| (g - exact).norm()).fold(0.0, f64::max);
+        assert!(error > 10.0 * exact.norm(), "symmetric-form error {error} at a level of −1e4 Pa");
+        // Under a negative level the tensile control is the difference form, under a positive
+        // one the symmetric form.
+        let control = form(PressureGradientForm::TensileControl);
+        assert_eq!(gradients(control, -1.0e4, 0.1), high);
+        assert_eq!(gradients(control, 1.0e4, 0.1), gradients(symmetric, 1.0e4, 0.1));
     }
 }

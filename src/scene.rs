@@ -34,6 +34,7 @@ use crate::domain::{Domain, Vector};
 use crate::inflow::DampingZoneSpec;
 use crate::kernel::{Kernel, KernelKind};
 use crate::lattice;
+use crate::operators::PressurePairs;
 use crate::particles::{Kind, ParticleInit, Particles};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
@@ -283,6 +284,37 @@ pub struct Stabilisation {
     /// absent: it keeps its velocity and pressure, as δ⁺-SPH does (Sun et al. 2017).
     #[serde(default)]
     pub shift_correction: Option<ShiftCorrection>,
+    /// The pair form of the pressure gradient in the correction (eq 12; ISPH schemes only);
+    /// default the paper's symmetric form of eq 8.
+    #[serde(default)]
+    pub pressure_gradient: PressureGradientForm,
+}
+
+impl Stabilisation {
+    /// The correction's pair pressure term: the declared form and background pressure.
+    pub fn pressure_pairs(&self) -> PressurePairs {
+        PressurePairs { form: self.pressure_gradient, background: self.background_pressure.unwrap_or(0.0) }
+    }
+}
+
+/// The pair form of the pressure gradient `∇p_i = Σ_j V_j P_ij ∇W_ij` in the correction
+/// (`stabilisation.pressure_gradient`), with `P_i = p_i + p_b` (the background pressure `p_b`
+/// of eq 12, if declared).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum PressureGradientForm {
+    /// `P_ij = P_i + P_j` (eq 8): the pair forces are antisymmetric, so momentum is conserved,
+    /// but a pair under negative pressure attracts (the tensile instability of section 7.1).
+    #[default]
+    Symmetric,
+    /// `P_ij = P_j − P_i` (as Lind et al. 2012 use with shifting): first-order consistent and
+    /// blind to the pressure's level, so negative pressures do not attract; momentum is not
+    /// conserved pair by pair, and the background pressure cancels.
+    Difference,
+    /// Sun et al.'s (2017, δ⁺-SPH) tensile-instability control: the difference form for a
+    /// particle whose `P_i` is negative and that is not flagged free surface, the symmetric
+    /// form otherwise, so momentum is conserved wherever the pressure is positive.
+    TensileControl,
 }
 
 /// The correction of a shifted particle's state (`stabilisation.shift_correction`).
@@ -292,9 +324,8 @@ pub enum ShiftCorrection {
     /// Lind et al.'s (2012) first-order Taylor values of the velocity and the pressure at
     /// the particle's new place, bounded by their range over its support; one more pass over
     /// the neighbour list. Without it a shift moves a particle's momentum across the velocity
-    /// gradient unchanged: at D/Δx = 20, A = 6, the cylinder's damping zone puts in 3.48
-    /// (Re 20) and 2.33 (Re 40) of momentum for the body's Cd 2.44 and 1.59; with it, 2.57 for
-    /// 2.38 and 1.91 for 1.76.
+    /// gradient unchanged. At D/Δx = 20, A = 6, it moves the cylinder's Cd from 2.44 to 2.38
+    /// (Re 20) and from 1.59 to 1.76 (Re 40).
     TaylorSeries,
 }
 
@@ -993,6 +1024,22 @@ impl Scene {
                 return Err(invalid(
                     "stabilisation.shift_correction",
                     "is implemented for the ISPH schemes only (scheme.kind = \"wcsph\" shifts positions only)",
+                ));
+            }
+        }
+        if self.stabilisation.pressure_gradient != PressureGradientForm::Symmetric {
+            if matches!(self.scheme, Scheme::Wcsph { .. }) {
+                return Err(invalid(
+                    "stabilisation.pressure_gradient",
+                    "is implemented for the ISPH schemes only (scheme.kind = \"wcsph\" uses the symmetric form)",
+                ));
+            }
+            if self.stabilisation.pressure_gradient == PressureGradientForm::Difference
+                && self.stabilisation.background_pressure.is_some()
+            {
+                return Err(invalid(
+                    "stabilisation.background_pressure",
+                    "cancels in stabilisation.pressure_gradient = \"difference\"; omit it",
                 ));
             }
         }

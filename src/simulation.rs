@@ -547,11 +547,12 @@ impl<const D: usize> Simulation<D> {
             dx: scene.resolution.dx,
             taylor_correction,
         });
+        let pressure_pairs = scene.stabilisation.pressure_pairs();
         let scheme = match scene.scheme {
             Scheme::ExplicitIsph { jacobi_sweeps } => SchemeState::ExplicitIsph(ExplicitIsph::new(
                 jacobi_sweeps,
                 xsph,
-                scene.stabilisation.background_pressure,
+                pressure_pairs,
                 shifting,
                 mean_pressure,
             )),
@@ -559,7 +560,7 @@ impl<const D: usize> Simulation<D> {
                 variant,
                 solver,
                 xsph,
-                scene.stabilisation.background_pressure,
+                pressure_pairs,
                 shifting,
                 mean_pressure,
             )),

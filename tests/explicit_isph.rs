@@ -4,7 +4,7 @@
 use exisph::free_surface::SurfaceCondition;
 use exisph::neighbours::brute_force;
 use exisph::operators::Sph;
-use exisph::scene::{Scene, ShiftCorrection};
+use exisph::scene::{PressureGradientForm, Scene, ShiftCorrection};
 use exisph::schemes::explicit_isph::jacobi_sweep;
 use exisph::simulation::Simulation;
 use exisph::stages::Stage;
@@ -233,4 +233,33 @@ fn the_shift_correction_costs_one_neighbour_pass_and_only_when_declared() {
     };
     let (plain, corrected) = (passes(None), passes(Some(ShiftCorrection::TaylorSeries)));
     assert_eq!(corrected, plain + 1.0, "passes per step: {corrected} with the correction, {plain} without");
+}
+
+#[test]
+fn the_tensile_control_is_the_symmetric_form_while_every_pressure_is_positive() {
+    // The Taylor–Green pressure ranges over ±ρ0 U²/2 = ±0.5 Pa: a background pressure of 10 Pa
+    // keeps every P_i = p_i + p_b positive, so the control never switches; without one, the
+    // negative half of the field switches to the difference form and the flow changes.
+    let mut vortex = repository_scene("taylor_green.toml");
+    vortex.resolution.dx = 0.05;
+    vortex.time.end = 0.1;
+    let run = |form: PressureGradientForm, background: Option<f64>| {
+        let mut scene = vortex.clone();
+        scene.stabilisation.pressure_gradient = form;
+        scene.stabilisation.background_pressure = background;
+        let mut sim = Simulation::<2>::new(&scene).unwrap();
+        while !sim.finished() {
+            sim.advance().unwrap();
+        }
+        sim.world.particles.velocity[..sim.world.fluid_count()].to_vec()
+    };
+    let positive = Some(10.0);
+    assert_eq!(run(PressureGradientForm::TensileControl, positive), run(PressureGradientForm::Symmetric, positive));
+    let (control, symmetric) =
+        (run(PressureGradientForm::TensileControl, None), run(PressureGradientForm::Symmetric, None));
+    let change = control.iter().zip(&symmetric).map(|(a, b)| (a - b).norm()).fold(0.0, f64::max);
+    assert!(change > 1e-6, "the control changed no velocity by more than {change} m/s");
+    let difference = run(PressureGradientForm::Difference, None);
+    let change = difference.iter().zip(&symmetric).map(|(a, b)| (a - b).norm()).fold(0.0, f64::max);
+    assert!(change > 1e-6, "the difference form changed no velocity by more than {change} m/s");
 }

@@ -71,6 +71,24 @@ fn impossible_combinations_name_their_keys() {
         "stabilisation.background_pressure",
     );
     error_naming(
+        &CAVITY.replace(
+            "[time]",
+            "[scheme]\nkind = \"wcsph\"\n[stabilisation]\npressure_gradient = \"tensile_control\"\n[time]",
+        ),
+        "stabilisation.pressure_gradient",
+    );
+    error_naming(
+        &CAVITY.replace(
+            "[time]",
+            "[stabilisation]\npressure_gradient = \"difference\"\nbackground_pressure = 0.1\n[time]",
+        ),
+        "stabilisation.background_pressure",
+    );
+    // An unknown form is a parse error showing the line and the forms there are.
+    let unknown = Scene::from_toml(&CAVITY.replace("[time]", "[stabilisation]\npressure_gradient = \"sum\"\n[time]"));
+    let message = unknown.expect_err("an unknown pressure-gradient form").to_string();
+    assert!(message.contains("pressure_gradient = \"sum\"") && message.contains("tensile_control"), "{message}");
+    error_naming(
         &CAVITY.replace("[physics]", "[scheme]\nkind = \"explicit_isph\"\njacobi_sweeps = 0\n[physics]"),
         "scheme.jacobi_sweeps",
     );

@@ -9,7 +9,9 @@
 //!    the paper's scheme. Each sweep is one fused pass over the neighbour list computing
 //!    `∇·u*_i`, `Σ_j A_ij` and `Σ_j A_ij p_j` together;
 //! 3. correction `u^{n+1} = u* − (Δt/ρ0) ∇p^{n+1}` (eq 12) with the symmetric gradient of eq 8
-//!    at `r*`, `Σ_j V_j (p_i + p_j + 2 p_b) ∇W_ij` when a background pressure `p_b` is declared;
+//!    at `r*`, `Σ_j V_j (p_i + p_j + 2 p_b) ∇W_ij` when a background pressure `p_b` is declared
+//!    (or, as the scene chooses, the difference form or Sun et al.'s tensile control,
+//!    [`crate::scene::PressureGradientForm`]);
 //! 4. if XSPH is declared, `Δu_i` of eq 23 from `u^{n+1}` at `r*`, added either to the
 //!    velocity, `u^{n+1} ← u^{n+1} + Δu_i` (the paper's smoothing of the velocities, the
 //!    default), or to the advection velocity only (Monaghan's form);
@@ -40,7 +42,7 @@
 
 use crate::domain::Vector;
 use crate::free_surface::SurfaceCondition;
-use crate::operators::Sph;
+use crate::operators::{PressurePairs, Sph};
 use crate::particles::Flags;
 use crate::scene::XsphTarget;
 use crate::schemes::jacobi_lag::{JacobiLag, JacobiLagError, LagMeter};
@@ -226,7 +228,7 @@ pub fn pin_mean_pressure(pressure: &mut [f64], volume: &[f64], target: f64) {
 #[derive(Debug, Clone)]
 pub struct Projection<const D: usize> {
     xsph: Option<(f64, XsphTarget)>,
-    background_pressure: Option<f64>,
+    pressure_pairs: PressurePairs,
     shifting: Option<Shifting>,
     /// Concentration gradient `∇C_i` for shifting [1/m].
     concentration_gradient: Vec<Vector<D>>,
@@ -244,10 +246,10 @@ pub struct Projection<const D: usize> {
 
 impl<const D: usize> Projection<D> {
     /// The shared steps with the scene's stabilisation options.
-    pub fn new(xsph: Option<(f64, XsphTarget)>, background_pressure: Option<f64>, shifting: Option<Shifting>) -> Self {
+    pub fn new(xsph: Option<(f64, XsphTarget)>, pressure_pairs: PressurePairs, shifting: Option<Shifting>) -> Self {
         Self {
             xsph,
-            background_pressure,
+            pressure_pairs,
             shifting,
             concentration_gradient: Vec::new(),
             pressure_scratch: Vec::new(),
@@ -414,16 +416,16 @@ impl<const D: usize> Projection<D> {
         let rho0 = world.rho0;
         let mut passes = 0;
         // Pressure gradient (eq 8) and correction (eq 12) at r*.
-        let background = 2.0 * self.background_pressure.unwrap_or(0.0);
+        let pairs = self.pressure_pairs;
         let inverse_w_dx = self.shifting.map(|s| 1.0 / world.kernel.value(s.dx)).unwrap_or(0.0);
         timer.time(Stage::PressureGradient, || {
             let particles = &mut world.particles;
-            let (pressure, volume) = (&particles.pressure, &particles.volume);
+            let (pressure, volume, flags) = (&particles.pressure, &particles.volume, &particles.flags);
             let (domain, kernel, neighbours) = (&world.domain, &world.kernel, &world.neighbours);
             let (position, velocity_star) = (&self.position_star, &self.velocity_star);
             let at_star = Sph { domain, kernel, neighbours, position, volume };
             let gradient_of = |i: usize, with_concentration: bool| {
-                let p_i = pressure[i] + background;
+                let p_i = pairs.own(pressure[i], flags[i].contains(Flags::FREE_SURFACE));
                 let mut gradient = Vector::<D>::zeros();
                 let mut concentration = Vector::<D>::zeros();
                 at_star.for_each_neighbour(i, |j, r_ij, w, f| {
@@ -573,7 +575,7 @@ impl<const D: usize> ExplicitIsph<D> {
     pub fn new(
         jacobi_sweeps: usize,
         xsph: Option<(f64, XsphTarget)>,
-        background_pressure: Option<f64>,
+        pressure_pairs: PressurePairs,
         shifting: Option<Shifting>,
         mean_pressure: Option<f64>,
     ) -> Self {
@@ -581,7 +583,7 @@ impl<const D: usize> ExplicitIsph<D> {
             jacobi_sweeps,
             mean_pressure,
             pressure_new: Vec::new(),
-            projection: Projection::new(xsph, background_pressure, shifting),
+            projection: Projection::new(xsph, pressure_pairs, shifting),
             lag: None,
         }
     }

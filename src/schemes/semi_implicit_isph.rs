@@ -96,7 +96,7 @@
 use crate::domain::Vector;
 use crate::ghosts::GhostWalls;
 use crate::neighbours::NeighbourList;
-use crate::operators::Sph;
+use crate::operators::{PressurePairs, Sph};
 use crate::particles::Flags;
 use crate::scene::{PpeSolver, PpeVariant, XsphTarget};
 use crate::schemes::explicit_isph::{pin_mean_pressure, Projection, Shifting};
@@ -743,7 +743,7 @@ impl<const D: usize> SemiImplicitIsph<D> {
         variant: PpeVariant,
         solver: PpeSolver,
         xsph: Option<(f64, XsphTarget)>,
-        background_pressure: Option<f64>,
+        pressure_pairs: PressurePairs,
         shifting: Option<Shifting>,
         mean_pressure: Option<f64>,
     ) -> Self {
@@ -751,7 +751,7 @@ impl<const D: usize> SemiImplicitIsph<D> {
             variant,
             solver,
             mean_pressure,
-            projection: Projection::new(xsph, background_pressure, shifting),
+            projection: Projection::new(xsph, pressure_pairs, shifting),
             system: Box::default(),
             last: None,
         }

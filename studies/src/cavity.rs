@@ -7,7 +7,7 @@
 //! profile linearly interpolated from the 101-point line probe at the end of the run.
 
 use crate::common::{
-    interpolate_linear, kernel_named, read_line_samples, read_reference, run_scene, scene, Line, ShiftingArgs,
+    interpolate_linear, kernel_named, read_line_samples, read_reference, run_scene, scene, Line, StabilisationArgs,
 };
 use crate::CommonArgs;
 
@@ -174,7 +174,7 @@ pub struct CavityArgs {
     #[arg(long)]
     pub end: Option<f64>,
     #[command(flatten)]
-    pub shift: ShiftingArgs,
+    pub shift: StabilisationArgs,
     /// The background pressure of eq 12 [Pa] instead of the scene's (0: none).
     #[arg(long)]
     pub background_pressure: Option<f64>,
@@ -241,9 +241,7 @@ impl CavityArgs {
                 suffix.push_str(&format!("_{key}{v}"));
             }
         }
-        if let Some(correction) = self.shift.shift_correction {
-            suffix.push_str(correction.label());
-        }
+        suffix.push_str(&self.shift.label());
         suffix
     }
 }

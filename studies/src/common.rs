@@ -3,7 +3,7 @@
 
 use anyhow::{bail, Context, Result};
 use exisph::runner::{self, Observer, RunOptions, RunOutcome};
-use exisph::scene::{Scene, ShiftCorrection};
+use exisph::scene::{PressureGradientForm, Scene, ShiftCorrection};
 use exisph::simulation::{Simulation, StepInfo};
 use exisph::KernelKind;
 use indicatif::{ProgressBar, ProgressStyle};
@@ -330,10 +330,10 @@ pub fn kernel_named(name: &str) -> Result<KernelKind, String> {
     })
 }
 
-/// `--shifting` and `--shift-correction`: the scene's shifting overridden from the command
-/// line (the cavity and cylinder studies).
+/// `--shifting`, `--shift-correction` and `--pressure-gradient`: the scene's shifting and
+/// pressure-gradient form overridden from the command line (the cavity and cylinder studies).
 #[derive(clap::Args, Debug, Clone, Default)]
-pub struct ShiftingArgs {
+pub struct StabilisationArgs {
     /// The shifting coefficient A instead of the scene's (0: no shifting).
     #[arg(long)]
     pub shifting: Option<f64>,
@@ -341,11 +341,23 @@ pub struct ShiftingArgs {
     /// `stabilisation.shift_correction`.
     #[arg(long, value_enum)]
     pub shift_correction: Option<ShiftCorrectionArg>,
+    /// The pair form of the pressure gradient instead of the scene's
+    /// `stabilisation.pressure_gradient` (`difference` drops the background pressure, which
+    /// cancels in it).
+    #[arg(long, value_enum)]
+    pub pressure_gradient: Option<PressureGradientArg>,
 }
 
-impl ShiftingArgs {
-    /// Sets the scene's shifting and its correction (none without shifting).
+impl StabilisationArgs {
+    /// Sets the scene's shifting and its correction (none without shifting), and the
+    /// pressure-gradient form.
     pub fn apply(&self, s: &mut Scene) {
+        if let Some(form) = self.pressure_gradient {
+            s.stabilisation.pressure_gradient = form.form();
+            if form == PressureGradientArg::Difference {
+                s.stabilisation.background_pressure = None;
+            }
+        }
         if let Some(a) = self.shifting {
             s.stabilisation.shifting = (a > 0.0).then_some(a);
         }
@@ -354,6 +366,44 @@ impl ShiftingArgs {
         }
         if s.stabilisation.shifting.is_none() {
             s.stabilisation.shift_correction = None;
+        }
+    }
+
+    /// The run label's suffix for these overrides other than `--shifting` (which the studies
+    /// label with their other numeric overrides): empty without.
+    pub fn label(&self) -> String {
+        let correction = self.shift_correction.map(ShiftCorrectionArg::label).unwrap_or_default();
+        let form = self.pressure_gradient.map(PressureGradientArg::label).unwrap_or_default();
+        format!("{correction}{form}")
+    }
+}
+
+/// `--pressure-gradient`: the scene's `stabilisation.pressure_gradient`.
+#[derive(clap::ValueEnum, Debug, Clone, Copy, PartialEq, Eq)]
+pub enum PressureGradientArg {
+    /// The paper's symmetric form (eq 8).
+    Symmetric,
+    /// `p_j − p_i` (Lind et al. 2012).
+    Difference,
+    /// Sun et al.'s (2017) tensile-instability control.
+    TensileControl,
+}
+
+impl PressureGradientArg {
+    pub fn form(self) -> PressureGradientForm {
+        match self {
+            PressureGradientArg::Symmetric => PressureGradientForm::Symmetric,
+            PressureGradientArg::Difference => PressureGradientForm::Difference,
+            PressureGradientArg::TensileControl => PressureGradientForm::TensileControl,
+        }
+    }
+
+    /// The run label's suffix.
+    pub fn label(self) -> &'static str {
+        match self {
+            PressureGradientArg::Symmetric => "_symmetric",
+            PressureGradientArg::Difference => "_difference",
+            PressureGradientArg::TensileControl => "_tic",
         }
     }
 }

@@ -31,7 +31,7 @@
 //!   `|y − y_c| < 1.5 D` (holes), and the particles put back out of the cylinder over the run
 //!   (a particle left inside would have stopped the run).
 
-use crate::common::{read_line_samples, read_reference, read_reference_text, run_scene, scene, ShiftingArgs};
+use crate::common::{read_line_samples, read_reference, read_reference_text, run_scene, scene, StabilisationArgs};
 use crate::CommonArgs;
 use anyhow::{bail, Context, Result};
 use exisph::bodies::{BodySpec, Shape};
@@ -79,7 +79,7 @@ pub struct CylinderArgs {
     #[arg(long)]
     pub jacobi_sweeps: Option<usize>,
     #[command(flatten)]
-    pub shift: ShiftingArgs,
+    pub shift: StabilisationArgs,
     /// Only recompute the recirculation lengths from the wake probes of earlier runs under
     /// `--results` (no simulation).
     #[arg(long)]
@@ -466,9 +466,7 @@ fn override_suffix(args: &CylinderArgs) -> String {
             let _ = write!(suffix, "_{key}{v}");
         }
     }
-    if let Some(correction) = args.shift.shift_correction {
-        suffix.push_str(correction.label());
-    }
+    suffix.push_str(&args.shift.label());
     suffix
 }
 
