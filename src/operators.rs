@@ -233,11 +233,10 @@ mod tests {
     use crate::lattice;
     use crate::neighbours::NeighbourSearch;
 
-    /// `∇p_i = Σ_j V_j (p_j + own_i) ∇W_ij` at every particle of a periodic lattice perturbed
-    /// by `perturbation` Δx,
-    /// with `p = level + 3 x + 2 y` [Pa] (a linear field on the periodic box is continued by
-    /// the minimum image only near x, y = 0.5, so the particles judged are those near the
-    /// centre).
+    /// `∇p_i = Σ_j V_j (p_j + own_i) ∇W_ij` on a periodic lattice perturbed by `perturbation`
+    /// Δx, with `p = level + 3 x + 2 y` [Pa]. The linear field jumps at the periodic seam, so
+    /// only the particles within 0.2 m of the centre, whose supports stay clear of it, are
+    /// returned.
     fn gradients(pairs: PressurePairs, level: f64, perturbation: f64) -> Vec<Vector<2>> {
         let dx = 0.02;
         let domain = Domain::<2>::new(Vector::<2>::zeros(), Vector::<2>::repeat(1.0), [true; 2]).unwrap();
@@ -290,8 +289,8 @@ mod tests {
         let regular = gradients(difference, -1.0e4, 0.0);
         let error = regular.iter().map(|g| (g - exact).norm()).fold(0.0, f64::max);
         assert!(error < 0.02 * exact.norm(), "difference-form error {error}");
-        // The symmetric form's error at a level of −1e4 Pa is that level times the kernel
-        // gradient's sum over the perturbed lattice, hundreds of times the gradient itself.
+        // The symmetric form's error at a level of −1e4 Pa is twice that level times the kernel
+        // gradient's sum over the perturbed lattice: far larger than the gradient itself.
         let shifted = gradients(symmetric, -1.0e4, 0.1);
         let error = shifted.iter().map(|g| (g - exact).norm()).fold(0.0, f64::max);
         assert!(error > 10.0 * exact.norm(), "symmetric-form error {error} at a level of −1e4 Pa");
