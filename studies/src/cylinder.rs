@@ -188,8 +188,9 @@ impl Recorder {
 
     /// The rate of change of the fluid's stream-wise momentum over the averaging window, over
     /// `½ρU²D`: in a steady flow the damping zone's input equals the body's drag, and otherwise
-    /// `Cd_damping_zone = Cd + this`; the operators conserve momentum, so what is left is the
-    /// sampling's error.
+    /// `Cd_damping_zone = Cd + this`. With the symmetric pressure gradient (eq 8) the operators
+    /// conserve momentum and what is left is the sampling's error; with the difference form it
+    /// is also the form's non-conservation.
     fn momentum_change_coefficient(&self) -> f64 {
         let mut window = self.averaged();
         let Some(first) = window.next() else { return f64::NAN };
@@ -204,6 +205,46 @@ impl Recorder {
             .map(|f| (f[2] + f[4]) / self.dynamic_force())
             .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), c| (lo.min(c), hi.max(c)));
         0.5 * (hi - lo)
+    }
+
+    /// The Strouhal number `f D / U` of the lift over the averaging window: the lift
+    /// coefficient smoothed by a centred running mean over `0.5 D/U` (the step-to-step noise),
+    /// then its up-crossings of `+A/2` after a visit below `−A/2` counted (`A` the smoothed
+    /// amplitude about the mean). `None` for a steady wake (smoothed amplitude under 0.05) or
+    /// fewer than three up-crossings in the window.
+    fn strouhal(&self) -> Option<f64> {
+        let series: Vec<(f64, f64)> = self.averaged().map(|f| (f[0], (f[2] + f[4]) / self.dynamic_force())).collect();
+        let half_width = 0.25 * 2.0 * self.radius / self.speed;
+        let mut smoothed = Vec::with_capacity(series.len());
+        let (mut lo, mut hi, mut sum) = (0, 0, 0.0);
+        for &(t, _) in &series {
+            while hi < series.len() && series[hi].0 <= t + half_width {
+                sum += series[hi].1;
+                hi += 1;
+            }
+            while series[lo].0 < t - half_width {
+                sum -= series[lo].1;
+                lo += 1;
+            }
+            smoothed.push((t, sum / (hi - lo) as f64));
+        }
+        let mean = smoothed.iter().map(|s| s.1).sum::<f64>() / smoothed.len().max(1) as f64;
+        let amplitude = smoothed.iter().map(|s| (s.1 - mean).abs()).fold(0.0, f64::max);
+        if amplitude < 0.05 {
+            return None;
+        }
+        let mut below = false;
+        let mut crossings = Vec::new();
+        for &(t, c) in &smoothed {
+            if c - mean < -0.5 * amplitude {
+                below = true;
+            } else if below && c - mean > 0.5 * amplitude {
+                below = false;
+                crossings.push(t);
+            }
+        }
+        let (first, last) = (crossings.first()?, crossings.last()?);
+        (crossings.len() >= 3).then(|| (crossings.len() - 1) as f64 * 2.0 * self.radius / (self.speed * (last - first)))
     }
 
     fn cp(&self) -> Vec<(f64, f64)> {
@@ -314,6 +355,8 @@ struct Measured {
     /// Mean `U_b` over the averaging window [m/s].
     bulk_velocity: f64,
     cl_amplitude: f64,
+    /// [`Recorder::strouhal`].
+    strouhal: Option<f64>,
     wake: Option<f64>,
     separation_from_rear: Option<f64>,
     q_in: f64,
@@ -535,6 +578,7 @@ fn run_case(args: &CylinderArgs, reynolds: u32) -> Result<Measured> {
         cd_momentum_change: recorder.momentum_change_coefficient(),
         bulk_velocity: recorder.mean(6),
         cl_amplitude: recorder.lift_amplitude(),
+        strouhal: recorder.strouhal(),
         wake,
         separation_from_rear: recorder.separation_from_front().map(|front| 180.0 - front),
         q_in,
@@ -645,6 +689,7 @@ pub fn run(args: &CylinderArgs) -> Result<()> {
         "Cd_Sucker_Brauer",
         "dev_vs_SB_pct",
         "Cl_amplitude",
+        "St",
         "L_over_D",
         "L_over_D_Wu2009",
         "theta_sep_from_rear_deg",
@@ -693,6 +738,7 @@ pub fn run(args: &CylinderArgs) -> Result<()> {
             Cell::opt(sb, |v| Cell::fixed(v, 3)),
             deviation(sb),
             Cell::fixed(m.cl_amplitude, 3),
+            Cell::opt(m.strouhal, |v| Cell::fixed(v, 3)),
             Cell::opt(m.wake, |v| Cell::fixed(v, 2)),
             Cell::opt(wu_wake, |v| Cell::fixed(v, 2)),
             Cell::opt(m.separation_from_rear, |v| Cell::fixed(v, 1)),
@@ -789,4 +835,34 @@ pub fn run(args: &CylinderArgs) -> Result<()> {
         bail!("{} case(s) failed: {}", failed.len(), failed.join("; "));
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The Re = 100 scene's recorder run to t = 100 (averaging over t = 75–100, four shedding
+    /// cycles) with a lift record `cl(t)` in coefficient units, sampled every 0.013 s (the
+    /// scene's step).
+    fn recorder_with_lift(cl: impl Fn(f64) -> f64) -> Recorder {
+        let mut s = scene("cylinder_re100.toml").unwrap();
+        s.time.end = 100.0;
+        let mut recorder = Recorder::new(&s).unwrap();
+        let scale = recorder.dynamic_force();
+        recorder.forces =
+            (0..7693).map(|k| k as f64 * 0.013).map(|t| [t, 0.0, cl(t) * scale, 0.0, 0.0, 0.0, 1.0]).collect();
+        recorder
+    }
+
+    #[test]
+    fn the_strouhal_number_of_a_noisy_periodic_lift_and_none_for_a_steady_one() {
+        // St = 0.164 with an amplitude of 0.2 and step-to-step noise of ±0.05 (a deterministic
+        // hash standing in for the record's noise).
+        let noise = |t: f64| 0.05 * ((t * 7919.0).sin() * 43758.5453).fract();
+        let shedding = recorder_with_lift(|t| 0.2 * (2.0 * PI * 0.164 * t).sin() + noise(t));
+        let st = shedding.strouhal().expect("a shedding wake has a Strouhal number");
+        assert!((st - 0.164).abs() < 0.005, "St {st}");
+        // Noise alone, as in a steady wake, has none.
+        assert_eq!(recorder_with_lift(noise).strouhal(), None);
+    }
 }
