@@ -174,7 +174,7 @@ pub struct CavityArgs {
     #[arg(long)]
     pub end: Option<f64>,
     #[command(flatten)]
-    pub shift: StabilisationArgs,
+    pub stabilisation: StabilisationArgs,
     /// The background pressure of eq 12 [Pa] instead of the scene's (0: none).
     #[arg(long)]
     pub background_pressure: Option<f64>,
@@ -216,7 +216,7 @@ impl CavityArgs {
         if let Some(end) = self.end {
             s.time.end = end;
         }
-        self.shift.apply(s);
+        self.stabilisation.apply(s);
         if let Some(eps) = self.xsph_eps {
             s.stabilisation.xsph_eps = (eps > 0.0).then_some(eps);
         }
@@ -233,7 +233,7 @@ impl CavityArgs {
             ("h", self.h_over_dx),
             ("cfl", self.cfl),
             ("t", self.end),
-            ("A", self.shift.shifting),
+            ("A", self.stabilisation.shifting),
             ("pb", self.background_pressure),
             ("xsph", self.xsph_eps),
         ] {
@@ -241,7 +241,7 @@ impl CavityArgs {
                 suffix.push_str(&format!("_{key}{v}"));
             }
         }
-        suffix.push_str(&self.shift.label());
+        suffix.push_str(&self.stabilisation.label());
         suffix
     }
 }

@@ -79,7 +79,7 @@ pub struct CylinderArgs {
     #[arg(long)]
     pub jacobi_sweeps: Option<usize>,
     #[command(flatten)]
-    pub shift: StabilisationArgs,
+    pub stabilisation: StabilisationArgs,
     /// Only recompute the recirculation lengths from the wake probes of earlier runs under
     /// `--results` (no simulation).
     #[arg(long)]
@@ -456,7 +456,7 @@ fn case_scene(args: &CylinderArgs, reynolds: u32) -> Result<Scene> {
         };
         *jacobi_sweeps = k;
     }
-    args.shift.apply(&mut s);
+    args.stabilisation.apply(&mut s);
     if args.common.quick {
         s.time.end = s.time.end.min(2.0);
     }
@@ -500,7 +500,7 @@ fn override_suffix(args: &CylinderArgs) -> String {
         ("H", args.height),
         ("up", args.upstream),
         ("k", args.jacobi_sweeps.map(|k| k as f64)),
-        ("A", args.shift.shifting),
+        ("A", args.stabilisation.shifting),
         ("pb", args.background_pressure),
     ];
     let mut suffix = String::new();
@@ -509,7 +509,7 @@ fn override_suffix(args: &CylinderArgs) -> String {
             let _ = write!(suffix, "_{key}{v}");
         }
     }
-    suffix.push_str(&args.shift.label());
+    suffix.push_str(&args.stabilisation.label());
     suffix
 }
 
