@@ -650,7 +650,10 @@ pub fn run(args: &CylinderArgs) -> Result<()> {
     let dir = args.common.results.join("cylinder");
     // The cases the issue judges most closely first.
     let all = if args.common.quick { vec![40] } else { vec![40, 20, 10, 100] };
-    let cases: Vec<u32> = all.into_iter().filter(|re| args.re.is_none_or(|only| only == *re)).collect();
+    let cases: Vec<u32> = all.iter().copied().filter(|re| args.re.is_none_or(|only| only == *re)).collect();
+    if cases.is_empty() {
+        bail!("`--re` selects no case: this run has Re = {all:?}");
+    }
     if args.wake_only {
         return wake_lengths_of_earlier_runs(args, &cases);
     }
