@@ -310,7 +310,7 @@ pub enum PressureGradientForm {
     /// `P_ij = P_j − P_i` (as Lind et al. 2012 use with shifting): zero for a uniform pressure,
     /// so blind to the pressure's level and negative pressures do not attract; momentum is not
     /// conserved pair by pair, and the background pressure cancels. Without a kernel
-    /// correction it is first-order consistent only on an ordered lattice (10 % off a linear
+    /// correction it is first-order consistent only on an ordered lattice (up to 10 % off a linear
     /// field's gradient at 0.1 Δx disorder, src/operators.rs tests), so it wants shifting.
     Difference,
     /// Sun et al.'s (2017, δ⁺-SPH) tensile-instability control: the difference form for a
