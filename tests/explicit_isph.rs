@@ -253,13 +253,21 @@ fn the_tensile_control_is_the_symmetric_form_while_every_pressure_is_positive() 
         }
         sim.world.particles.velocity[..sim.world.fluid_count()].to_vec()
     };
+    // Two runs agree only to rounding: the parallel reductions (the pinned mean pressure) add
+    // in an order that depends on the threads.
+    let largest_change =
+        |a: &[Vector<2>], b: &[Vector<2>]| a.iter().zip(b).map(|(x, y)| (x - y).norm()).fold(0.0, f64::max);
     let positive = Some(10.0);
-    assert_eq!(run(PressureGradientForm::TensileControl, positive), run(PressureGradientForm::Symmetric, positive));
+    let same = largest_change(
+        &run(PressureGradientForm::TensileControl, positive),
+        &run(PressureGradientForm::Symmetric, positive),
+    );
+    assert!(same < 1e-9, "the control moved a velocity by {same} m/s with every pressure positive");
     let (control, symmetric) =
         (run(PressureGradientForm::TensileControl, None), run(PressureGradientForm::Symmetric, None));
-    let change = control.iter().zip(&symmetric).map(|(a, b)| (a - b).norm()).fold(0.0, f64::max);
+    let change = largest_change(&control, &symmetric);
     assert!(change > 1e-6, "the control changed no velocity by more than {change} m/s");
     let difference = run(PressureGradientForm::Difference, None);
-    let change = difference.iter().zip(&symmetric).map(|(a, b)| (a - b).norm()).fold(0.0, f64::max);
+    let change = largest_change(&difference, &symmetric);
     assert!(change > 1e-6, "the difference form changed no velocity by more than {change} m/s");
 }
