@@ -236,7 +236,8 @@ mod tests {
     /// `∇p_i = Σ_j V_j (p_j + own_i) ∇W_ij` on a periodic lattice perturbed by `perturbation`
     /// Δx, with `p = level + 3 x + 2 y` [Pa]. The linear field jumps at the periodic seam, so
     /// only the particles within 0.2 m of the centre, whose supports stay clear of it, are
-    /// returned.
+    /// returned. Without a background pressure the symmetric and difference pair terms are
+    /// checked against [`Sph::gradient_symmetric`] and [`Sph::gradient_difference`].
     fn gradients(pairs: PressurePairs, level: f64, perturbation: f64) -> Vec<Vector<2>> {
         let dx = 0.02;
         let domain = Domain::<2>::new(Vector::<2>::zeros(), Vector::<2>::repeat(1.0), [true; 2]).unwrap();
@@ -250,11 +251,25 @@ mod tests {
         let sph =
             Sph { domain: &domain, kernel: &kernel, neighbours: &neighbours, position: &position, volume: &volume };
         let pressure: Vec<f64> = position.iter().map(|x| level + 3.0 * x[0] + 2.0 * x[1]).collect();
+        // Without a background pressure the two plain forms are the operators of this module.
+        let mut operator = vec![Vector::<2>::zeros(); n];
+        match pairs.form {
+            PressureGradientForm::Symmetric => sph.gradient_symmetric(&pressure, &mut operator),
+            PressureGradientForm::Difference => sph.gradient_difference(&pressure, &mut operator),
+            PressureGradientForm::TensileControl => {}
+        }
+        let compare = pairs.background == 0.0 && pairs.form != PressureGradientForm::TensileControl;
         (0..n)
             .filter(|&i| (position[i] - Vector::<2>::repeat(0.5)).norm() < 0.2)
             .map(|i| {
                 let own = pairs.own(pressure[i], false);
-                sph.sum(i, Vector::<2>::zeros(), |j, r_ij, _, f| r_ij * (volume[j] * f * (pressure[j] + own)))
+                let gradient =
+                    sph.sum(i, Vector::<2>::zeros(), |j, r_ij, _, f| r_ij * (volume[j] * f * (pressure[j] + own)));
+                if compare {
+                    let scale = 1.0 + level.abs() / dx;
+                    assert!((gradient - operator[i]).norm() < 1e-9 * scale, "{gradient:?} vs {:?}", operator[i]);
+                }
+                gradient
             })
             .collect()
     }
