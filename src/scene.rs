@@ -398,6 +398,14 @@ pub enum Scheme {
     ExplicitIsph {
         #[serde(default = "one")]
         jacobi_sweeps: usize,
+        /// The relaxation factor γ of a density-invariance term added to the divergence-free
+        /// source, `(ρ0/Δt) ∇·u* + γ (ρ0 − ρ*)/Δt²` (eq 13 plus γ times eq 16's source, the
+        /// relaxed ISPH_DFDI of Asai et al. 2012; not in the paper), in (0, 1]; absent for the
+        /// paper's ISPH_DF. The DF source does not see an accumulated density error, so a
+        /// column at rest can slowly compact; this term pushes it back. With a free surface only
+        /// compression (`ρ* > ρ0`) drives it: the kernel sums near the surface are truncated.
+        #[serde(default)]
+        density_relaxation: Option<f64>,
     },
     /// The semi-implicit ISPH of section 4, the reference the explicit scheme is measured
     /// against: the same step with the PPE solved to a tolerance (or exactly) every step.
@@ -507,7 +515,7 @@ impl Default for PpeSolver {
 
 impl Default for Scheme {
     fn default() -> Self {
-        Scheme::ExplicitIsph { jacobi_sweeps: 1 }
+        Scheme::ExplicitIsph { jacobi_sweeps: 1, density_relaxation: None }
     }
 }
 
@@ -1046,9 +1054,25 @@ impl Scene {
             }
         }
         match &self.scheme {
-            Scheme::ExplicitIsph { jacobi_sweeps } => {
+            Scheme::ExplicitIsph { jacobi_sweeps, density_relaxation } => {
                 if *jacobi_sweeps == 0 {
                     return Err(invalid("scheme.jacobi_sweeps", "must be at least 1"));
+                }
+                if let Some(gamma) = *density_relaxation {
+                    if !(gamma > 0.0 && gamma <= 1.0) {
+                        return Err(invalid(
+                            "scheme.density_relaxation",
+                            format!("must be in (0, 1] (1 is the full density-invariance source), got {gamma}"),
+                        ));
+                    }
+                    if matches!(self.free_surface, Some(FreeSurface { detector: FreeSurfaceDetector::Intrinsic })) {
+                        return Err(invalid(
+                            "scheme.density_relaxation",
+                            "does not go with free_surface.detector = \"intrinsic\": in the tank at rest the pair \
+                             oscillated (0.1 √(gH) at γ = 0.001), and the intrinsic treatment does not compact \
+                             the column without it",
+                        ));
+                    }
                 }
             }
             Scheme::SemiImplicitIsph { solver, .. } => match *solver {

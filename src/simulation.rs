@@ -548,42 +548,40 @@ impl<const D: usize> Simulation<D> {
             taylor_correction,
         });
         let pressure_pairs = scene.stabilisation.pressure_pairs();
-        let scheme = match scene.scheme {
-            Scheme::ExplicitIsph { jacobi_sweeps } => SchemeState::ExplicitIsph(ExplicitIsph::new(
-                jacobi_sweeps,
-                xsph,
-                pressure_pairs,
-                shifting,
-                mean_pressure,
-            )),
-            Scheme::SemiImplicitIsph { variant, solver } => SchemeState::SemiImplicitIsph(SemiImplicitIsph::new(
-                variant,
-                solver,
-                xsph,
-                pressure_pairs,
-                shifting,
-                mean_pressure,
-            )),
-            Scheme::Wcsph { sound_speed, tait_exponent, integrator, artificial_viscosity, density_diffusion } => {
-                let Some(sound_speed) = sound_speed.or(velocity_floor.map(|speed| 10.0 * speed)) else {
-                    return Err(SimulationError::Setup {
-                        key: "scheme.sound_speed",
-                        message: "the fluid starts at rest with no wall speed or body force to scale c0 = 10 u_ref \
-                                  by: give scheme.sound_speed"
-                            .into(),
-                    });
-                };
-                let options = WcsphOptions {
-                    equation_of_state: Tait { rest_density: world.rho0, sound_speed, exponent: tait_exponent },
-                    integrator,
-                    artificial_viscosity,
-                    density_diffusion,
-                    background_pressure: scene.stabilisation.background_pressure,
+        let scheme =
+            match scene.scheme {
+                Scheme::ExplicitIsph { jacobi_sweeps, density_relaxation } => SchemeState::ExplicitIsph(
+                    ExplicitIsph::new(jacobi_sweeps, density_relaxation, xsph, pressure_pairs, shifting, mean_pressure),
+                ),
+                Scheme::SemiImplicitIsph { variant, solver } => SchemeState::SemiImplicitIsph(SemiImplicitIsph::new(
+                    variant,
+                    solver,
+                    xsph,
+                    pressure_pairs,
                     shifting,
-                };
-                SchemeState::Wcsph(Box::new(Wcsph::new(options, &mut world)))
-            }
-        };
+                    mean_pressure,
+                )),
+                Scheme::Wcsph { sound_speed, tait_exponent, integrator, artificial_viscosity, density_diffusion } => {
+                    let Some(sound_speed) = sound_speed.or(velocity_floor.map(|speed| 10.0 * speed)) else {
+                        return Err(SimulationError::Setup {
+                            key: "scheme.sound_speed",
+                            message:
+                                "the fluid starts at rest with no wall speed or body force to scale c0 = 10 u_ref \
+                                  by: give scheme.sound_speed"
+                                    .into(),
+                        });
+                    };
+                    let options = WcsphOptions {
+                        equation_of_state: Tait { rest_density: world.rho0, sound_speed, exponent: tait_exponent },
+                        integrator,
+                        artificial_viscosity,
+                        density_diffusion,
+                        background_pressure: scene.stabilisation.background_pressure,
+                        shifting,
+                    };
+                    SchemeState::Wcsph(Box::new(Wcsph::new(options, &mut world)))
+                }
+            };
         let mut stages = vec![Stage::TimeStep, Stage::NeighbourSearch];
         if world.ghosts.is_some() {
             stages.push(Stage::Ghosts);

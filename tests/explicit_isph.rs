@@ -5,7 +5,7 @@ use exisph::free_surface::SurfaceCondition;
 use exisph::neighbours::brute_force;
 use exisph::operators::Sph;
 use exisph::scene::{PressureGradientForm, Scene, ShiftCorrection};
-use exisph::schemes::explicit_isph::jacobi_sweep;
+use exisph::schemes::explicit_isph::{jacobi_sweep, DensityRelaxation};
 use exisph::simulation::Simulation;
 use exisph::stages::Stage;
 use exisph::{Domain, Kernel, KernelKind, Vector};
@@ -30,7 +30,7 @@ fn jacobi_update_matches_a_hand_computed_three_particle_system() {
     let neighbours = brute_force(&domain, &position, 3, kernel.support());
     let sph = Sph { domain: &domain, kernel: &kernel, neighbours: &neighbours, position: &position, volume: &volume };
     let mut out = vec![0.0; 3];
-    jacobi_sweep(&sph, &velocity, &pressure, rho0, dt, SurfaceCondition::Closed, &mut out);
+    jacobi_sweep(&sph, &velocity, &pressure, rho0, dt, SurfaceCondition::Closed, None, &mut out);
 
     // By hand: F(r) = (dW/dr)/r, A = −2 V F, ∇·u_i = Σ_j V F (u_j − u_i) · (x_i − x_j).
     let (f1, f2) = (kernel.derivative(delta) / delta, kernel.derivative(2.0 * delta) / (2.0 * delta));
@@ -54,6 +54,56 @@ fn jacobi_update_matches_a_hand_computed_three_particle_system() {
     }
     // The y velocities are normal to every r_ij and do not enter the divergence: the sum
     // above used only u_x, and it matched.
+}
+
+#[test]
+fn the_density_term_adds_gamma_times_the_density_deviation_to_the_hand_computed_source() {
+    // The same three particles at rest (no divergence, zero pressure), masses 30 kg each
+    // (kernel sums 1,193 and 1,540 kg/m³, above ρ0 = 1,000): the sweep gives
+    // p_i = −γ (ρ0 − ρ*_i) / (Δt² Σ_j A_ij) with ρ*_i = Σ_j m_j W_ij + m_i W(0).
+    let delta = 0.1;
+    let kernel = Kernel::<2>::new(KernelKind::CubicSpline, 1.3 * delta).unwrap();
+    let domain = Domain::<2>::new(Vector::<2>::new(-1.0, -1.0), Vector::<2>::new(1.0, 1.0), [false; 2]).unwrap();
+    let position: Vec<Vector<2>> = (0..3).map(|k| Vector::<2>::new(k as f64 * delta, 0.0)).collect();
+    let volume = vec![0.01; 3];
+    let neighbours = brute_force(&domain, &position, 3, kernel.support());
+    let sph = Sph { domain: &domain, kernel: &kernel, neighbours: &neighbours, position: &position, volume: &volume };
+    let (rho0, dt, gamma) = (1000.0, 1e-3, 0.01);
+    let rest = vec![Vector::<2>::zeros(); 3];
+    let density_of = |mass: f64| {
+        let (w0, w1, w2) = (kernel.value(0.0), kernel.value(delta), kernel.value(2.0 * delta));
+        [mass * (w0 + w1 + w2), mass * (w0 + 2.0 * w1), mass * (w0 + w1 + w2)]
+    };
+    let (f1, f2) = (kernel.derivative(delta) / delta, kernel.derivative(2.0 * delta) / (2.0 * delta));
+    let (a1, a2) = (-2.0 * 0.01 * f1, -2.0 * 0.01 * f2);
+    let sum_a = [a1 + a2, 2.0 * a1, a1 + a2];
+    let sweep = |mass: f64, compression_only: bool| {
+        let masses = vec![mass; 3];
+        let density = DensityRelaxation { factor: gamma, mass: &masses, compression_only };
+        let mut out = vec![0.0; 3];
+        jacobi_sweep(&sph, &rest, &[0.0; 3], rho0, dt, SurfaceCondition::Closed, Some(density), &mut out);
+        out
+    };
+    // Compressed: positive pressures, with or without the clamp.
+    let density = density_of(30.0);
+    assert!(density.iter().all(|&rho| rho > rho0), "{density:?}");
+    for compression_only in [false, true] {
+        let out = sweep(30.0, compression_only);
+        for k in 0..3 {
+            let expect = -gamma * (rho0 - density[k]) / (dt * dt * sum_a[k]);
+            assert!(expect > 0.0);
+            assert!((out[k] - expect).abs() < 1e-9 * expect, "particle {k}: {} vs {expect}", out[k]);
+        }
+    }
+    // Expanded (masses 2 kg: kernel sums below ρ0): negative pressures, or none with the clamp.
+    let density = density_of(2.0);
+    let out = sweep(2.0, false);
+    for k in 0..3 {
+        let expect = -gamma * (rho0 - density[k]) / (dt * dt * sum_a[k]);
+        assert!(expect < 0.0);
+        assert!((out[k] - expect).abs() < 1e-9 * expect.abs(), "particle {k}: {} vs {expect}", out[k]);
+    }
+    assert_eq!(sweep(2.0, true), vec![0.0; 3]);
 }
 
 #[test]

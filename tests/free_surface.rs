@@ -2,6 +2,7 @@
 //! (explicit and semi-implicit schemes), the stage a detector adds, a tank at rest that stays
 //! at rest, and a short dam break that stays bounded and keeps its mass.
 
+use exisph::operators::Sph;
 use exisph::particles::{Flags, Kind};
 use exisph::scene::{FreeSurface, FreeSurfaceDetector, Scene, Scheme};
 use exisph::simulation::Simulation;
@@ -107,6 +108,50 @@ fn a_tank_at_rest_stays_at_rest_with_the_position_divergence_detector() {
     let (speed, deviation) = tank_at_rest(DIVERGENCE);
     assert!(speed < 0.01, "largest speed {speed} √(gH)");
     assert!(deviation < 0.03, "pressure off hydrostatic by {deviation} ρgH");
+}
+
+/// Runs the small tank (Δx = 0.025) with Marrone's detector to `end` and returns the mean
+/// kernel sum `Σ_j V_j W_ij` (self included; 1 on the initial lattice to 5e-5) of the particles
+/// well inside it (0.15 m from the walls and the bottom, 0.15 m below the surface).
+fn interior_kernel_sum(density_relaxation: Option<f64>, end: f64) -> f64 {
+    let marrone = FreeSurfaceDetector::Marrone { isolated_below: 0.2, interior_above: 0.75, compressed_above: 1.0 };
+    let mut scene = tank(0.025, end, marrone);
+    scene.scheme = Scheme::ExplicitIsph { jacobi_sweeps: 1, density_relaxation };
+    let mut sim = Simulation::<2>::new(&scene).unwrap();
+    while !sim.finished() {
+        sim.advance().unwrap();
+    }
+    let w = &sim.world;
+    let p = &w.particles;
+    let sph = Sph {
+        domain: &w.domain,
+        kernel: &w.kernel,
+        neighbours: &w.neighbours,
+        position: &p.position,
+        volume: &p.volume,
+    };
+    let self_weight = w.kernel.value(0.0);
+    let inside: Vec<f64> = p
+        .range(Kind::Fluid)
+        .filter(|&i| {
+            let x = p.position[i];
+            x[0] > 0.15 && x[0] < 0.85 && x[1] > 0.15 && x[1] < 0.35
+        })
+        .map(|i| sph.sum(i, 0.0, |j, _, w_ij, _| p.volume[j] * w_ij) + p.volume[i] * self_weight)
+        .collect();
+    inside.iter().sum::<f64>() / inside.len() as f64
+}
+
+// The divergence-free source of the paper does not see an accumulated density error: the
+// full-size tank lost 8 % of its volume over 20 s that way (`study dam-break --part tank`). At
+// this size over 5 s the interior's kernel sum rose by 2.4 % without the density term and by
+// 0.18 % with γ = 0.001 (measured when this test was written).
+#[test]
+fn the_density_invariance_term_keeps_a_tank_at_rest_from_compacting() {
+    let plain = interior_kernel_sum(None, 5.0);
+    let relaxed = interior_kernel_sum(Some(0.001), 5.0);
+    assert!(plain > 1.01, "without the term the interior's kernel sum is {plain}");
+    assert!((relaxed - 1.0).abs() < 0.003, "with γ = 0.001 the interior's kernel sum is {relaxed}");
 }
 
 #[test]

@@ -17,7 +17,7 @@ fn repository_scene(name: &str) -> Scene {
 fn small(name: &str, dx: f64, jacobi_sweeps: usize) -> Scene {
     let mut scene = repository_scene(name);
     scene.resolution.dx = dx;
-    scene.scheme = Scheme::ExplicitIsph { jacobi_sweeps };
+    scene.scheme = Scheme::ExplicitIsph { jacobi_sweeps, density_relaxation: None };
     scene
 }
 
@@ -115,7 +115,7 @@ fn the_assembled_sweep_is_the_schemes_sweep() {
     let ghosts = world.ghosts.as_ref().unwrap();
     ghosts.update_pressures(&mut pressure, projection.position_star(), n);
     let mut fused = vec![0.0; n];
-    jacobi_sweep(&sph, velocity, &pressure, world.rho0, info.dt, SurfaceCondition::Closed, &mut fused);
+    jacobi_sweep(&sph, velocity, &pressure, world.rho0, info.dt, SurfaceCondition::Closed, None, &mut fused);
 
     let mut system = PressureSystem::new();
     let source = PpeSource::DivergenceFree { velocity, rho0: world.rho0, dt: info.dt };

@@ -27,7 +27,7 @@ fn dam_break(scheme: Scheme) -> Scene {
     scene
 }
 
-const EXPLICIT: Scheme = Scheme::ExplicitIsph { jacobi_sweeps: 1 };
+const EXPLICIT: Scheme = Scheme::ExplicitIsph { jacobi_sweeps: 1, density_relaxation: None };
 const SEMI_IMPLICIT: Scheme =
     Scheme::SemiImplicitIsph { variant: PpeVariant::DivergenceFree, solver: PpeSolver::Direct };
 const DELTA_SPH: Scheme = Scheme::Wcsph {

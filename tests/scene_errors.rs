@@ -92,6 +92,26 @@ fn impossible_combinations_name_their_keys() {
         &CAVITY.replace("[physics]", "[scheme]\nkind = \"explicit_isph\"\njacobi_sweeps = 0\n[physics]"),
         "scheme.jacobi_sweeps",
     );
+    for gamma in ["0.0", "1.5", "-0.01", "nan"] {
+        error_naming(
+            &CAVITY.replace(
+                "[physics]",
+                &format!("[scheme]\nkind = \"explicit_isph\"\ndensity_relaxation = {gamma}\n[physics]"),
+            ),
+            "scheme.density_relaxation",
+        );
+    }
+    // The density term with the intrinsic surface treatment (an oscillation, measured).
+    let tank = std::fs::read_to_string(
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("studies/scenes/tank_at_rest.toml"),
+    )
+    .unwrap();
+    let relaxed = format!("{tank}\n[scheme]\nkind = \"explicit_isph\"\ndensity_relaxation = 0.001\n");
+    assert!(Scene::from_toml(&relaxed).is_ok(), "the tank with the density term and its detector");
+    error_naming(
+        &relaxed.replace("detector = { kind = \"density\" }", "detector = { kind = \"intrinsic\" }"),
+        "scheme.density_relaxation",
+    );
     error_naming(
         &CAVITY.replace(
             "density = 1.0\n",

@@ -186,7 +186,7 @@ fn jacobi_sweeps_converge_to_the_direct_solution() {
     let difference = |p: &[f64]| p.iter().zip(exact).map(|(a, b)| (a - b).powi(2)).sum::<f64>().sqrt() / size;
     let initial = difference(&pressure);
     for _ in 0..5000 {
-        jacobi_sweep(&sph, velocity, &pressure, world.rho0, dt, SurfaceCondition::Closed, &mut next);
+        jacobi_sweep(&sph, velocity, &pressure, world.rho0, dt, SurfaceCondition::Closed, None, &mut next);
         pin_mean_pressure(&mut next, &volume[..n], target);
         std::mem::swap(&mut pressure, &mut next);
     }

@@ -7,7 +7,9 @@
 //!    `p_i ← (B_i + Σ_j A_ij p_j) / Σ_j A_ij` with `A_ij = −2 V_j F_ij ≥ 0` (Morris' Laplacian,
 //!    eq 9, written as `∇²p_i = Σ_j A_ij (p_j − p_i)`) and `B_i = −(ρ0/Δt) ∇·u*_i`; `k = 1` is
 //!    the paper's scheme. Each sweep is one fused pass over the neighbour list computing
-//!    `∇·u*_i`, `Σ_j A_ij` and `Σ_j A_ij p_j` together;
+//!    `∇·u*_i`, `Σ_j A_ij` and `Σ_j A_ij p_j` together. With `scheme.density_relaxation` = γ
+//!    (not in the paper) the source gains `γ (ρ0 − ρ*_i)/Δt²`, eq 16's density-invariance
+//!    term, with the kernel sum `ρ*_i` in the same pass ([`DensityRelaxation`]);
 //! 3. correction `u^{n+1} = u* − (Δt/ρ0) ∇p^{n+1}` (eq 12) with the symmetric gradient of eq 8
 //!    at `r*`, `Σ_j V_j (p_i + p_j + 2 p_b) ∇W_ij` when a background pressure `p_b` is declared
 //!    (or, as the scene chooses, the difference form or Sun et al.'s tensile control,
@@ -48,15 +50,41 @@ use crate::scene::XsphTarget;
 use crate::schemes::jacobi_lag::{JacobiLag, JacobiLagError, LagMeter};
 use crate::simulation::{SimulationError, World};
 use crate::stages::{Stage, StageTimer};
-use nalgebra::Vector3;
+use nalgebra::{Vector3, Vector4};
 use rayon::prelude::*;
 
+/// The density-invariance term of the explicit PPE's source (`scheme.density_relaxation`):
+/// `γ (ρ0 − ρ*_i)/Δt²`, with `ρ*_i = Σ_j m_j W_ij + m_i W(0)` the summation density at `r*`
+/// (eq 16's source, relaxed by γ as in Asai et al. 2012) [kg/(m³ s²)].
+#[derive(Debug, Clone, Copy)]
+pub struct DensityRelaxation<'a> {
+    /// The relaxation factor γ in (0, 1].
+    pub factor: f64,
+    /// Particle masses, fluid then ghosts [kg] (kg/m in 2D).
+    pub mass: &'a [f64],
+    /// Only a compression (`ρ* > ρ0`) drives the term: set with a free surface, where the
+    /// kernel sums of the particles near the surface are truncated and would read as expansion.
+    pub compression_only: bool,
+}
+
+impl DensityRelaxation<'_> {
+    /// The term's share of the source at `kernel_sum` = `ρ*_i` [kg/(m³ s²)].
+    fn source(&self, kernel_sum: f64, rho0: f64, dt: f64) -> f64 {
+        let deviation = rho0 - kernel_sum;
+        let deviation = if self.compression_only { deviation.min(0.0) } else { deviation };
+        self.factor * deviation / (dt * dt)
+    }
+}
+
 /// One Jacobi sweep of the PPE (eq 22) for the rows of `sph.neighbours`, fused in one pass:
-/// `p_i ← (Σ_j A_ij p_j − (ρ0/Δt) ∇·u_i) / Σ_j A_ij` with `A_ij = −2 V_j F_ij` and
-/// `∇·u_i = Σ_j V_j F_ij (u_j − u_i) · r_ij`. A particle with no neighbour (no PPE row) gets
-/// zero pressure. Pairs beyond the kernel support (the list's skin) are skipped. At a free
-/// surface, `surface` gives the dynamic condition: `p_i = 0` on detected surface particles
-/// (no pass over their neighbours), or the intrinsic denominator `max(Σ_j A_ij, A_full)`.
+/// `p_i ← (Σ_j A_ij p_j − S_i) / Σ_j A_ij` with `A_ij = −2 V_j F_ij`, the divergence-free source
+/// `S_i = (ρ0/Δt) ∇·u_i` and `∇·u_i = Σ_j V_j F_ij (u_j − u_i) · r_ij`; with `density`, `S_i`
+/// gains the density-invariance term [`DensityRelaxation`] (the kernel sum in the same pass).
+/// A particle with no neighbour (no PPE row) gets zero pressure. Pairs beyond the kernel
+/// support (the list's skin) are skipped. At a free surface, `surface` gives the dynamic
+/// condition: `p_i = 0` on detected surface particles (no pass over their neighbours), or the
+/// intrinsic denominator `max(Σ_j A_ij, A_full)`.
+#[allow(clippy::too_many_arguments)]
 pub fn jacobi_sweep<const D: usize>(
     sph: &Sph<'_, D>,
     velocity: &[Vector<D>],
@@ -64,6 +92,7 @@ pub fn jacobi_sweep<const D: usize>(
     rho0: f64,
     dt: f64,
     surface: SurfaceCondition<'_>,
+    density: Option<DensityRelaxation<'_>>,
     out: &mut [f64],
 ) {
     let volume = sph.volume;
@@ -71,6 +100,7 @@ pub fn jacobi_sweep<const D: usize>(
         SurfaceCondition::Intrinsic { full_diagonal } => full_diagonal,
         SurfaceCondition::Closed | SurfaceCondition::Dirichlet(_) => 0.0,
     };
+    let self_weight = sph.kernel.value(0.0);
     out[..sph.neighbours.len()].par_iter_mut().enumerate().for_each(|(i, out)| {
         if let SurfaceCondition::Dirichlet(flags) = surface {
             if flags[i].contains(Flags::FREE_SURFACE) {
@@ -79,13 +109,27 @@ pub fn jacobi_sweep<const D: usize>(
             }
         }
         let u_i = velocity[i];
-        // (∇·u_i, Σ_j A_ij, Σ_j A_ij p_j) in one pass.
-        let sums = sph.sum(i, Vector3::zeros(), |j, r_ij, _, f| {
-            let vf = volume[j] * f;
-            Vector3::new(vf * (velocity[j] - u_i).dot(&r_ij), -2.0 * vf, -2.0 * vf * pressure[j])
-        });
-        let (divergence, sum_a, sum_ap) = (sums[0], sums[1], sums[2]);
-        *out = if sum_a > 0.0 { (sum_ap - rho0 / dt * divergence) / sum_a.max(floor) } else { 0.0 };
+        // (∇·u_i, Σ_j A_ij, Σ_j A_ij p_j) in one pass, and Σ_j m_j W_ij with the density term.
+        let (divergence, sum_a, sum_ap, density_source) = match density {
+            None => {
+                let sums = sph.sum(i, Vector3::zeros(), |j, r_ij, _, f| {
+                    let vf = volume[j] * f;
+                    Vector3::new(vf * (velocity[j] - u_i).dot(&r_ij), -2.0 * vf, -2.0 * vf * pressure[j])
+                });
+                (sums[0], sums[1], sums[2], 0.0)
+            }
+            Some(relaxation) => {
+                let mass = relaxation.mass;
+                let sums = sph.sum(i, Vector4::zeros(), |j, r_ij, w, f| {
+                    let vf = volume[j] * f;
+                    Vector4::new(vf * (velocity[j] - u_i).dot(&r_ij), -2.0 * vf, -2.0 * vf * pressure[j], mass[j] * w)
+                });
+                let kernel_sum = sums[3] + mass[i] * self_weight;
+                (sums[0], sums[1], sums[2], relaxation.source(kernel_sum, rho0, dt))
+            }
+        };
+        let source = rho0 / dt * divergence + density_source;
+        *out = if sum_a > 0.0 { (sum_ap - source) / sum_a.max(floor) } else { 0.0 };
     });
 }
 
@@ -560,6 +604,8 @@ impl<const D: usize> Projection<D> {
 #[derive(Debug, Clone)]
 pub struct ExplicitIsph<const D: usize> {
     jacobi_sweeps: usize,
+    /// γ of the density-invariance term of the source (`scheme.density_relaxation`), if any.
+    density_relaxation: Option<f64>,
     /// In a closed or periodic domain the PPE fixes the pressure only up to a constant, and
     /// the Jacobi sweeps let its mean drift; the volume-weighted mean is then held here [Pa].
     mean_pressure: Option<f64>,
@@ -570,10 +616,12 @@ pub struct ExplicitIsph<const D: usize> {
 }
 
 impl<const D: usize> ExplicitIsph<D> {
-    /// The scheme with `jacobi_sweeps` sweeps per step; `mean_pressure` pins the mean pressure
-    /// of a closed or periodic domain (no Dirichlet boundary).
+    /// The scheme with `jacobi_sweeps` sweeps per step and, with `density_relaxation` = γ, the
+    /// density-invariance term in the source ([`DensityRelaxation`]); `mean_pressure` pins the
+    /// mean pressure of a closed or periodic domain (no Dirichlet boundary).
     pub fn new(
         jacobi_sweeps: usize,
+        density_relaxation: Option<f64>,
         xsph: Option<(f64, XsphTarget)>,
         pressure_pairs: PressurePairs,
         shifting: Option<Shifting>,
@@ -581,6 +629,7 @@ impl<const D: usize> ExplicitIsph<D> {
     ) -> Self {
         Self {
             jacobi_sweeps,
+            density_relaxation,
             mean_pressure,
             pressure_new: Vec::new(),
             projection: Projection::new(xsph, pressure_pairs, shifting),
@@ -593,6 +642,9 @@ impl<const D: usize> ExplicitIsph<D> {
     /// and solves it by sparse Cholesky (timed as [`Stage::Measurement`]); the step itself is
     /// unchanged. Needs a closed or periodic domain (a pinned mean pressure).
     pub fn measure_lag(&mut self, every: Option<u64>) -> Result<(), JacobiLagError> {
+        if every.is_some() && self.density_relaxation.is_some() {
+            return Err(JacobiLagError::DensityRelaxation);
+        }
         self.lag = match (every, self.mean_pressure) {
             (None, _) => None,
             (Some(_), None) => return Err(JacobiLagError::OpenDomain),
@@ -642,8 +694,13 @@ impl<const D: usize> ExplicitIsph<D> {
                     Some(treatment) => treatment.condition(&world.particles.flags),
                     None => SurfaceCondition::Closed,
                 };
+                let density = self.density_relaxation.map(|factor| DensityRelaxation {
+                    factor,
+                    mass: &world.particles.mass,
+                    compression_only: world.free_surface.is_some(),
+                });
                 let pressure = &world.particles.pressure;
-                jacobi_sweep(&sph, velocity_star, pressure, rho0, dt, surface, &mut self.pressure_new);
+                jacobi_sweep(&sph, velocity_star, pressure, rho0, dt, surface, density, &mut self.pressure_new);
                 if let Some(target) = self.mean_pressure {
                     pin_mean_pressure(&mut self.pressure_new, &world.particles.volume[..n_fluid], target);
                 }

@@ -59,6 +59,11 @@ pub enum JacobiLagError {
          explicit pressure drifts and the PPE has no unique solution to compare it with"
     )]
     OpenDomain,
+    #[error(
+        "the Jacobi lag compares the sweeps with the divergence-free PPE, and scheme.density_relaxation \
+         changes the source: measure it without the density term"
+    )]
+    DensityRelaxation,
 }
 
 /// The measurement's state: its interval, the scheme's sweeps and mean pressure, the assembled

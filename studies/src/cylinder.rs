@@ -451,7 +451,7 @@ fn case_scene(args: &CylinderArgs, reynolds: u32) -> Result<Scene> {
         }
     }
     if let Some(k) = args.jacobi_sweeps {
-        let Scheme::ExplicitIsph { jacobi_sweeps } = &mut s.scheme else {
+        let Scheme::ExplicitIsph { jacobi_sweeps, .. } = &mut s.scheme else {
             bail!("--jacobi-sweeps needs the explicit scheme");
         };
         *jacobi_sweeps = k;

@@ -98,6 +98,11 @@ pub struct DamBreakArgs {
     /// `0.2 h / (c0 + u_max)` with `c0 = 10 √(g L)` = 56 m/s: about CFL 0.02 of eq 24.
     #[arg(long, value_delimiter = ',')]
     pub cfl: Vec<f64>,
+    /// The relaxation factor γ of the density-invariance term in the explicit scheme's PPE
+    /// source (`scheme.density_relaxation`, not in the paper), each value a run of the explicit
+    /// pressure and tank cases; default none (the paper's ISPH_DF).
+    #[arg(long, value_delimiter = ',')]
+    pub density_relaxation: Vec<f64>,
     /// The kernel of every run instead of the scene's cubic spline (cubic_spline, wendland_c2,
     /// quintic_spline, truncated_gaussian); the study then writes `dam-break-<kernel>/`.
     #[arg(long, value_parser = kernel_named)]
@@ -131,6 +136,8 @@ struct Case {
     jacobi_sweeps: usize,
     /// The convective CFL instead of the scene's.
     cfl: Option<f64>,
+    /// γ of the explicit scheme's density-invariance term, if any.
+    density_relaxation: Option<f64>,
 }
 
 #[derive(Debug, Clone, Copy)]
@@ -180,7 +187,13 @@ impl Case {
         let shift = self.shifting.map(|a| format!("_shift{a}")).unwrap_or_default();
         let sweeps = if self.jacobi_sweeps == 1 { String::new() } else { format!("_k{}", self.jacobi_sweeps) };
         let cfl = self.cfl.map(|c| format!("_cfl{c}")).unwrap_or_default();
-        format!("{}_{}{shift}{sweeps}{cfl}_dx{}", self.scheme.scheme_name(), self.scheme.detector_name(), self.dx)
+        let relaxation = self.density_relaxation.map(|g| format!("_di{g}")).unwrap_or_default();
+        format!(
+            "{}_{}{shift}{sweeps}{cfl}{relaxation}_dx{}",
+            self.scheme.scheme_name(),
+            self.scheme.detector_name(),
+            self.dx
+        )
     }
 
     /// The scheme's name with `+shifting` when the case shifts (tables and plots).
@@ -188,7 +201,8 @@ impl Case {
         let shift = self.shifting.map(|a| format!("+shifting {a}")).unwrap_or_default();
         let sweeps = if self.jacobi_sweeps == 1 { String::new() } else { format!(", {} sweeps", self.jacobi_sweeps) };
         let cfl = self.cfl.map(|c| format!(", CFL {c}")).unwrap_or_default();
-        format!("{}{shift}{sweeps}{cfl}", self.scheme.scheme_name())
+        let relaxation = self.density_relaxation.map(|g| format!(", DI γ {g}")).unwrap_or_default();
+        format!("{}{shift}{sweeps}{cfl}{relaxation}", self.scheme.scheme_name())
     }
 
     /// The scene of this case, from `base`.
@@ -202,7 +216,10 @@ impl Case {
         match self.scheme {
             SchemeCase::Explicit(detector) => {
                 s.free_surface = Some(FreeSurface { detector });
-                s.scheme = Scheme::ExplicitIsph { jacobi_sweeps: self.jacobi_sweeps };
+                s.scheme = Scheme::ExplicitIsph {
+                    jacobi_sweeps: self.jacobi_sweeps,
+                    density_relaxation: self.density_relaxation,
+                };
             }
             SchemeCase::SemiImplicit(detector) => {
                 s.free_surface = Some(FreeSurface { detector });
@@ -334,10 +351,20 @@ pub fn run(args: &DamBreakArgs) -> Result<()> {
         surge_front(&dir, &base, &spacings, quick, front_detector)?;
     }
     if wanted(Part::Tank) {
-        tank_at_rest(&dir, quick, &args.detector)?;
+        tank_at_rest(&dir, quick, &args.detector, &args.density_relaxation)?;
     }
     println!("wrote {}", dir.display());
     Ok(())
+}
+
+/// The density-relaxation factors of the explicit runs with `detector`: each of `given`, or
+/// none; the intrinsic treatment runs without (the scene refuses the pair, measured unstable).
+fn relaxations(given: &[f64], detector: FreeSurfaceDetector) -> Vec<Option<f64>> {
+    if given.is_empty() || detector == FreeSurfaceDetector::Intrinsic {
+        vec![None]
+    } else {
+        given.iter().copied().map(Some).collect()
+    }
 }
 
 /// The dam break against a wall with each case: sensor pressures against Buchner's record.
@@ -350,21 +377,26 @@ fn pressure_study(args: &DamBreakArgs, dir: &Path, base: &Scene, spacings: &[f64
             let cfls: Vec<Option<f64>> =
                 if args.cfl.is_empty() { vec![None] } else { args.cfl.iter().copied().map(Some).collect() };
             for cfl in cfls {
-                cases.extend(args.jacobi_sweeps.iter().map(|&jacobi_sweeps| Case {
-                    dx,
-                    scheme: SchemeCase::Explicit(d),
-                    shifting: None,
-                    jacobi_sweeps,
-                    cfl,
-                }));
+                for density_relaxation in relaxations(&args.density_relaxation, d) {
+                    cases.extend(args.jacobi_sweeps.iter().map(|&jacobi_sweeps| Case {
+                        dx,
+                        scheme: SchemeCase::Explicit(d),
+                        shifting: None,
+                        jacobi_sweeps,
+                        cfl,
+                        density_relaxation,
+                    }));
+                }
             }
         }
     }
     if !quick && !args.explicit_only {
         let dx = spacings.iter().copied().fold(0.0, f64::max);
         let marrone = detectors()[0];
-        cases.push(Case { dx, scheme: SchemeCase::SemiImplicit(marrone), shifting: None, jacobi_sweeps: 1, cfl: None });
-        cases.push(Case { dx, scheme: SchemeCase::DeltaSph, shifting: None, jacobi_sweeps: 1, cfl: None });
+        let reference =
+            |scheme| Case { dx, scheme, shifting: None, jacobi_sweeps: 1, cfl: None, density_relaxation: None };
+        cases.push(reference(SchemeCase::SemiImplicit(marrone)));
+        cases.push(reference(SchemeCase::DeltaSph));
     }
     if let Some(coefficient) = args.shifting {
         let isph: Vec<Case> = cases.iter().filter(|c| !matches!(c.scheme, SchemeCase::DeltaSph)).cloned().collect();
@@ -677,9 +709,10 @@ impl Observer<2> for TankRecorder {
     }
 }
 
-/// The tank of `tank_at_rest.toml` (20 s at rest) with each detector: spurious speed, the
+/// The tank of `tank_at_rest.toml` (20 s at rest) with each detector and each factor of the
+/// explicit scheme's density term (none by default): spurious speed, the
 /// pressure against ρ g (H − y), particles put back by a wall, and the surface flags over time.
-fn tank_at_rest(dir: &Path, quick: bool, names: &[String]) -> Result<()> {
+fn tank_at_rest(dir: &Path, quick: bool, names: &[String], density_relaxation: &[f64]) -> Result<()> {
     let base = scene("tank_at_rest.toml")?;
     let (g, rho) = (GRAVITY, base.fluid.density);
     let depth = match &base.fluid.blocks[0] {
@@ -687,6 +720,7 @@ fn tank_at_rest(dir: &Path, quick: bool, names: &[String]) -> Result<()> {
     };
     let mut table = Table::new([
         "detector",
+        "density_relaxation",
         "dx",
         "particles",
         "t_end",
@@ -700,15 +734,22 @@ fn tank_at_rest(dir: &Path, quick: bool, names: &[String]) -> Result<()> {
         "surface_count_min",
         "surface_count_max",
         "max_flag_changes",
+        "flags_steady",
         "meets",
     ]);
-    for detector in selected(names) {
+    let runs =
+        selected(names).into_iter().flat_map(|d| relaxations(density_relaxation, d).into_iter().map(move |g| (d, g)));
+    for (detector, relaxation) in runs {
         let mut s = base.clone();
         s.free_surface = Some(FreeSurface { detector });
+        if let Scheme::ExplicitIsph { density_relaxation, .. } = &mut s.scheme {
+            *density_relaxation = relaxation;
+        }
         if quick {
             s.time.end = 2.0;
         }
-        let label = format!("tank_at_rest_{}", detector_name(detector));
+        let suffix = relaxation.map(|g| format!("_di{g}")).unwrap_or_default();
+        let label = format!("tank_at_rest_{}{suffix}", detector_name(detector));
         let mut recorder = TankRecorder::default();
         let outcome = run_scene::<2>(&s, &dir.join(&label), &label, &mut recorder)?;
         let p = &outcome.simulation.world.particles;
@@ -724,9 +765,16 @@ fn tank_at_rest(dir: &Path, quick: bool, names: &[String]) -> Result<()> {
         let settled = recorder.surface_counts.len().min(2);
         let counts = &recorder.surface_counts[settled..];
         let changes = recorder.flag_changes.iter().skip(settled).copied().max().unwrap_or(0);
-        let meets = speed < 0.01 && max_dev <= 0.02 && outcome.summary.wall_put_backs == 0;
+        // Steady flags: after the first second the count never falls below 90 % of its largest
+        // value and no sample changes more than a tenth of that many flags (the intrinsic
+        // treatment flags nothing and is steady).
+        let (count_min, count_max) =
+            (counts.iter().copied().min().unwrap_or(0), counts.iter().copied().max().unwrap_or(0));
+        let flags_steady = 10 * count_min >= 9 * count_max && 10 * changes <= count_max;
+        let meets = speed < 0.01 && max_dev <= 0.02 && outcome.summary.wall_put_backs == 0 && flags_steady;
         table.push_row(vec![
             Cell::text(detector_name(detector)),
+            relaxation.map(|g| Cell::sig(g, 3)).unwrap_or_else(|| Cell::text("-")),
             Cell::sig(s.resolution.dx, 3),
             Cell::Int(outcome.summary.particles as i64),
             Cell::fixed(outcome.summary.simulated_time, 1),
@@ -737,9 +785,10 @@ fn tank_at_rest(dir: &Path, quick: bool, names: &[String]) -> Result<()> {
             Cell::fixed(max_dev, 4),
             Cell::fixed(mean_dev, 4),
             Cell::Int(outcome.summary.wall_put_backs as i64),
-            Cell::Int(counts.iter().copied().min().unwrap_or(0) as i64),
-            Cell::Int(counts.iter().copied().max().unwrap_or(0) as i64),
+            Cell::Int(count_min as i64),
+            Cell::Int(count_max as i64),
             Cell::Int(changes as i64),
+            Cell::text(if flags_steady { "yes" } else { "no" }),
             Cell::text(if meets { "yes" } else { "no" }),
         ])?;
         println!("{label}: speed {speed:.2e} √(gH), pressure within {max_dev:.4} ρgH (mean {mean_dev:+.4})");

@@ -145,7 +145,7 @@ fn run_case(case: Case) -> Result<Run> {
     s.time.end = case.end;
     s.time.cfl = case.cfl;
     s.time.cfl_viscous = VISCOUS_OVER_CONVECTIVE * case.cfl;
-    s.scheme = Scheme::ExplicitIsph { jacobi_sweeps: case.sweeps };
+    s.scheme = Scheme::ExplicitIsph { jacobi_sweeps: case.sweeps, density_relaxation: None };
     let label = case.label();
     let mut sim = Simulation::<2>::new(&s).with_context(|| format!("setting up {label}"))?;
     let every = (case.end / sim.time_step() / MEASUREMENTS).ceil().max(1.0) as u64;

@@ -59,7 +59,7 @@ impl Compared {
         let mut s = base.clone();
         match self {
             Compared::Explicit => {
-                s.scheme = Scheme::ExplicitIsph { jacobi_sweeps: 1 };
+                s.scheme = Scheme::ExplicitIsph { jacobi_sweeps: 1, density_relaxation: None };
                 s.time.dt = isph_dt;
             }
             Compared::SemiImplicit => {
