@@ -103,6 +103,10 @@ pub struct DamBreakArgs {
     /// pressure and tank cases; default none (the paper's ISPH_DF).
     #[arg(long, value_delimiter = ',')]
     pub density_relaxation: Vec<f64>,
+    /// Marrone's compression veto (`compressed_above`: the Shepard sum from which a candidate
+    /// is interior) instead of 1; `inf` switches it off.
+    #[arg(long, default_value_t = 1.0)]
+    pub marrone_veto: f64,
     /// The kernel of every run instead of the scene's cubic spline (cubic_spline, wendland_c2,
     /// quintic_spline, truncated_gaussian); the study then writes `dam-break-<kernel>/`.
     #[arg(long, value_parser = kernel_named)]
@@ -121,8 +125,8 @@ pub enum Part {
 }
 
 /// The detectors `names` selects (all when empty).
-fn selected(names: &[String]) -> Vec<FreeSurfaceDetector> {
-    detectors().into_iter().filter(|d| names.is_empty() || names.iter().any(|n| n == detector_name(*d))).collect()
+fn selected(names: &[String], veto: f64) -> Vec<FreeSurfaceDetector> {
+    detectors(veto).into_iter().filter(|d| names.is_empty() || names.iter().any(|n| n == detector_kind(*d))).collect()
 }
 
 /// One run of the study.
@@ -156,15 +160,16 @@ impl SchemeCase {
         }
     }
 
-    fn detector_name(self) -> &'static str {
+    fn detector_name(self) -> String {
         match self {
             SchemeCase::Explicit(d) | SchemeCase::SemiImplicit(d) => detector_name(d),
-            SchemeCase::DeltaSph => "-",
+            SchemeCase::DeltaSph => "-".into(),
         }
     }
 }
 
-fn detector_name(detector: FreeSurfaceDetector) -> &'static str {
+/// The detector's kind, as `--detector` names it.
+fn detector_kind(detector: FreeSurfaceDetector) -> &'static str {
     match detector {
         FreeSurfaceDetector::Density { .. } => "density",
         FreeSurfaceDetector::PositionDivergence { .. } => "position_divergence",
@@ -173,9 +178,24 @@ fn detector_name(detector: FreeSurfaceDetector) -> &'static str {
     }
 }
 
-fn detectors() -> [FreeSurfaceDetector; 4] {
+/// The detector's name in labels and tables: its kind, and Marrone's compression veto where it is
+/// not the default 1 (`marrone_veto<c>`, `marrone_no_veto` for none).
+fn detector_name(detector: FreeSurfaceDetector) -> String {
+    match detector {
+        FreeSurfaceDetector::Marrone { compressed_above, .. } if compressed_above.is_infinite() => {
+            "marrone_no_veto".into()
+        }
+        FreeSurfaceDetector::Marrone { compressed_above, .. } if compressed_above != 1.0 => {
+            format!("marrone_veto{compressed_above}")
+        }
+        _ => detector_kind(detector).into(),
+    }
+}
+
+/// The four treatments, Marrone's with the compression veto `veto`.
+fn detectors(veto: f64) -> [FreeSurfaceDetector; 4] {
     [
-        FreeSurfaceDetector::Marrone { isolated_below: 0.2, interior_above: 0.75, compressed_above: 1.0 },
+        FreeSurfaceDetector::Marrone { isolated_below: 0.2, interior_above: 0.75, compressed_above: veto },
         FreeSurfaceDetector::Density { threshold: 0.99 },
         FreeSurfaceDetector::PositionDivergence { threshold: None },
         FreeSurfaceDetector::Intrinsic,
@@ -347,11 +367,12 @@ pub fn run(args: &DamBreakArgs) -> Result<()> {
         pressure_study(args, &dir, &base, &spacings)?;
     }
     if wanted(Part::Front) {
-        let front_detector = selected(&args.detector).first().copied().unwrap_or(detectors()[0]);
+        let front_detector =
+            selected(&args.detector, args.marrone_veto).first().copied().unwrap_or(detectors(args.marrone_veto)[0]);
         surge_front(&dir, &base, &spacings, quick, front_detector)?;
     }
     if wanted(Part::Tank) {
-        tank_at_rest(&dir, quick, &args.detector, &args.density_relaxation)?;
+        tank_at_rest(&dir, args)?;
     }
     println!("wrote {}", dir.display());
     Ok(())
@@ -373,7 +394,7 @@ fn pressure_study(args: &DamBreakArgs, dir: &Path, base: &Scene, spacings: &[f64
     let quick = args.common.quick;
     let mut cases = Vec::new();
     for &dx in spacings {
-        for d in selected(&args.detector) {
+        for d in selected(&args.detector, args.marrone_veto) {
             let cfls: Vec<Option<f64>> =
                 if args.cfl.is_empty() { vec![None] } else { args.cfl.iter().copied().map(Some).collect() };
             for cfl in cfls {
@@ -392,7 +413,7 @@ fn pressure_study(args: &DamBreakArgs, dir: &Path, base: &Scene, spacings: &[f64
     }
     if !quick && !args.explicit_only {
         let dx = spacings.iter().copied().fold(0.0, f64::max);
-        let marrone = detectors()[0];
+        let marrone = detectors(args.marrone_veto)[0];
         let reference =
             |scheme| Case { dx, scheme, shifting: None, jacobi_sweeps: 1, cfl: None, density_relaxation: None };
         cases.push(reference(SchemeCase::SemiImplicit(marrone)));
@@ -712,7 +733,8 @@ impl Observer<2> for TankRecorder {
 /// The tank of `tank_at_rest.toml` (20 s at rest) with each detector and each factor of the
 /// explicit scheme's density term (none by default): spurious speed, the
 /// pressure against ρ g (H − y), particles put back by a wall, and the surface flags over time.
-fn tank_at_rest(dir: &Path, quick: bool, names: &[String], density_relaxation: &[f64]) -> Result<()> {
+fn tank_at_rest(dir: &Path, args: &DamBreakArgs) -> Result<()> {
+    let quick = args.common.quick;
     let base = scene("tank_at_rest.toml")?;
     let (g, rho) = (GRAVITY, base.fluid.density);
     let depth = match &base.fluid.blocks[0] {
@@ -737,8 +759,9 @@ fn tank_at_rest(dir: &Path, quick: bool, names: &[String], density_relaxation: &
         "flags_steady",
         "meets",
     ]);
-    let runs =
-        selected(names).into_iter().flat_map(|d| relaxations(density_relaxation, d).into_iter().map(move |g| (d, g)));
+    let runs = selected(&args.detector, args.marrone_veto)
+        .into_iter()
+        .flat_map(|d| relaxations(&args.density_relaxation, d).into_iter().map(move |g| (d, g)));
     for (detector, relaxation) in runs {
         let mut s = base.clone();
         s.free_surface = Some(FreeSurface { detector });
