@@ -15,15 +15,34 @@ fn repository_scene(name: &str) -> Scene {
     Scene::from_file(&path).unwrap()
 }
 
+/// Three particles on a line at spacing `delta` = 0.1 m, volumes 0.01 m², cubic spline with
+/// h = 1.3 Δ: the middle one sees both others at r = Δ, each end one sees the middle at Δ and the
+/// other end at 2Δ (within the 2.6Δ support).
+struct ThreeParticles {
+    delta: f64,
+    kernel: Kernel<2>,
+    domain: Domain<2>,
+    position: Vec<Vector<2>>,
+    volume: Vec<f64>,
+}
+
+impl ThreeParticles {
+    fn new() -> Self {
+        let delta = 0.1;
+        Self {
+            delta,
+            kernel: Kernel::<2>::new(KernelKind::CubicSpline, 1.3 * delta).unwrap(),
+            domain: Domain::<2>::new(Vector::<2>::new(-1.0, -1.0), Vector::<2>::new(1.0, 1.0), [false; 2]).unwrap(),
+            position: (0..3).map(|k| Vector::<2>::new(k as f64 * delta, 0.0)).collect(),
+            volume: vec![0.01; 3],
+        }
+    }
+}
+
 #[test]
 fn jacobi_update_matches_a_hand_computed_three_particle_system() {
-    // Three particles on a line, spacing Δ: the middle one sees both others at r = Δ, each
-    // end one sees the middle at Δ and the other end at 2Δ (within the 2.6Δ support).
-    let delta = 0.1;
-    let kernel = Kernel::<2>::new(KernelKind::CubicSpline, 1.3 * delta).unwrap();
-    let domain = Domain::<2>::new(Vector::<2>::new(-1.0, -1.0), Vector::<2>::new(1.0, 1.0), [false; 2]).unwrap();
-    let position: Vec<Vector<2>> = (0..3).map(|k| Vector::<2>::new(k as f64 * delta, 0.0)).collect();
-    let volume = vec![0.01; 3];
+    // The three particles of [`ThreeParticles`], moving, with pressures.
+    let ThreeParticles { delta, kernel, domain, position, volume } = ThreeParticles::new();
     let velocity = vec![Vector::<2>::new(0.3, 0.0), Vector::<2>::new(-0.1, 0.2), Vector::<2>::new(0.5, -0.4)];
     let pressure = [2.0, 5.0, -1.0];
     let (rho0, dt) = (1000.0, 1e-3);
@@ -61,11 +80,7 @@ fn the_density_term_adds_gamma_times_the_density_deviation_to_the_hand_computed_
     // The same three particles at rest (no divergence, zero pressure), masses 30 kg each
     // (kernel sums 1,193 and 1,540 kg/m³, above ρ0 = 1,000): the sweep gives
     // p_i = −γ (ρ0 − ρ*_i) / (Δt² Σ_j A_ij) with ρ*_i = Σ_j m_j W_ij + m_i W(0).
-    let delta = 0.1;
-    let kernel = Kernel::<2>::new(KernelKind::CubicSpline, 1.3 * delta).unwrap();
-    let domain = Domain::<2>::new(Vector::<2>::new(-1.0, -1.0), Vector::<2>::new(1.0, 1.0), [false; 2]).unwrap();
-    let position: Vec<Vector<2>> = (0..3).map(|k| Vector::<2>::new(k as f64 * delta, 0.0)).collect();
-    let volume = vec![0.01; 3];
+    let ThreeParticles { delta, kernel, domain, position, volume } = ThreeParticles::new();
     let neighbours = brute_force(&domain, &position, 3, kernel.support());
     let sph = Sph { domain: &domain, kernel: &kernel, neighbours: &neighbours, position: &position, volume: &volume };
     let (rho0, dt, gamma) = (1000.0, 1e-3, 0.01);
