@@ -378,13 +378,22 @@ pub fn run(args: &DamBreakArgs) -> Result<()> {
     Ok(())
 }
 
-/// The density-relaxation factors of the explicit runs with `detector`: each of `given`, or
-/// none; the intrinsic treatment runs without (the scene refuses the pair, measured unstable).
-fn relaxations(given: &[f64], detector: FreeSurfaceDetector) -> Vec<Option<f64>> {
-    if given.is_empty() || detector == FreeSurfaceDetector::Intrinsic {
+/// Each of `given` as a run's override, or one run without (`None`) when none is given.
+fn each_or_none(given: &[f64]) -> Vec<Option<f64>> {
+    if given.is_empty() {
         vec![None]
     } else {
         given.iter().copied().map(Some).collect()
+    }
+}
+
+/// The density-relaxation factors of the explicit runs with `detector`: [`each_or_none`] of
+/// `given`; the intrinsic treatment runs without (the scene refuses the pair, measured unstable).
+fn relaxations(given: &[f64], detector: FreeSurfaceDetector) -> Vec<Option<f64>> {
+    if detector == FreeSurfaceDetector::Intrinsic {
+        vec![None]
+    } else {
+        each_or_none(given)
     }
 }
 
@@ -395,9 +404,7 @@ fn pressure_study(args: &DamBreakArgs, dir: &Path, base: &Scene, spacings: &[f64
     let mut cases = Vec::new();
     for &dx in spacings {
         for d in selected(&args.detector, args.marrone_veto) {
-            let cfls: Vec<Option<f64>> =
-                if args.cfl.is_empty() { vec![None] } else { args.cfl.iter().copied().map(Some).collect() };
-            for cfl in cfls {
+            for cfl in each_or_none(&args.cfl) {
                 for density_relaxation in relaxations(&args.density_relaxation, d) {
                     cases.extend(args.jacobi_sweeps.iter().map(|&jacobi_sweeps| Case {
                         dx,
