@@ -1,9 +1,11 @@
-//! Rigid bodies immersed in the fluid (a cylinder in 2D, a sphere in 3D), their ghost mirror
-//! and the force the fluid exerts on them.
+//! Rigid bodies immersed in the fluid (a cylinder in 2D, a sphere in 3D, a box in either),
+//! their ghosts and the force the fluid exerts on them.
 //!
 //! A body is described by its signed distance `φ(x)` (positive in the fluid, in m) and the
-//! outward unit normal `n(x)` at the closest point of its surface. A fluid particle at `x`
-//! within the ghost layer is mirrored across the surface to
+//! outward unit normal `n(x)` at the closest point of its surface.
+//!
+//! **Balls: mirror ghosts.** A fluid particle at `x` within the ghost layer is mirrored across
+//! the surface to
 //!
 //! `x_g = x − 2 φ(x) n(x)`,
 //!
@@ -15,11 +17,30 @@
 //! from the centre, `J = ((R − φ)/(R + φ))^{D−1}`. Without it the ghosts of a cylinder at
 //! `R = 10 Δx` would be up to 2× too dense next to the surface.
 //!
+//! **Boxes: fixed ghosts.** At a convex edge the mirror images are not reciprocal: fluid
+//! particle `i` sees `j`'s image across one face while `j` sees `i`'s across the other, at a
+//! different distance, and a tank at rest with a box on its floor starts to flow from the
+//! box's top corners (measured on an earlier branch: 5 % of √(gH) after 0.5 s, for every
+//! scheme). A box's ghosts are instead fixed particles on a lattice inside it, within the
+//! ghost layer of its open faces: the fixed ghost particles of Marrone et al. (2011, δ-SPH).
+//! Each has an interpolation point `x_m`, its mirror image across the nearest open face
+//! (and across the walls its box stands on, for the lattice continued past them), in the
+//! fluid. Its velocity is the fluid's there, by Shepard interpolation over the fluid,
+//!
+//! `u_m = Σ_j u_j W(x_m − x_j) / Σ_j W(x_m − x_j)`,
+//!
+//! mirrored by the rules below with the face normal; its pressure is the hydrostatic
+//! continuation of each fluid neighbour, `p_g = Σ_j w_j (p_j + ρ0 F · (x_g − x_j))` with the
+//! same weights (exact in a hydrostatic field). Every fluid particle sees the same ghosts, so
+//! the pairs are reciprocal at edges and corners. The weights use the kernel alone: the fluid
+//! particles of a scene all have the same mass.
+//!
 //! Ghost velocities, with `u_b = 0` (fixed bodies): free-slip `u_g = u − 2 (u · n) n`
 //! (normal component reversed about the local normal), no-slip `u_g = −u`. As for planar
 //! walls, De Leffe's split uses the no-slip rule in the viscous term only.
 //!
-//! New convex shapes are new variants of [`Shape`]: each needs `φ`, `n` and `J`.
+//! New convex shapes are new variants of [`Shape`]: each needs `φ`, `n`, and either the mirror
+//! Jacobian `J` or a lattice of fixed ghosts.
 
 use crate::domain::Vector;
 use crate::ghosts::GhostWalls;
@@ -29,8 +50,8 @@ use crate::simulation::World;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
-/// A body as a scene declares it (`bodies = [{ shape = "circle", … }]`): fixed, its fluid
-/// ghosts mirrored across its surface.
+/// A body as a scene declares it (`bodies = [{ shape = "circle", … }]`): fixed, with mirror
+/// ghosts (circle, sphere) or fixed ghosts (box).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "shape", rename_all = "snake_case", deny_unknown_fields)]
 pub enum BodySpec {
@@ -38,18 +59,50 @@ pub enum BodySpec {
     Circle { centre: Vec<f64>, radius: f64, condition: WallCondition },
     /// A sphere in a 3D scene.
     Sphere { centre: Vec<f64>, radius: f64, condition: WallCondition },
+    /// A box with faces normal to the axes, from `min` to `max` [m], in a 2D or 3D scene. It may
+    /// stand on a wall (a face on a walled domain face is closed); its other faces keep two
+    /// ghost layers off the domain's faces.
+    Box { min: Vec<f64>, max: Vec<f64>, condition: WallCondition },
 }
 
 impl BodySpec {
-    /// Checks body `k` against the scene: shape and dimension, a positive radius larger than
-    /// the ghost layer `layer` [m], and the body with its layer inside the domain, off every
-    /// wall and off the other bodies. Errors name `bodies[k].<key>`.
+    /// Checks body `k` against the scene: shape and dimension; a ball's positive radius larger
+    /// than the ghost layer `layer` [m], and the ball with its layer inside the domain, off
+    /// every wall; a box's extent; each body off the other bodies. Errors name
+    /// `bodies[k].<key>`.
     pub fn validate(&self, scene: &Scene, k: usize, layer: f64) -> Result<(), SceneError> {
         let key = format!("bodies[{k}]");
-        let (BodySpec::Circle { centre, radius, .. } | BodySpec::Sphere { centre, radius, .. }) = self;
+        match self {
+            BodySpec::Circle { centre, radius, .. } | BodySpec::Sphere { centre, radius, .. } => {
+                self.validate_ball(scene, &key, centre, *radius, layer)?
+            }
+            BodySpec::Box { min, max, .. } => self.validate_box(scene, &key, min, max, layer)?,
+        }
+        let (centre, radius) = self.bounding_ball();
+        for (other, body) in scene.bodies.iter().enumerate().take(k) {
+            let (c, r) = body.bounding_ball();
+            let distance = centre.iter().zip(&c).map(|(a, b)| (a - b) * (a - b)).sum::<f64>().sqrt();
+            if distance < radius + r + 2.0 * layer {
+                return Err(invalid(
+                    key,
+                    format!("body {k} and body {other} come closer than 2 ghost layers: ghosts of two bodies do not combine"),
+                ));
+            }
+        }
+        Ok(())
+    }
+
+    fn validate_ball(
+        &self,
+        scene: &Scene,
+        key: &str,
+        centre: &[f64],
+        radius: f64,
+        layer: f64,
+    ) -> Result<(), SceneError> {
         let needs = match self {
-            BodySpec::Circle { .. } => 2,
             BodySpec::Sphere { .. } => 3,
+            _ => 2,
         };
         if scene.dimension != needs {
             return Err(invalid(
@@ -58,7 +111,7 @@ impl BodySpec {
             ));
         }
         scene.check_vector(&format!("{key}.centre"), centre)?;
-        if !(radius.is_finite() && *radius > layer) {
+        if !(radius.is_finite() && radius > layer) {
             return Err(invalid(
                 format!("{key}.radius"),
                 format!(
@@ -85,32 +138,143 @@ impl BodySpec {
                 }
             }
         }
-        for (other, body) in scene.bodies.iter().enumerate().take(k) {
-            let (BodySpec::Circle { centre: c, radius: r, .. } | BodySpec::Sphere { centre: c, radius: r, .. }) = body;
-            let distance = centre.iter().zip(c).map(|(a, b)| (a - b) * (a - b)).sum::<f64>().sqrt();
-            if distance < radius + r + 2.0 * layer {
+        Ok(())
+    }
+
+    /// A box: inside the domain; each face either on a walled domain face (closed) or two
+    /// layers off the domain's faces; at least one open face; along an axis with both faces
+    /// open, two layers thick, so that the fixed ghosts of the two faces do not overlap; and
+    /// a scheme that takes interpolated ghost pressures (not the semi-implicit matrix).
+    fn validate_box(&self, scene: &Scene, key: &str, min: &[f64], max: &[f64], layer: f64) -> Result<(), SceneError> {
+        scene.check_vector(&format!("{key}.min"), min)?;
+        scene.check_vector(&format!("{key}.max"), max)?;
+        if matches!(scene.scheme, crate::scene::Scheme::SemiImplicitIsph { .. }) {
+            return Err(invalid(
+                format!("{key}.shape"),
+                "a box's fixed ghosts take their pressure by interpolation from the fluid, which the semi-implicit \
+                 PPE matrix does not assemble: use explicit_isph or wcsph",
+            ));
+        }
+        let walled =
+            |a: usize, is_max: bool| scene.walls.faces().iter().any(|&(axis, m, _, _)| axis == a && m == is_max);
+        let mut open_faces = 0;
+        for a in 0..scene.dimension {
+            if min[a] >= max[a] {
                 return Err(invalid(
-                    format!("{key}.centre"),
-                    format!("body {k} and body {other} come closer than 2 ghost layers: ghosts of two bodies do not combine"),
+                    format!("{key}.max[{a}]"),
+                    format!("must exceed min[{a}] = {}; got {}", min[a], max[a]),
+                ));
+            }
+            let (lo, hi) = (scene.domain.min[a], scene.domain.max[a]);
+            let tolerance = 1e-9 * (hi - lo);
+            let mut open = [false; 2];
+            for (end, is_max, value, face) in [("min", false, min[a], lo), ("max", true, max[a], hi)] {
+                let at = format!("{key}.{end}[{a}]");
+                if (is_max && value > face + tolerance) || (!is_max && value < face - tolerance) {
+                    return Err(invalid(
+                        at,
+                        format!("the box leaves the domain ({lo} to {hi} on axis {a}); got {value}"),
+                    ));
+                }
+                if (value - face).abs() <= tolerance {
+                    if !walled(a, is_max) {
+                        return Err(invalid(
+                            at,
+                            format!("the box reaches the domain's {end} face on axis {a}, which has no wall"),
+                        ));
+                    }
+                } else if (value - face).abs() < 2.0 * layer {
+                    return Err(invalid(
+                        at,
+                        format!(
+                            "the box's face comes closer than 2 ghost layers ({:.4e} m) to the domain's {end} face on \
+                             axis {a}: stand it on the face or move it off",
+                            2.0 * layer
+                        ),
+                    ));
+                } else {
+                    open[is_max as usize] = true;
+                    open_faces += 1;
+                }
+            }
+            if open == [true, true] && max[a] - min[a] < 2.0 * layer {
+                return Err(invalid(
+                    format!("{key}.max[{a}]"),
+                    format!(
+                        "the box is thinner than 2 ghost layers ({:.4e} m) on axis {a}: the fixed ghosts of its two faces \
+                         would overlap; got {}",
+                        2.0 * layer,
+                        max[a] - min[a]
+                    ),
                 ));
             }
         }
+        if open_faces == 0 {
+            return Err(invalid(key.to_string(), "every face of the box is on a wall: it holds no fluid boundary"));
+        }
         Ok(())
+    }
+
+    /// The centre of the body [m] (a box's midpoint).
+    pub fn centre(&self) -> Vec<f64> {
+        self.bounding_ball().0
+    }
+
+    /// Moves the body by `shift` [m] along `axis`.
+    pub fn translate(&mut self, axis: usize, shift: f64) {
+        match self {
+            BodySpec::Circle { centre, .. } | BodySpec::Sphere { centre, .. } => centre[axis] += shift,
+            BodySpec::Box { min, max, .. } => {
+                min[axis] += shift;
+                max[axis] += shift;
+            }
+        }
+    }
+
+    /// A ball around the body: (centre, radius) [m].
+    fn bounding_ball(&self) -> (Vec<f64>, f64) {
+        match self {
+            BodySpec::Circle { centre, radius, .. } | BodySpec::Sphere { centre, radius, .. } => {
+                (centre.clone(), *radius)
+            }
+            BodySpec::Box { min, max, .. } => {
+                let centre = min.iter().zip(max).map(|(a, b)| 0.5 * (a + b)).collect();
+                let half_diagonal = 0.5 * min.iter().zip(max).map(|(a, b)| (b - a) * (b - a)).sum::<f64>().sqrt();
+                (centre, half_diagonal)
+            }
+        }
     }
 
     fn name(&self) -> &'static str {
         match self {
             BodySpec::Circle { .. } => "circle",
             BodySpec::Sphere { .. } => "sphere",
+            BodySpec::Box { .. } => "box",
         }
     }
 
-    /// The body in `D` dimensions.
-    pub fn body<const D: usize>(&self) -> Body<D> {
-        let (BodySpec::Circle { centre, radius, condition } | BodySpec::Sphere { centre, radius, condition }) = self;
-        Body {
-            shape: Shape::Ball { centre: Vector::<D>::from_iterator(centre.iter().copied()), radius: *radius },
-            condition: *condition,
+    /// The body in `D` dimensions, in `scene` (a box's faces on its walls closed).
+    pub fn body<const D: usize>(&self, scene: &Scene) -> Body<D> {
+        let to_vector = |v: &[f64]| Vector::<D>::from_iterator(v.iter().copied());
+        match self {
+            BodySpec::Circle { centre, radius, condition } | BodySpec::Sphere { centre, radius, condition } => {
+                Body { shape: Shape::Ball { centre: to_vector(centre), radius: *radius }, condition: *condition }
+            }
+            BodySpec::Box { min, max, condition } => {
+                let faces = scene.walls.faces();
+                let closed = std::array::from_fn(|a| {
+                    let tolerance = 1e-9 * (scene.domain.max[a] - scene.domain.min[a]);
+                    let on = |is_max: bool, value: f64, face: f64| {
+                        (value - face).abs() <= tolerance
+                            && faces.iter().any(|&(axis, m, _, _)| axis == a && m == is_max)
+                    };
+                    [on(false, min[a], scene.domain.min[a]), on(true, max[a], scene.domain.max[a])]
+                });
+                Body {
+                    shape: Shape::Cuboid { min: to_vector(min), max: to_vector(max), closed },
+                    condition: *condition,
+                }
+            }
         }
     }
 }
@@ -125,21 +289,78 @@ pub enum Shape<const D: usize> {
         /// Radius [m].
         radius: f64,
     },
+    /// A box with faces normal to the axes.
+    Cuboid {
+        /// Lower corner [m].
+        min: Vector<D>,
+        /// Upper corner [m].
+        max: Vector<D>,
+        /// Per axis, whether the min and the max face lie on a wall (no fluid beyond them).
+        closed: [[bool; 2]; D],
+    },
+}
+
+/// A fixed ghost of a box: a particle at a fixed place inside it whose state is the fluid's at
+/// its interpolation point, mirrored (see the module documentation).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FixedGhost<const D: usize> {
+    /// Where it is [m].
+    pub position: Vector<D>,
+    /// Its mirror image in the fluid, where the state is interpolated [m].
+    pub image: Vector<D>,
+    /// Bit `a` set: the image is mirrored along axis `a` (the velocity's component along it is
+    /// reversed by the free-slip rule).
+    pub reversed: u8,
+    /// Whether it lies past a wall the box stands on: it then stands for that wall, not for the
+    /// box, in the box's load.
+    pub past_wall: bool,
+    /// Volume of its lattice cell [m^D].
+    pub volume: f64,
 }
 
 impl<const D: usize> Shape<D> {
     /// Signed distance to the surface `φ(x)` [m], positive outside the body (in the fluid).
+    /// Inside a box, minus the distance to its nearest open face.
     #[inline]
     pub fn signed_distance(&self, x: &Vector<D>) -> f64 {
         match self {
             Shape::Ball { centre, radius } => (x - centre).norm() - radius,
+            Shape::Cuboid { min, max, .. } => {
+                let outside = (x - x.zip_zip_map(min, max, |v, lo, hi| v.clamp(lo, hi))).norm();
+                if outside > 0.0 {
+                    outside
+                } else {
+                    -self.nearest_open_face(x).map_or(0.0, |(_, _, depth)| depth)
+                }
+            }
         }
     }
 
+    /// The open face of a box nearest to `x`, as (axis, is the max face, distance of `x`
+    /// inside its plane [m]); `None` for a ball.
+    fn nearest_open_face(&self, x: &Vector<D>) -> Option<(usize, bool, f64)> {
+        let Shape::Cuboid { min, max, closed } = self else { return None };
+        let mut nearest: Option<(usize, bool, f64)> = None;
+        for a in 0..D {
+            for (is_max, depth) in [(false, x[a] - min[a]), (true, max[a] - x[a])] {
+                if !closed[a][is_max as usize] && nearest.is_none_or(|(_, _, d)| depth < d) {
+                    nearest = Some((a, is_max, depth));
+                }
+            }
+        }
+        nearest
+    }
+
     /// Outward unit normal of the surface point closest to `x`. At the centre of a ball,
-    /// where every direction is closest, the first axis.
+    /// where every direction is closest, the first axis; outside a box's edge or corner, the
+    /// direction from the edge or corner.
     #[inline]
     pub fn normal(&self, x: &Vector<D>) -> Vector<D> {
+        let first_axis = || {
+            let mut e = Vector::<D>::zeros();
+            e[0] = 1.0;
+            e
+        };
         match self {
             Shape::Ball { centre, .. } => {
                 let r = x - centre;
@@ -147,22 +368,37 @@ impl<const D: usize> Shape<D> {
                 if length > 0.0 {
                     r / length
                 } else {
-                    let mut e = Vector::<D>::zeros();
-                    e[0] = 1.0;
-                    e
+                    first_axis()
+                }
+            }
+            Shape::Cuboid { min, max, .. } => {
+                let offset = x - x.zip_zip_map(min, max, |v, lo, hi| v.clamp(lo, hi));
+                let length = offset.norm();
+                if length > 0.0 {
+                    return offset / length;
+                }
+                match self.nearest_open_face(x) {
+                    Some((axis, is_max, _)) => {
+                        let mut n = Vector::<D>::zeros();
+                        n[axis] = if is_max { 1.0 } else { -1.0 };
+                        n
+                    }
+                    None => first_axis(),
                 }
             }
         }
     }
 
-    /// The mirror image `x − 2 φ(x) n(x)` of `x` across the surface [m].
+    /// The mirror image `x − 2 φ(x) n(x)` of `x` across the surface [m]: inside a box, across
+    /// its nearest open face.
     #[inline]
     pub fn mirror(&self, x: &Vector<D>) -> Vector<D> {
         x - self.normal(x) * (2.0 * self.signed_distance(x))
     }
 
-    /// `J = |det ∂x_g/∂x|`, the ratio of a ghost's volume to its source's (dimensionless).
-    /// For a ball, `((R − φ)/(R + φ))^{D−1}`; zero where the image reaches the centre.
+    /// `J = |det ∂x_g/∂x|`, the ratio of a mirror ghost's volume to its source's
+    /// (dimensionless). For a ball, `((R − φ)/(R + φ))^{D−1}`; zero where the image reaches
+    /// the centre. A box has no mirror ghosts: 1.
     #[inline]
     pub fn mirror_jacobian(&self, x: &Vector<D>) -> f64 {
         match self {
@@ -170,26 +406,74 @@ impl<const D: usize> Shape<D> {
                 let phi = self.signed_distance(x);
                 ((radius - phi) / (radius + phi)).max(0.0).powi(D as i32 - 1)
             }
+            Shape::Cuboid { .. } => 1.0,
         }
     }
 
-    /// The largest ghost layer the mirror is one-to-one for [m]: a ball's radius (beyond it
-    /// the image passes the centre).
-    pub fn max_layer(&self) -> f64 {
-        match self {
-            Shape::Ball { radius, .. } => *radius,
-        }
+    /// Whether fluid particles near the body are mirrored across it (a ball); a box has fixed
+    /// ghosts instead ([`Shape::fixed_ghosts`]).
+    pub fn has_mirror_ghosts(&self) -> bool {
+        matches!(self, Shape::Ball { .. })
     }
 
-    /// A length for force coefficients [m]: a ball's diameter.
-    pub fn diameter(&self) -> f64 {
-        match self {
-            Shape::Ball { radius, .. } => 2.0 * radius,
+    /// The fixed ghosts of a box (none for a ball): the points of a lattice of spacing about
+    /// `dx` aligned with the box, `(k + ½) s_a` from its lower corner with `s_a = L_a /
+    /// round(L_a / dx)` along axis `a`, that lie within `layer` [m] of the fluid. Past a closed
+    /// face the lattice continues for a layer, so that the support of a fluid particle in the
+    /// concave corner between the box and its wall is filled; those ghosts are mirrored across
+    /// the wall too.
+    pub fn fixed_ghosts(&self, dx: f64, layer: f64) -> Vec<FixedGhost<D>> {
+        let Shape::Cuboid { min, max, closed } = self else { return Vec::new() };
+        let spacing: [f64; D] = std::array::from_fn(|a| (max[a] - min[a]) / ((max[a] - min[a]) / dx).round().max(1.0));
+        let range: [(i64, i64); D] = std::array::from_fn(|a| {
+            let cells = ((max[a] - min[a]) / spacing[a]).round() as i64;
+            let past = (layer / spacing[a]).ceil() as i64;
+            (if closed[a][0] { -past } else { 0 }, if closed[a][1] { cells + past } else { cells })
+        });
+        let volume: f64 = spacing.iter().product();
+        let mut ghosts = Vec::new();
+        let mut index: [i64; D] = std::array::from_fn(|a| range[a].0);
+        'lattice: loop {
+            let x = Vector::<D>::from_fn(|a, _| min[a] + (index[a] as f64 + 0.5) * spacing[a]);
+            if let Some((axis, is_max, depth)) = self.nearest_open_face(&x) {
+                let past: f64 = (0..D)
+                    .map(|a| {
+                        let beyond = (min[a] - x[a]).max(x[a] - max[a]).max(0.0);
+                        beyond * beyond
+                    })
+                    .sum();
+                if (depth * depth + past).sqrt() < layer {
+                    let mut image = x;
+                    let face = if is_max { max[axis] } else { min[axis] };
+                    image[axis] = 2.0 * face - x[axis];
+                    let mut reversed = 1u8 << axis;
+                    let past_wall = past > 0.0;
+                    for a in 0..D {
+                        if x[a] < min[a] {
+                            image[a] = 2.0 * min[a] - image[a];
+                            reversed |= 1 << a;
+                        } else if x[a] > max[a] {
+                            image[a] = 2.0 * max[a] - image[a];
+                            reversed |= 1 << a;
+                        }
+                    }
+                    ghosts.push(FixedGhost { position: x, image, reversed, past_wall, volume });
+                }
+            }
+            for a in 0..D {
+                index[a] += 1;
+                if index[a] < range[a].1 {
+                    continue 'lattice;
+                }
+                index[a] = range[a].0;
+            }
+            break;
         }
+        ghosts
     }
 
-    /// Points on `layers` layers parallel to the surface, at distances `(k + ½) Δx` for
-    /// `k = 0 … layers − 1`, spaced about `Δx` along each layer: the body-fitted start
+    /// Points on `layers` layers parallel to the surface of a ball, at distances `(k + ½) Δx`
+    /// for `k = 0 … layers − 1`, spaced about `Δx` along each layer: the body-fitted start
     /// of the fluid next to the body. A lattice cut by the surface leaves gaps between the
     /// first particles and the surface that vary from 0 to Δx around it, and with them the
     /// kernel sums across the surface: a cylinder of R = 10 Δx cut from a lattice off its
@@ -198,9 +482,10 @@ impl<const D: usize> Shape<D> {
     /// fitted layers the gap is ½ Δx everywhere and that force is 10⁻¹¹ N/m
     /// (`tests/bodies.rs`). In 2D the layers
     /// are circles of `round(2π r/Δx)` points, alternate ones staggered by half a spacing; in
-    /// 3D spherical Fibonacci lattices of `round(4π r²/Δx²)` points.
+    /// 3D spherical Fibonacci lattices of `round(4π r²/Δx²)` points. A box has planar faces,
+    /// and the fluid lattice is kept to its first point off them (none fitted).
     pub fn fitted_layers(&self, dx: f64, layers: usize) -> Vec<Vector<D>> {
-        let Shape::Ball { centre, radius } = self;
+        let Shape::Ball { centre, radius } = self else { return Vec::new() };
         let mut points = Vec::new();
         for k in 0..layers {
             let r = radius + (k as f64 + 0.5) * dx;
@@ -240,6 +525,7 @@ impl<const D: usize> Shape<D> {
     pub fn centre(&self) -> Vector<D> {
         match self {
             Shape::Ball { centre, .. } => *centre,
+            Shape::Cuboid { min, max, .. } => (min + max) * 0.5,
         }
     }
 }
@@ -314,14 +600,19 @@ pub struct LoadInput<'a, const D: usize> {
 /// moves the fluid: with the difference form or the tensile control
 /// ([`crate::scene::PressureGradientForm`]) the fluid's pair forces are not antisymmetric, so
 /// the rate of momentum the ghosts give it is not the body's load. A
-/// fluid particle within the support of a body ghost is within the ghost layer of the body,
-/// so it is a body ghost's source: only those are visited.
+/// fluid particle within the support of a mirror ghost of a body is within the ghost layer of
+/// the body, so it is a body ghost's source: only those are visited (all, with a box).
 pub fn loads<const D: usize>(input: &LoadInput<'_, D>) -> Vec<Load<D>> {
     let LoadInput { sph, mass, pressure, velocity, ghosts, n_fluid, rho0, .. } = *input;
     let zero = || vec![Load { pressure: Vector::<D>::zeros(), viscous: Vector::<D>::zeros() }; ghosts.bodies().len()];
     let viscous_ghost_velocity = ghosts.viscous_velocity();
-    let mut near: Vec<usize> =
-        (0..ghosts.len()).filter(|&g| ghosts.body_of(g).is_some()).map(|g| ghosts.sources()[g] as usize).collect();
+    // A box's fixed ghosts have no source: with one, every fluid particle is visited.
+    let mut near: Vec<usize> = if ghosts.has_fixed() {
+        (0..n_fluid).collect()
+    } else {
+        let sources = ghosts.sources();
+        (0..sources.len()).filter(|&g| ghosts.body_of(g).is_some()).map(|g| sources[g] as usize).collect()
+    };
     near.sort_unstable();
     near.dedup();
     let nu = input.viscosity.unwrap_or(0.0);

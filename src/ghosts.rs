@@ -21,9 +21,18 @@
 //! same velocity rules about the local normal and the same pressure mirror, and the ghost's
 //! volume scaled by the mirror's Jacobian. A body ghost is not combined with wall mirrors: a
 //! body must lie farther than the layer from every wall.
+//!
+//! A box ([`crate::bodies::Shape::Cuboid`]) has fixed ghosts instead, after the mirror ghosts
+//! in the ghost range: particles at fixed places inside it whose velocity and pressure are
+//! interpolated from the fluid at their mirror images and mirrored by the same rules (see
+//! [`crate::bodies`]). Their stencils, the fluid particles near each image, are gathered
+//! whenever the neighbour list is built ([`GhostWalls::gather_stencils`]) and weighted
+//! whenever the ghost positions are refreshed.
 
-use crate::bodies::{mirror_velocity, reflect, Body};
+use crate::bodies::{mirror_velocity, reflect, Body, FixedGhost};
 use crate::domain::Vector;
+use crate::kernel::Kernel;
+use crate::neighbours::NeighbourSearch;
 use crate::particles::{Kind, ParticleError, ParticleInit, Particles};
 use crate::scene::{NoSlipTreatment, WallCondition};
 use rayon::prelude::*;
@@ -95,6 +104,20 @@ pub struct GhostWalls<const D: usize> {
     normals: Vec<Vector<D>>,
     /// Ghost velocities for the viscous term (no-slip walls antisymmetric).
     viscous_velocity: Vec<Vector<D>>,
+    /// The boxes' fixed ghosts (after the mirror ghosts in the ghost range) and the body each
+    /// belongs to.
+    fixed: Vec<FixedGhost<D>>,
+    fixed_body: Vec<u8>,
+    /// Density of the fluid, the fixed ghosts' [kg/m³].
+    fixed_density: f64,
+    /// The kernel of the fixed ghosts' interpolation weights.
+    kernel: Option<Kernel<D>>,
+    /// Fixed ghost `k`'s stencil is `stencil[stencil_offsets[k]..stencil_offsets[k + 1]]`: the
+    /// fluid particles within the search radius of its image when the list was built, with
+    /// their Shepard weights at the last [`GhostWalls::update_positions`].
+    stencil_offsets: Vec<usize>,
+    stencil: Vec<u32>,
+    weights: Vec<f64>,
 }
 
 impl<const D: usize> GhostWalls<D> {
@@ -111,6 +134,13 @@ impl<const D: usize> GhostWalls<D> {
             jacobians: Vec::new(),
             normals: Vec::new(),
             viscous_velocity: Vec::new(),
+            fixed: Vec::new(),
+            fixed_body: Vec::new(),
+            fixed_density: 0.0,
+            kernel: None,
+            stencil_offsets: vec![0],
+            stencil: Vec::new(),
+            weights: Vec::new(),
         }
     }
 
@@ -121,6 +151,26 @@ impl<const D: usize> GhostWalls<D> {
         self
     }
 
+    /// The same ghost set with the fixed ghosts of its boxes: lattices of spacing about `dx`
+    /// [m] within `layer` [m] of the fluid ([`crate::bodies::Shape::fixed_ghosts`]), each of
+    /// mass `density` times its cell's volume, their states interpolated with `kernel`.
+    pub fn with_fixed_ghosts(mut self, kernel: Kernel<D>, dx: f64, layer: f64, density: f64) -> Self {
+        for (b, body) in self.bodies.iter().enumerate() {
+            let ghosts = body.shape.fixed_ghosts(dx, layer);
+            self.fixed_body.extend(std::iter::repeat_n(b as u8, ghosts.len()));
+            self.fixed.extend(ghosts);
+        }
+        self.kernel = Some(kernel);
+        self.fixed_density = density;
+        self.stencil_offsets = vec![0; self.fixed.len() + 1];
+        self
+    }
+
+    /// Whether there are fixed ghosts (a box).
+    pub fn has_fixed(&self) -> bool {
+        !self.fixed.is_empty()
+    }
+
     pub fn walls(&self) -> &[PlanarWall<D>] {
         &self.walls
     }
@@ -129,26 +179,32 @@ impl<const D: usize> GhostWalls<D> {
         &self.bodies
     }
 
-    /// The body ghost `g` (counted from the start of the ghost range) is an image across, if
-    /// it is a body ghost.
+    /// The body ghost `g` (counted from the start of the ghost range) belongs to, if it is a
+    /// body ghost: a mirror image across the body, or a fixed ghost inside it (not one past a
+    /// wall the box stands on, which stands for the wall).
     #[inline]
     pub fn body_of(&self, g: usize) -> Option<usize> {
-        match self.mirrors[g] {
-            Mirror::Body(b) => Some(b as usize),
-            Mirror::Walls(_) => None,
+        match self.mirrors.get(g) {
+            Some(Mirror::Body(b)) => Some(*b as usize),
+            Some(Mirror::Walls(_)) => None,
+            None => {
+                let k = g - self.mirrors.len();
+                (!self.fixed[k].past_wall).then_some(self.fixed_body[k] as usize)
+            }
         }
     }
 
-    /// Number of ghosts.
+    /// Number of ghosts: the mirror ghosts, then the fixed ones.
     pub fn len(&self) -> usize {
-        self.sources.len()
+        self.sources.len() + self.fixed.len()
     }
 
     pub fn is_empty(&self) -> bool {
-        self.sources.is_empty()
+        self.len() == 0
     }
 
-    /// Source fluid particle of each ghost.
+    /// Source fluid particle of each mirror ghost (the first `sources().len()` of the ghost
+    /// range; the fixed ghosts follow and have none).
     pub fn sources(&self) -> &[u32] {
         &self.sources
     }
@@ -263,15 +319,89 @@ impl<const D: usize> GhostWalls<D> {
                 subset = (subset - 1) & near;
             }
             for (b, body) in self.bodies.iter().enumerate() {
-                if body.shape.signed_distance(x) < layer {
+                if body.shape.has_mirror_ghosts() && body.shape.signed_distance(x) < layer {
                     self.sources.push(i as u32);
                     self.mirrors.push(Mirror::Body(b as u8));
                     self.jacobians.push(body.shape.mirror_jacobian(x));
                 }
             }
         }
-        self.viscous_velocity.resize(self.sources.len(), Vector::<D>::zeros());
-        self.normals.resize(self.sources.len(), Vector::<D>::zeros());
+        self.viscous_velocity.resize(self.len(), Vector::<D>::zeros());
+        self.normals.resize(self.len(), Vector::<D>::zeros());
+        // The fluid indices of the stencils change with the selection (the fluid may have
+        // been sorted): empty until the list is built again.
+        self.stencil_offsets.iter_mut().for_each(|o| *o = 0);
+        self.stencil.clear();
+        self.weights.clear();
+    }
+
+    /// Gathers each fixed ghost's stencil, the fluid particles `0..n_fluid` that `search` (just
+    /// built) finds within its radius of the ghost's image, and weights them at `positions`.
+    pub fn gather_stencils(&mut self, search: &NeighbourSearch<D>, n_fluid: usize, positions: &[Vector<D>]) {
+        if self.fixed.is_empty() {
+            return;
+        }
+        self.stencil.clear();
+        self.stencil_offsets.clear();
+        self.stencil_offsets.push(0);
+        for ghost in &self.fixed {
+            search.for_each_near(&ghost.image, |j| {
+                if (j as usize) < n_fluid {
+                    self.stencil.push(j);
+                }
+            });
+            self.stencil_offsets.push(self.stencil.len());
+        }
+        self.weigh_stencils(&positions[..n_fluid]);
+    }
+
+    /// The Shepard weights `W(x_m − x_j) / Σ_k W(x_m − x_k)` of each fixed ghost's stencil at
+    /// the fluid positions `fluid`; all zero for an image with no fluid within the support.
+    fn weigh_stencils(&mut self, fluid: &[Vector<D>]) {
+        let Some(kernel) = self.kernel else { return };
+        self.weights.resize(self.stencil.len(), 0.0);
+        for (k, ghost) in self.fixed.iter().enumerate() {
+            let range = self.stencil_offsets[k]..self.stencil_offsets[k + 1];
+            let weights = &mut self.weights[range.clone()];
+            let mut total = 0.0;
+            for (w, &j) in weights.iter_mut().zip(&self.stencil[range]) {
+                *w = kernel.value((ghost.image - fluid[j as usize]).norm());
+                total += *w;
+            }
+            let scale = if total > 0.0 { 1.0 / total } else { 0.0 };
+            weights.iter_mut().for_each(|w| *w *= scale);
+        }
+    }
+
+    /// `Σ_j w_j f(j)` over fixed ghost `k`'s stencil.
+    #[inline]
+    fn interpolate<T>(&self, k: usize, zero: T, f: impl Fn(usize) -> T) -> T
+    where
+        T: std::ops::Add<Output = T> + std::ops::Mul<f64, Output = T>,
+    {
+        let range = self.stencil_offsets[k]..self.stencil_offsets[k + 1];
+        self.stencil[range.clone()].iter().zip(&self.weights[range]).fold(zero, |sum, (&j, &w)| sum + f(j as usize) * w)
+    }
+
+    /// `v` with the components along the axes of `mask` reversed.
+    #[inline]
+    fn reverse_axes(mut v: Vector<D>, mask: u8) -> Vector<D> {
+        for a in 0..D {
+            if mask & (1 << a) != 0 {
+                v[a] = -v[a];
+            }
+        }
+        v
+    }
+
+    /// A fixed ghost's velocity from the interpolated `u` under `condition`: free slip
+    /// reverses the components along its mirror axes, no slip all of them.
+    #[inline]
+    fn fixed_velocity(u: Vector<D>, mask: u8, condition: WallCondition) -> Vector<D> {
+        match condition {
+            WallCondition::FreeSlip => Self::reverse_axes(u, mask),
+            WallCondition::NoSlip => -u,
+        }
     }
 
     /// Replaces the ghost range of `particles` by the selected ghosts, each a copy of its
@@ -287,6 +417,16 @@ impl<const D: usize> GhostWalls<D> {
                 mass: particles.mass[s] * jacobian,
                 density: particles.density[s],
                 pressure: particles.pressure[s],
+            };
+            particles.push(Kind::Ghost, init)?;
+        }
+        for ghost in &self.fixed {
+            let init = ParticleInit {
+                position: ghost.position,
+                velocity: Vector::<D>::zeros(),
+                mass: self.fixed_density * ghost.volume,
+                density: self.fixed_density,
+                pressure: 0.0,
             };
             particles.push(Kind::Ghost, init)?;
         }
@@ -327,6 +467,13 @@ impl<const D: usize> GhostWalls<D> {
             }
             position[first + g] = x;
         }
+        let base = first + self.sources.len();
+        for (k, ghost) in self.fixed.iter().enumerate() {
+            position[base + k] = ghost.position;
+        }
+        if !self.fixed.is_empty() {
+            self.weigh_stencils(&position[..first]);
+        }
     }
 
     /// Sets the ghost velocities `velocity[first..]` (PPE and pressure-gradient version) and
@@ -363,6 +510,14 @@ impl<const D: usize> GhostWalls<D> {
             velocity[first + g] = pressure_side + offset;
             self.viscous_velocity[g] = viscous_side;
         }
+        let n_mirror = self.sources.len();
+        for (k, ghost) in self.fixed.iter().enumerate() {
+            let u = self.interpolate(k, Vector::<D>::zeros(), |j| velocity[j]);
+            let condition = self.bodies[self.fixed_body[k] as usize].condition;
+            velocity[first + n_mirror + k] =
+                Self::fixed_velocity(u - offset, ghost.reversed, self.pressure_condition(condition)) + offset;
+            self.viscous_velocity[n_mirror + k] = Self::fixed_velocity(u, ghost.reversed, condition);
+        }
     }
 
     /// Sets the ghost vectors `values[first..]` to the mirror images of their sources' `v −
@@ -385,6 +540,11 @@ impl<const D: usize> GhostWalls<D> {
             }
             values[first + g] = value + offset;
         }
+        let base = first + self.sources.len();
+        for (k, ghost) in self.fixed.iter().enumerate() {
+            let value = self.interpolate(k, Vector::<D>::zeros(), |j| values[j]) - offset;
+            values[base + k] = Self::reverse_axes(value, ghost.reversed) + offset;
+        }
     }
 
     /// Sets the ghost pressures `pressure[first..]` from the sources, with the hydrostatic
@@ -397,6 +557,12 @@ impl<const D: usize> GhostWalls<D> {
                 None => 0.0,
             };
             pressure[first + g] = pressure[s] + correction;
+        }
+        let base = first + self.sources.len();
+        let gradient = self.pressure_gradient.unwrap_or_else(Vector::<D>::zeros);
+        for (k, ghost) in self.fixed.iter().enumerate() {
+            pressure[base + k] =
+                self.interpolate(k, 0.0, |j| pressure[j] + gradient.dot(&(ghost.position - position[j])));
         }
     }
 }

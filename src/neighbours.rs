@@ -408,6 +408,12 @@ impl<const D: usize> NeighbourSearch<D> {
         Ok(())
     }
 
+    /// Calls `f(j)` for every particle `j` binned by the last [`build`](Self::build) within the
+    /// search radius of the point `x` (which need not be a particle).
+    pub fn for_each_near(&self, x: &Vector<D>, f: impl FnMut(u32)) {
+        self.for_each_neighbour(u32::MAX as usize, x, f)
+    }
+
     /// Calls `f(j)` for every neighbour `j` of particle `i` at `x_i`.
     ///
     /// Along axis 0 the cells `k−1, k, k+1` are consecutive in the sorted order, so they

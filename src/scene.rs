@@ -29,7 +29,7 @@
 //! body_force = [0.0, -9.81] # [m/s²]; omit for none
 //! ```
 
-use crate::bodies::BodySpec;
+use crate::bodies::{BodySpec, Shape};
 use crate::domain::{Domain, Vector};
 use crate::inflow::DampingZoneSpec;
 use crate::kernel::{Kernel, KernelKind};
@@ -1207,13 +1207,21 @@ impl Scene {
         let mass = rho0 * dx.powi(D as i32);
         let mut particles = Particles::new();
         // Next to a body the fluid starts on layers fitted to its surface, the lattice beyond.
-        let bodies: Vec<_> = self.bodies.iter().map(|b| b.body::<D>().shape).collect();
-        let lattice_from = (BODY_FITTED_LAYERS as f64 + 0.25) * dx;
+        let bodies: Vec<_> = self.bodies.iter().map(|b| b.body::<D>(self).shape).collect();
+        // A box has no fitted layers: the lattice is kept to its points half a spacing or more
+        // off the faces, as next to a planar wall.
+        let lattice_from = |body: &Shape<D>| {
+            if body.has_mirror_ghosts() {
+                (BODY_FITTED_LAYERS as f64 + 0.25) * dx
+            } else {
+                (0.5 - 1e-9) * dx
+            }
+        };
         let in_block = |x: &Vector<D>, Block::Box { min, max }: &Block| (0..D).all(|a| x[a] >= min[a] && x[a] < max[a]);
         for (b, block) in self.fluid.blocks.iter().enumerate() {
             let Block::Box { min, max } = block;
             let mut points = lattice::regular(&to_vector(min), &to_vector(max), dx);
-            points.retain(|x| bodies.iter().all(|body| body.signed_distance(x) > lattice_from));
+            points.retain(|x| bodies.iter().all(|body| body.signed_distance(x) > lattice_from(body)));
             for body in &bodies {
                 let fitted = body.fitted_layers(dx, BODY_FITTED_LAYERS);
                 points.extend(fitted.into_iter().filter(|x| in_block(x, block)));

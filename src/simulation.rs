@@ -129,10 +129,13 @@ impl<const D: usize> World<D> {
         }
         let rho0 = scene.fluid.density;
         let body_force = scene.physics.body_force.as_deref().map(to_vector);
-        let bodies: Vec<_> = scene.bodies.iter().map(|b| b.body::<D>()).collect();
+        let bodies: Vec<_> = scene.bodies.iter().map(|b| b.body::<D>(scene)).collect();
         wall_names.extend((0..bodies.len()).map(|k| format!("bodies[{k}]")));
-        let ghosts = (!walls.is_empty() || !bodies.is_empty())
-            .then(|| GhostWalls::new(walls, scene.walls.no_slip, body_force.map(|f| f * rho0)).with_bodies(bodies));
+        let ghosts = (!walls.is_empty() || !bodies.is_empty()).then(|| {
+            GhostWalls::new(walls, scene.walls.no_slip, body_force.map(|f| f * rho0))
+                .with_bodies(bodies)
+                .with_fixed_ghosts(setup.kernel, scene.resolution.dx, layer, rho0)
+        });
         let search_domain = Domain::new(lo, hi, *setup.domain.periodic())
             .map_err(|e| SimulationError::Setup { key: "domain", message: e.to_string() })?;
         let search = NeighbourSearch::new(&search_domain, support + skin)
@@ -238,7 +241,12 @@ impl<const D: usize> World<D> {
                 .generate(&mut self.particles, self.kernel.support() + self.skin)
                 .map_err(|source| SimulationError::Particles { step, source })?;
         }
-        self.build_list(step, time, None)
+        self.build_list(step, time, None)?;
+        // Fixed ghosts had no stencil when they were generated: set their states now.
+        if self.ghosts.as_ref().is_some_and(GhostWalls::has_fixed) {
+            self.update_ghosts();
+        }
+        Ok(())
     }
 
     /// Rebuilds the ghosts and list at `position_star` (fluid and ghost entries; ghost entries
@@ -266,6 +274,9 @@ impl<const D: usize> World<D> {
             // A failed build leaves no list rather than one that indexes other particles.
             self.neighbours = NeighbourList::new();
             return Err(SimulationError::Neighbours { step, time, source });
+        }
+        if let Some(ghosts) = &mut self.ghosts {
+            ghosts.gather_stencils(&self.search, n_fluid, positions);
         }
         self.position_at_build.clear();
         self.position_at_build.extend_from_slice(&positions[..n_fluid]);

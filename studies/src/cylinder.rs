@@ -34,7 +34,7 @@
 use crate::common::{read_line_samples, read_reference, read_reference_text, run_scene, scene, StabilisationArgs};
 use crate::CommonArgs;
 use anyhow::{bail, Context, Result};
-use exisph::bodies::{BodySpec, Shape};
+use exisph::bodies::Shape;
 use exisph::output::probes::ProbeSet;
 use exisph::particles::Kind;
 use exisph::runner::Observer;
@@ -438,9 +438,8 @@ fn case_scene(args: &CylinderArgs, reynolds: u32) -> Result<Scene> {
         extend_and_move_body(&mut s, 1, bottom + height, shift);
     }
     if let Some(upstream) = args.upstream {
-        let centre = match s.bodies.first() {
-            Some(BodySpec::Circle { centre, .. } | BodySpec::Sphere { centre, .. }) => centre[0],
-            None => bail!("the cylinder scene has no body"),
+        let Some(centre) = s.bodies.first().map(|body| body.centre()[0]) else {
+            bail!("the cylinder scene has no body")
         };
         let shift = upstream - (centre - s.domain.min[0]);
         let end = s.domain.max[0] + shift;
@@ -472,8 +471,7 @@ fn extend_and_move_body(s: &mut Scene, axis: usize, end: f64, shift: f64) {
         max[axis] = end;
     }
     for body in &mut s.bodies {
-        let (BodySpec::Circle { centre, .. } | BodySpec::Sphere { centre, .. }) = body;
-        centre[axis] += shift;
+        body.translate(axis, shift);
     }
     move_probes(&mut s.output.probes, axis, shift);
 }
