@@ -601,14 +601,20 @@ pub struct LoadInput<'a, const D: usize> {
 /// ([`crate::scene::PressureGradientForm`]) the fluid's pair forces are not antisymmetric, so
 /// the rate of momentum the ghosts give it is not the body's load. A
 /// fluid particle within the support of a mirror ghost of a body is within the ghost layer of
-/// the body, so it is a body ghost's source: only those are visited (all, with a box).
+/// the body, so it is a body ghost's source: only those are visited (with a box, the fluid
+/// within the kernel support of a body).
 pub fn loads<const D: usize>(input: &LoadInput<'_, D>) -> Vec<Load<D>> {
     let LoadInput { sph, mass, pressure, velocity, ghosts, n_fluid, rho0, .. } = *input;
     let zero = || vec![Load { pressure: Vector::<D>::zeros(), viscous: Vector::<D>::zeros() }; ghosts.bodies().len()];
     let viscous_ghost_velocity = ghosts.viscous_velocity();
-    // A box's fixed ghosts have no source: with one, every fluid particle is visited.
+    // A box's fixed ghosts have no source: a fluid particle with one in its support lies
+    // within the support of the box.
+    let support = sph.kernel.support();
     let mut near: Vec<usize> = if ghosts.has_fixed() {
-        (0..n_fluid).collect()
+        (0..n_fluid)
+            .into_par_iter()
+            .filter(|&i| ghosts.bodies().iter().any(|b| b.shape.signed_distance(&sph.position[i]) < support))
+            .collect()
     } else {
         let sources = ghosts.sources();
         (0..sources.len()).filter(|&g| ghosts.body_of(g).is_some()).map(|g| sources[g] as usize).collect()
