@@ -8,6 +8,7 @@ mod channel_flows;
 mod common;
 mod cylinder;
 mod dam_break;
+mod dam_break_3d;
 mod free_surface;
 mod hard_cases;
 mod jacobi_lag;
@@ -54,6 +55,9 @@ enum Study {
     JacobiLag(CommonArgs),
     /// 2D dam break against a wall: wall pressure against Buchner (2002), surge front against Martin & Moyce.
     DamBreak(dam_break::DamBreakArgs),
+    /// 3D dam break against a box (Kleefsman et al. 2005): pressures on the box and water heights against the experiment.
+    #[command(name = "dam-break-3d")]
+    DamBreak3d(dam_break_3d::DamBreak3dArgs),
     /// The three free-surface detectors against particle sets whose surface is known.
     FreeSurface(CommonArgs),
     /// The stability suite: hard cases at full size against their criteria, with wall times.
@@ -162,7 +166,7 @@ pub struct CommonArgs {
     pub results: PathBuf,
 }
 
-const STUDIES: [(&str, &str); 21] = [
+const STUDIES: [(&str, &str); 22] = [
     ("operators", "manufactured solutions: error and observed order of each SPH operator, 2D and 3D"),
     ("run", "run one scene file: snapshots, probes, run summary and stage timings"),
     ("taylor-green", "Taylor–Green vortex Re = 100: decay and L2 error against the exact solution, by resolution"),
@@ -177,6 +181,10 @@ const STUDIES: [(&str, &str); 21] = [
     (
         "dam-break",
         "2D dam break: wall pressure vs Buchner 2002 and surge front vs Martin & Moyce, per detector and scheme",
+    ),
+    (
+        "dam-break-3d",
+        "3D dam break against a box (Kleefsman 2005): pressures P1-P8 and heights H1-H4 vs experiment, cost",
     ),
     ("free-surface", "free-surface detectors on known surfaces: precision, recall, normal error, time per particle"),
     (
@@ -253,6 +261,7 @@ fn main() -> Result<()> {
         Study::SchemeCost(args) => scheme_cost::run(&args)?,
         Study::JacobiLag(args) => jacobi_lag::run(&args)?,
         Study::DamBreak(args) => dam_break::run(&args)?,
+        Study::DamBreak3d(args) => dam_break_3d::run(&args)?,
         Study::FreeSurface(args) => free_surface::run(&args)?,
         Study::HardCases(args) => hard_cases::run(&args)?,
         Study::Sweep(args) => sweep::run_spec(&args.spec, &args.options.options()).map(|_| ())?,

@@ -1,0 +1,386 @@
+//! `study dam-break-3d`: the 3D dam break against a box (the paper's section 8.2, Figure 10;
+//! Kleefsman et al. 2005, the MARIN experiment, SPHERIC test 2), explicit ISPH with Marrone's
+//! detector and the box's fixed ghosts (`studies/scenes/dam_break_3d.toml`).
+//!
+//! The pressures at P1–P8 on the box and the water heights H1–H4 against the experimental
+//! record (`shared/reference/dambreak3d_kleefsman2005_marin_exp.csv`, raw at 1 kHz). Both
+//! series are averaged over [`WINDOW`] s before they are compared (the SPH pressure is probed
+//! as the 2D dam break's: the Shepard interpolation over the fluid and the box's ghosts, times
+//! its weight, so a sensor half in air reads half). For each pressure sensor the table gives
+//! the first impact (the largest averaged value within [`IMPACT_DURATION`] of the first time
+//! the averaged signal reaches [`ARRIVAL_FRACTION`] of the experiment's impact peak, from
+//! [`IMPACT_FROM`]) and the RMS deviation over the record the run covers; for each height the
+//! arrival (first above [`ARRIVAL_HEIGHT`]) and the RMS. The run table gives the particle
+//! count, the wall time and throughput, the free-surface detector's share of the step, and
+//! what the paper's Δx = 0.01 m (676,500 particles) would take at the same throughput.
+//!
+//! `--from DIR` analyses a run already on disk (from `study run studies/scenes/dam_break_3d.toml`
+//! or an earlier run of this study) instead of running it.
+
+use crate::common::{read_csv, read_reference, run_scene, scene, CsvText, Progress};
+use crate::CommonArgs;
+use anyhow::{bail, Context, Result};
+use exisph::scene::Scheme;
+use exisph_analysis::plot::{line_plot, LinePlotOptions, XySeries};
+use exisph_analysis::signal::{first_impact, moving_average, peak_in, FirstImpact};
+use exisph_analysis::table::{Cell, Table};
+use std::path::{Path, PathBuf};
+
+/// The averaging window of both series [s].
+const WINDOW: f64 = 0.02;
+/// The first impact is looked for from this time [s] (the water reaches the box at ~0.4 s).
+const IMPACT_FROM: f64 = 0.2;
+/// The arrival: the averaged pressure first reaches this fraction of the experiment's peak.
+const ARRIVAL_FRACTION: f64 = 0.1;
+/// The first-impact peak is the largest value within this long after the arrival [s].
+const IMPACT_DURATION: f64 = 0.3;
+/// A height probe's arrival: the water first stands this high [m].
+const ARRIVAL_HEIGHT: f64 = 0.01;
+/// The paper's particle count at Δx = 0.01 m (section 8.2).
+const PAPER_PARTICLES: f64 = 676_500.0;
+const PRESSURE_SENSORS: [&str; 8] = ["P1", "P2", "P3", "P4", "P5", "P6", "P7", "P8"];
+const HEIGHT_PROBES: [&str; 4] = ["H1", "H2", "H3", "H4"];
+
+/// Options of `study dam-break-3d`.
+#[derive(clap::Args, Debug, Clone)]
+pub struct DamBreak3dArgs {
+    #[command(flatten)]
+    pub common: CommonArgs,
+    /// Particle spacing [m] instead of the scene's 0.02 (the quick version's: 0.025; the box must be two ghost
+    /// layers thick, 0.161 m ≥ 6 Δx).
+    #[arg(long)]
+    pub dx: Option<f64>,
+    /// End time [s] instead of the scene's 6 (the quick version's: 0.6, past the first impact).
+    #[arg(long)]
+    pub end: Option<f64>,
+    /// The relaxation factor γ of the density-invariance term (`scheme.density_relaxation`);
+    /// default none (the paper's ISPH_DF).
+    #[arg(long)]
+    pub density_relaxation: Option<f64>,
+    /// Analyse the run already in this directory (its `summary.json` and `probes/`) instead
+    /// of running the scene.
+    #[arg(long)]
+    pub from: Option<PathBuf>,
+}
+
+/// Whether the sensor `name` is on the box's top (P5–P8) rather than its front (P1–P4).
+fn name_on_top(name: &str) -> bool {
+    PRESSURE_SENSORS.iter().position(|p| *p == name).is_some_and(|k| k >= 4)
+}
+
+/// A time series: times [s] and values.
+type Series = (Vec<f64>, Vec<f64>);
+
+pub fn run(args: &DamBreak3dArgs) -> Result<()> {
+    let dir = args.common.results.join("dam-break-3d");
+    std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
+    let run_dir = match &args.from {
+        Some(from) => from.clone(),
+        None => {
+            let s = case_scene(args)?;
+            let relaxation = args.density_relaxation.map(|g| format!("_di{g}")).unwrap_or_default();
+            let label = format!("explicit_marrone{relaxation}_dx{}", s.resolution.dx);
+            let run_dir = dir.join(&label);
+            let mut progress = Progress::new(&label, s.time.end);
+            if let Err(e) = run_scene::<3>(&s, &run_dir, &label, &mut progress) {
+                // A failed run keeps what it wrote: its record up to the failure is analysed.
+                println!("{label}: {e:#}; analysing what it wrote");
+            }
+            run_dir
+        }
+    };
+    analyse(&dir, &run_dir)
+}
+
+/// The scene with the command line's overrides.
+fn case_scene(args: &DamBreak3dArgs) -> Result<exisph::scene::Scene> {
+    let mut s = scene("dam_break_3d.toml")?;
+    let quick = args.common.quick;
+    if let Some(dx) = args.dx.or(quick.then_some(0.025)) {
+        s.resolution.dx = dx;
+    }
+    if let Some(end) = args.end.or(quick.then_some(0.6)) {
+        s.time.end = end;
+    }
+    if let Some(gamma) = args.density_relaxation {
+        let Scheme::ExplicitIsph { density_relaxation, .. } = &mut s.scheme else {
+            bail!("--density-relaxation needs the explicit scheme");
+        };
+        *density_relaxation = Some(gamma);
+    }
+    s.validate().context("the scene with the command line's overrides")?;
+    Ok(s)
+}
+
+/// The experimental record of each pressure sensor [Pa] and height probe [m].
+fn experiment() -> Result<(Vec<Series>, Vec<Series>)> {
+    let mut columns = vec!["t_s".to_string()];
+    columns.extend(PRESSURE_SENSORS.iter().map(|p| format!("{p}_Pa")));
+    columns.extend(HEIGHT_PROBES.iter().map(|h| format!("h_{h}_m")));
+    let names: Vec<&str> = columns.iter().map(String::as_str).collect();
+    let data = read_reference("dambreak3d_kleefsman2005_marin_exp.csv", &names)?;
+    let series = |k: usize| (data[0].clone(), data[k].clone());
+    let pressures = (1..=PRESSURE_SENSORS.len()).map(series).collect();
+    let heights = (1..=HEIGHT_PROBES.len()).map(|k| series(PRESSURE_SENSORS.len() + k)).collect();
+    Ok((pressures, heights))
+}
+
+/// A column of `csv` as numbers.
+fn numbers(csv: &CsvText, name: &str, what: &Path) -> Result<Vec<f64>> {
+    let c = csv.column(name).with_context(|| format!("{}: no column {name}", what.display()))?;
+    csv.rows
+        .iter()
+        .map(|row| row[c].parse::<f64>().with_context(|| format!("{}: {name} = {:?}", what.display(), row[c])))
+        .collect()
+}
+
+/// A point probe's pressure times its Shepard weight [Pa] (0 with no particle in its support).
+fn probed_pressure(path: &Path) -> Result<Series> {
+    let csv = read_csv(path)?;
+    let (time, pressure, weight) =
+        (numbers(&csv, "time", path)?, numbers(&csv, "p", path)?, numbers(&csv, "weight", path)?);
+    let values = pressure.iter().zip(&weight).map(|(p, w)| if p.is_finite() { p * w } else { 0.0 }).collect();
+    Ok((time, values))
+}
+
+/// A vertical line probe's water height [m] at each sample: where the Shepard weight first
+/// falls below ½ going up from the floor (linear between points), 0 if it is below ½ there.
+fn probed_height(path: &Path) -> Result<Series> {
+    heights_of(&read_csv(path)?, path)
+}
+
+/// [`probed_height`] of the probe file's text `csv` (read from `path`).
+fn heights_of(csv: &CsvText, path: &Path) -> Result<Series> {
+    let (time, s, weight) = (numbers(csv, "time", path)?, numbers(csv, "s", path)?, numbers(csv, "weight", path)?);
+    let (mut times, mut heights) = (Vec::new(), Vec::new());
+    let mut start = 0;
+    while start < time.len() {
+        let end = start + time[start..].iter().take_while(|&&t| t == time[start]).count();
+        let (s, w) = (&s[start..end], &weight[start..end]);
+        let height = match w.iter().position(|&w| !(w >= 0.5)) {
+            Some(0) => 0.0,
+            Some(k) => s[k - 1] + (s[k] - s[k - 1]) * (w[k - 1] - 0.5) / (w[k - 1] - w[k]).max(f64::MIN_POSITIVE),
+            None => s[s.len() - 1],
+        };
+        times.push(time[start]);
+        heights.push(height);
+        start = end;
+    }
+    Ok((times, heights))
+}
+
+/// RMS of `model − reference` over the reference times within the model's range.
+fn rms(model: &Series, reference: &Series) -> f64 {
+    let end = model.0.last().copied().unwrap_or(0.0);
+    let deviations: Vec<f64> = reference
+        .0
+        .iter()
+        .zip(&reference.1)
+        .filter(|(t, _)| **t <= end)
+        .map(|(t, v)| crate::common::interpolate_linear(&model.0, &model.1, *t) - v)
+        .collect();
+    (deviations.iter().map(|d| d * d).sum::<f64>() / deviations.len().max(1) as f64).sqrt()
+}
+
+fn averaged(series: &Series) -> Result<Series> {
+    Ok((series.0.clone(), moving_average(&series.0, &series.1, WINDOW)?))
+}
+
+/// A number from the run's `summary.json`.
+fn summary_number(summary: &serde_json::Value, key: &str) -> f64 {
+    summary[key].as_f64().unwrap_or(f64::NAN)
+}
+
+fn analyse(dir: &Path, run_dir: &Path) -> Result<()> {
+    let summary_path = run_dir.join("summary.json");
+    let summary: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(&summary_path).with_context(|| format!("reading {}", summary_path.display()))?,
+    )
+    .with_context(|| format!("parsing {}", summary_path.display()))?;
+    let (exp_pressures, exp_heights) = experiment()?;
+    let probes = run_dir.join("probes");
+    let plots = dir.join("plots");
+
+    let mut sensors = Table::new([
+        "sensor",
+        "peak",
+        "exp_arrival_s",
+        "sph_arrival_s",
+        "exp_peak",
+        "sph_peak",
+        "peak_error_pct",
+        "exp_t_peak_s",
+        "sph_t_peak_s",
+        "t_peak_error_s",
+        "rms",
+        "rms_over_exp_peak",
+    ]);
+    for (name, exp_raw) in PRESSURE_SENSORS.iter().zip(&exp_pressures) {
+        let (exp, sph) = (averaged(exp_raw)?, averaged(&probed_pressure(&probes.join(format!("{name}.csv")))?)?);
+        let exp_impact = first_impact(&exp.0, &exp.1, (IMPACT_FROM, f64::INFINITY), 0.0, IMPACT_DURATION)
+            .map(|i| i.peak)
+            .unwrap_or(f64::NAN);
+        let threshold = ARRIVAL_FRACTION * exp_impact;
+        let window = (IMPACT_FROM, f64::INFINITY);
+        // On the box's top (P5–P8) the first impact does not register (the experiment reads
+        // under 50 Pa there in the first second): the largest value of the record the run
+        // covers is compared instead.
+        let on_top = name_on_top(name);
+        let end = sph.0.last().copied().unwrap_or(0.0);
+        let peak = |series: &Series| {
+            if on_top {
+                peak_in(&series.0, &series.1, 0.0, end).map(|(time, peak)| FirstImpact {
+                    arrival: f64::NAN,
+                    time,
+                    peak,
+                })
+            } else {
+                first_impact(&series.0, &series.1, window, threshold, IMPACT_DURATION)
+            }
+        };
+        let (exp_first, sph_first) = (peak(&exp), peak(&sph));
+        let deviation = rms(&sph, &exp);
+        let field = |f: fn(&FirstImpact) -> f64, x: Option<FirstImpact>| x.as_ref().map(f).filter(|v| v.is_finite());
+        let (exp_peak, sph_peak) = (field(|i| i.peak, exp_first), field(|i| i.peak, sph_first));
+        let (exp_t, sph_t) = (field(|i| i.time, exp_first), field(|i| i.time, sph_first));
+        let error = exp_peak.zip(sph_peak).map(|(e, s)| 100.0 * (s - e) / e);
+        let t_error = exp_t.zip(sph_t).map(|(e, s)| s - e);
+        sensors.push_row(vec![
+            Cell::text(*name),
+            Cell::text(if on_top { "largest" } else { "first impact" }),
+            Cell::opt(field(|i| i.arrival, exp_first), |t| Cell::fixed(t, 3)),
+            Cell::opt(field(|i| i.arrival, sph_first), |t| Cell::fixed(t, 3)),
+            Cell::opt(exp_peak, |p| Cell::fixed(p, 0)),
+            Cell::opt(sph_peak, |p| Cell::fixed(p, 0)),
+            Cell::opt(error, |e| Cell::fixed(e, 1)),
+            Cell::opt(exp_t, |t| Cell::fixed(t, 3)),
+            Cell::opt(sph_t, |t| Cell::fixed(t, 3)),
+            Cell::opt(t_error, |t| Cell::fixed(t, 3)),
+            Cell::fixed(deviation, 0),
+            Cell::opt(exp_peak, |p| Cell::fixed(deviation / p, 3)),
+        ])?;
+        println!(
+            "{name}: {} {} Pa at {} s (experiment {} Pa at {} s); RMS {deviation:.0} Pa",
+            if on_top { "largest" } else { "first impact" },
+            sph_peak.map_or("-".into(), |p| format!("{p:.0}")),
+            sph_t.map_or("-".into(), |t| format!("{t:.3}")),
+            exp_peak.map_or("-".into(), |p| format!("{p:.0}")),
+            exp_t.map_or("-".into(), |t| format!("{t:.3}")),
+        );
+        line_plot(
+            &plots,
+            &format!("pressure_{name}"),
+            &[XySeries::new("explicit ISPH", sph.0, sph.1)],
+            &[XySeries::new("Kleefsman et al. 2005 (MARIN)", exp.0, exp.1)],
+            &LinePlotOptions::new(
+                format!("3D dam break, sensor {name} (both averaged over {WINDOW} s)"),
+                "t [s]",
+                "p [Pa]",
+            ),
+        )?;
+    }
+
+    let mut heights = Table::new(["probe", "exp_arrival_s", "sph_arrival_s", "exp_max_m", "sph_max_m", "rms_m"]);
+    for (name, exp_raw) in HEIGHT_PROBES.iter().zip(&exp_heights) {
+        let (exp, sph) = (averaged(exp_raw)?, averaged(&probed_height(&probes.join(format!("{name}.csv")))?)?);
+        let end = sph.0.last().copied().unwrap_or(0.0);
+        let arrival = |s: &Series| s.0.iter().zip(&s.1).find(|(_, h)| **h >= ARRIVAL_HEIGHT).map(|(t, _)| *t);
+        let largest = |s: &Series| {
+            s.0.iter().zip(&s.1).filter(|(t, _)| **t <= end).map(|(_, h)| *h).fold(f64::NEG_INFINITY, f64::max)
+        };
+        let deviation = rms(&sph, &exp);
+        // The reservoir's probe starts full: no arrival.
+        let (exp_arrival, sph_arrival) = if *name == "H4" { (None, None) } else { (arrival(&exp), arrival(&sph)) };
+        heights.push_row(vec![
+            Cell::text(*name),
+            Cell::opt(exp_arrival, |t| Cell::fixed(t, 3)),
+            Cell::opt(sph_arrival, |t| Cell::fixed(t, 3)),
+            Cell::fixed(largest(&exp), 3),
+            Cell::fixed(largest(&sph), 3),
+            Cell::fixed(deviation, 4),
+        ])?;
+        println!("{name}: RMS {deviation:.4} m, largest {:.3} m (experiment {:.3} m)", largest(&sph), largest(&exp));
+        line_plot(
+            &plots,
+            &format!("height_{name}"),
+            &[XySeries::new("explicit ISPH", sph.0, sph.1)],
+            &[XySeries::new("Kleefsman et al. 2005 (MARIN)", exp.0, exp.1)],
+            &LinePlotOptions::new(
+                format!("3D dam break, water height {name} (both averaged over {WINDOW} s)"),
+                "t [s]",
+                "h [m]",
+            ),
+        )?;
+    }
+
+    let particles = summary_number(&summary, "particles");
+    let wall = summary_number(&summary, "wall_seconds");
+    let dx = summary["scene"]["resolution"]["dx"].as_f64().unwrap_or(f64::NAN);
+    let free_surface_share = summary["stages"]
+        .as_array()
+        .and_then(|stages| stages.iter().find(|s| s["stage"] == "free_surface"))
+        .and_then(|s| s["share"].as_f64())
+        .unwrap_or(f64::NAN);
+    // At the paper's Δx: its particle count, and twice the steps (Δt ∝ h), at this run's
+    // particle-steps per second.
+    let paper_hours = wall * (PAPER_PARTICLES / particles) * (dx / 0.01) / 3600.0;
+    let mut run_table = Table::new([
+        "dx",
+        "particles",
+        "t_end_s",
+        "steps",
+        "wall_s",
+        "threads",
+        "particle_steps_per_s",
+        "free_surface_share",
+        "status",
+        "paper_dx0.01_hours",
+    ]);
+    run_table.push_row(vec![
+        Cell::sig(dx, 3),
+        Cell::Int(particles as i64),
+        Cell::fixed(summary_number(&summary, "simulated_time"), 3),
+        Cell::Int(summary_number(&summary, "steps") as i64),
+        Cell::fixed(wall, 0),
+        Cell::Int(summary_number(&summary, "threads") as i64),
+        Cell::sci(summary_number(&summary, "particle_steps_per_second"), 3),
+        Cell::fixed(free_surface_share, 3),
+        Cell::text(summary["status"].as_str().unwrap_or("?")),
+        Cell::fixed(paper_hours, 1),
+    ])?;
+    println!(
+        "{} particles at dx = {dx}, {wall:.0} s wall; at the paper's dx = 0.01 ({PAPER_PARTICLES} particles) about \
+         {paper_hours:.1} h at the same throughput",
+        particles as i64
+    );
+    for (table, name) in [(&sensors, "pressures"), (&heights, "heights"), (&run_table, "run")] {
+        table.write_csv(dir.join(format!("{name}.csv")))?;
+        table.write_markdown(dir.join(format!("{name}.md")))?;
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::common::parse_csv;
+
+    #[test]
+    fn the_height_is_where_the_shepard_weight_falls_through_a_half() {
+        // Two samples of a three-point line: full to 0.1 m then half-way down to 0.25 at 0.2 m
+        // (the crossing at 0.1 + 0.1 × 0.5 / 0.75 m); then dry at the floor.
+        let text = "time,s,x,y,z,u,v,w,p,weight,support_count\n\
+                    0.5,0,0,0,0,0,0,0,1,1.0,10\n0.5,0.1,0,0,0.1,0,0,0,1,1.0,10\n0.5,0.2,0,0,0.2,0,0,0,1,0.25,10\n\
+                    1.0,0,0,0,0,0,0,0,1,0.2,10\n1.0,0.1,0,0,0.1,0,0,0,1,0.0,0\n1.0,0.2,0,0,0.2,0,0,0,1,0.0,0\n";
+        let csv = parse_csv(text, "line").unwrap();
+        let (times, heights) = heights_of(&csv, Path::new("line")).unwrap();
+        assert_eq!(times, vec![0.5, 1.0]);
+        assert!((heights[0] - (0.1 + 0.1 * 0.5 / 0.75)).abs() < 1e-12, "{heights:?}");
+        assert_eq!(heights[1], 0.0);
+    }
+
+    #[test]
+    fn the_top_sensors_are_p5_to_p8() {
+        assert!(!name_on_top("P1") && !name_on_top("P4") && name_on_top("P5") && name_on_top("P8"));
+    }
+}
