@@ -157,7 +157,7 @@ fn heights_of(csv: &CsvText, path: &Path) -> Result<Series> {
     while start < time.len() {
         let end = start + time[start..].iter().take_while(|&&t| t == time[start]).count();
         let (s, w) = (&s[start..end], &weight[start..end]);
-        let height = match w.iter().position(|&w| !(w >= 0.5)) {
+        let height = match w.iter().position(|&w| w.is_nan() || w < 0.5) {
             Some(0) => 0.0,
             Some(k) => s[k - 1] + (s[k] - s[k - 1]) * (w[k - 1] - 0.5) / (w[k - 1] - w[k]).max(f64::MIN_POSITIVE),
             None => s[s.len() - 1],
