@@ -715,6 +715,70 @@ mod tests {
         assert!((area / (s * s) - shape.mirror_jacobian(&centre)).abs() < 1e-4, "{}", area / (s * s));
     }
 
+    /// A 2D box 0.4 × 0.3 on the floor (its min face on axis 1 closed).
+    fn step() -> Shape<2> {
+        Shape::Cuboid {
+            min: Vector::<2>::new(0.8, 0.0),
+            max: Vector::<2>::new(1.2, 0.3),
+            closed: [[false, false], [true, false]],
+        }
+    }
+
+    #[test]
+    fn distance_normal_and_mirror_of_a_box() {
+        let shape = step();
+        let at = |x: f64, y: f64| Vector::<2>::new(x, y);
+        // Above the top face; beside a side face; off the top corner (the normal from the corner).
+        assert!((shape.signed_distance(&at(1.0, 0.4)) - 0.1).abs() < 1e-14);
+        assert!((shape.normal(&at(1.0, 0.4)) - at(0.0, 1.0)).norm() < 1e-14);
+        assert!((shape.signed_distance(&at(1.25, 0.1)) - 0.05).abs() < 1e-14);
+        assert!((shape.signed_distance(&at(1.23, 0.34)) - 0.05).abs() < 1e-14);
+        assert!((shape.normal(&at(1.23, 0.34)) - at(0.6, 0.8)).norm() < 1e-14);
+        assert!((shape.mirror(&at(1.23, 0.34)) - at(1.17, 0.26)).norm() < 1e-14);
+        // Inside: minus the distance to the nearest open face (not the closed floor), and the
+        // mirror across it.
+        assert!((shape.signed_distance(&at(1.0, 0.02)) + 0.2).abs() < 1e-14, "the floor is closed");
+        assert!((shape.signed_distance(&at(1.15, 0.1)) + 0.05).abs() < 1e-14);
+        assert!((shape.normal(&at(1.15, 0.1)) - at(1.0, 0.0)).norm() < 1e-14);
+        assert!((shape.mirror(&at(1.15, 0.1)) - at(1.25, 0.1)).norm() < 1e-14);
+        assert!((shape.mirror(&at(1.0, 0.27)) - at(1.0, 0.33)).norm() < 1e-14);
+    }
+
+    #[test]
+    fn the_fixed_ghosts_of_a_box_fill_the_layer_once_and_mirror_into_the_fluid() {
+        let (shape, dx, layer) = (step(), 0.02, 0.05);
+        let ghosts = shape.fixed_ghosts(dx, layer);
+        // A lattice of 20 × 15 cells of 0.02 m, and 3 more rows past the floor.
+        for g in &ghosts {
+            assert!((g.volume - dx * dx).abs() < 1e-15);
+            let x = g.position;
+            assert!(x[0] > 0.8 && x[0] < 1.2 && x[1] < 0.3 && x[1] > -layer, "{x:?}");
+            // The image is outside the box and above the floor, as far from the box as the
+            // ghost is inside it.
+            let image = g.image;
+            assert!(shape.signed_distance(&image) > 0.0 && image[1] > 0.0, "{x:?} → {image:?}");
+            assert_eq!(g.past_wall, x[1] < 0.0);
+            assert_eq!(g.reversed & 0b10 != 0, x[1] < 0.0 || (0.3 - x[1]) < (x[0] - 0.8).min(1.2 - x[0]));
+        }
+        // Under the middle of the top face the layer holds the rows within 0.05 m: 0.29, 0.27
+        // and 0.25 lie within it, 0.23 does not.
+        let column: Vec<f64> =
+            ghosts.iter().filter(|g| (g.position[0] - 1.01).abs() < 1e-9).map(|g| g.position[1]).collect();
+        let below_top: Vec<f64> = column.iter().copied().filter(|&y| y > 0.0).collect();
+        assert_eq!(below_top.len(), 3, "{column:?}");
+        assert!(below_top.iter().zip([0.25, 0.27, 0.29]).all(|(a, b)| (a - b).abs() < 1e-12), "{column:?}");
+        // Far from the side faces no ghost lies past the floor (the fluid is more than a layer away).
+        assert_eq!(column.len(), 3, "{column:?}");
+        // Next to a side face the lattice continues past the floor, to within a layer of the
+        // fluid beside the box.
+        let beside: Vec<f64> = ghosts
+            .iter()
+            .filter(|g| (g.position[0] - 1.19).abs() < 1e-9 && g.position[1] < 0.0)
+            .map(|g| g.position[1])
+            .collect();
+        assert_eq!(beside.len(), 2, "{beside:?}: −0.01 and −0.03 lie within 0.05 of (1.2, 0)");
+    }
+
     #[test]
     fn ghost_velocities_for_slip_and_no_slip() {
         let shape = disc();
