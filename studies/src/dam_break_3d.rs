@@ -186,6 +186,18 @@ fn averaged(series: &Series) -> Result<Series> {
     Ok((series.0.clone(), moving_average(&series.0, &series.1, WINDOW)?))
 }
 
+/// The plot `name` of the SPH series against the experiment's.
+fn plot_against(plots: &Path, name: &str, what: &str, y_label: &str, sph: Series, exp: Series) -> Result<()> {
+    line_plot(
+        plots,
+        name,
+        &[XySeries::new("explicit ISPH", sph.0, sph.1)],
+        &[XySeries::new("Kleefsman et al. 2005 (MARIN)", exp.0, exp.1)],
+        &LinePlotOptions::new(format!("3D dam break, {what} (both averaged over {WINDOW} s)"), "t [s]", y_label),
+    )?;
+    Ok(())
+}
+
 /// A number from the run's `summary.json`.
 fn summary_number(summary: &serde_json::Value, key: &str) -> f64 {
     summary[key].as_f64().unwrap_or(f64::NAN)
@@ -267,17 +279,7 @@ fn analyse(dir: &Path, run_dir: &Path) -> Result<()> {
             exp_peak.map_or("-".into(), |p| format!("{p:.0}")),
             exp_t.map_or("-".into(), |t| format!("{t:.3}")),
         );
-        line_plot(
-            &plots,
-            &format!("pressure_{name}"),
-            &[XySeries::new("explicit ISPH", sph.0, sph.1)],
-            &[XySeries::new("Kleefsman et al. 2005 (MARIN)", exp.0, exp.1)],
-            &LinePlotOptions::new(
-                format!("3D dam break, sensor {name} (both averaged over {WINDOW} s)"),
-                "t [s]",
-                "p [Pa]",
-            ),
-        )?;
+        plot_against(&plots, &format!("pressure_{name}"), &format!("sensor {name}"), "p [Pa]", sph, exp)?;
     }
 
     let mut heights = Table::new(["probe", "exp_arrival_s", "sph_arrival_s", "exp_max_m", "sph_max_m", "rms_m"]);
@@ -300,17 +302,7 @@ fn analyse(dir: &Path, run_dir: &Path) -> Result<()> {
             Cell::fixed(deviation, 4),
         ])?;
         println!("{name}: RMS {deviation:.4} m, largest {:.3} m (experiment {:.3} m)", largest(&sph), largest(&exp));
-        line_plot(
-            &plots,
-            &format!("height_{name}"),
-            &[XySeries::new("explicit ISPH", sph.0, sph.1)],
-            &[XySeries::new("Kleefsman et al. 2005 (MARIN)", exp.0, exp.1)],
-            &LinePlotOptions::new(
-                format!("3D dam break, water height {name} (both averaged over {WINDOW} s)"),
-                "t [s]",
-                "h [m]",
-            ),
-        )?;
+        plot_against(&plots, &format!("height_{name}"), &format!("water height {name}"), "h [m]", sph, exp)?;
     }
 
     let particles = summary_number(&summary, "particles");
