@@ -186,13 +186,19 @@ fn averaged(series: &Series) -> Result<Series> {
     Ok((series.0.clone(), moving_average(&series.0, &series.1, WINDOW)?))
 }
 
-/// The plot `name` of the SPH series against the experiment's.
+/// The plot `name` of the SPH series against the experiment's, whose markers are thinned to
+/// about 400 over the run's time.
 fn plot_against(plots: &Path, name: &str, what: &str, y_label: &str, sph: Series, exp: Series) -> Result<()> {
+    let end = sph.0.last().copied().unwrap_or(0.0);
+    let covered = exp.0.iter().take_while(|&&t| t <= end).count();
+    let every = covered.div_ceil(400).max(1);
+    let (t, v): (Vec<f64>, Vec<f64>) =
+        exp.0.iter().zip(&exp.1).take(covered).step_by(every).map(|(t, v)| (*t, *v)).unzip();
     line_plot(
         plots,
         name,
         &[XySeries::new("explicit ISPH", sph.0, sph.1)],
-        &[XySeries::new("Kleefsman et al. 2005 (MARIN)", exp.0, exp.1)],
+        &[XySeries::new("Kleefsman et al. 2005 (MARIN)", t, v)],
         &LinePlotOptions::new(format!("3D dam break, {what} (both averaged over {WINDOW} s)"), "t [s]", y_label),
     )?;
     Ok(())
