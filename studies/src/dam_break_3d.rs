@@ -210,11 +210,16 @@ fn summary_number(summary: &serde_json::Value, key: &str) -> f64 {
 }
 
 fn analyse(dir: &Path, run_dir: &Path) -> Result<()> {
+    // A run still going (or killed) has written its probes but no summary yet: its record is
+    // analysed and its run row left empty.
     let summary_path = run_dir.join("summary.json");
-    let summary: serde_json::Value = serde_json::from_str(
-        &std::fs::read_to_string(&summary_path).with_context(|| format!("reading {}", summary_path.display()))?,
-    )
-    .with_context(|| format!("parsing {}", summary_path.display()))?;
+    let summary: serde_json::Value = match std::fs::read_to_string(&summary_path) {
+        Ok(text) => serde_json::from_str(&text).with_context(|| format!("parsing {}", summary_path.display()))?,
+        Err(_) => {
+            println!("{}: no summary yet; the probes' record so far is analysed", run_dir.display());
+            serde_json::Value::Null
+        }
+    };
     let (exp_pressures, exp_heights) = experiment()?;
     let probes = run_dir.join("probes");
     let plots = dir.join("plots");
@@ -343,7 +348,7 @@ fn analyse(dir: &Path, run_dir: &Path) -> Result<()> {
         Cell::Int(summary_number(&summary, "threads") as i64),
         Cell::sci(summary_number(&summary, "particle_steps_per_second"), 3),
         Cell::fixed(free_surface_share, 3),
-        Cell::text(summary["status"].as_str().unwrap_or("?")),
+        Cell::text(summary["status"].as_str().unwrap_or("no summary")),
         Cell::fixed(paper_hours, 1),
     ])?;
     println!(
