@@ -143,8 +143,10 @@ fn probed_pressure(path: &Path) -> Result<Series> {
     Ok((time, values))
 }
 
-/// A vertical line probe's water height [m] at each sample: where the Shepard weight first
-/// falls below ½ going up from the floor (linear between points), 0 if it is below ½ there.
+/// A vertical line probe's water height [m] at each sample: the wetted length of the line, the
+/// parts where the Shepard weight is ½ or more (linear between points), as a gauge that
+/// measures its immersion reads water above an air gap too (the sheet that the box throws
+/// over itself and that lands behind it).
 fn probed_height(path: &Path) -> Result<Series> {
     heights_of(&read_csv(path)?, path)
 }
@@ -157,11 +159,21 @@ fn heights_of(csv: &CsvText, path: &Path) -> Result<Series> {
     while start < time.len() {
         let end = start + time[start..].iter().take_while(|&&t| t == time[start]).count();
         let (s, w) = (&s[start..end], &weight[start..end]);
-        let height = match w.iter().position(|&w| w.is_nan() || w < 0.5) {
-            Some(0) => 0.0,
-            Some(k) => s[k - 1] + (s[k] - s[k - 1]) * (w[k - 1] - 0.5) / (w[k - 1] - w[k]).max(f64::MIN_POSITIVE),
-            None => s[s.len() - 1],
-        };
+        let height: f64 = s
+            .windows(2)
+            .zip(w.windows(2))
+            .map(|(s, w)| {
+                let (wet_0, wet_1) = (w[0] >= 0.5, w[1] >= 0.5);
+                let crossing = || (w[0] - 0.5) / (w[0] - w[1]);
+                (s[1] - s[0])
+                    * match (wet_0, wet_1) {
+                        (true, true) => 1.0,
+                        (false, false) => 0.0,
+                        (true, false) => crossing(),
+                        (false, true) => 1.0 - crossing(),
+                    }
+            })
+            .sum();
         times.push(time[start]);
         heights.push(height);
         start = end;
@@ -369,17 +381,20 @@ mod tests {
     use crate::common::parse_csv;
 
     #[test]
-    fn the_height_is_where_the_shepard_weight_falls_through_a_half() {
-        // Two samples of a three-point line: full to 0.1 m then half-way down to 0.25 at 0.2 m
-        // (the crossing at 0.1 + 0.1 × 0.5 / 0.75 m); then dry at the floor.
+    fn the_height_is_the_wetted_length_of_the_line() {
+        // Three samples of a three-point line: full to 0.1 m then down to 0.25 at 0.2 m (wet to
+        // 0.1 + 0.1 × 0.5 / 0.75 m); dry; a layer at the floor under a sheet at 0.2 m, half-way
+        // wet on each segment.
         let text = "time,s,x,y,z,u,v,w,p,weight,support_count\n\
                     0.5,0,0,0,0,0,0,0,1,1.0,10\n0.5,0.1,0,0,0.1,0,0,0,1,1.0,10\n0.5,0.2,0,0,0.2,0,0,0,1,0.25,10\n\
-                    1.0,0,0,0,0,0,0,0,1,0.2,10\n1.0,0.1,0,0,0.1,0,0,0,1,0.0,0\n1.0,0.2,0,0,0.2,0,0,0,1,0.0,0\n";
+                    1.0,0,0,0,0,0,0,0,1,0.2,10\n1.0,0.1,0,0,0.1,0,0,0,1,0.0,0\n1.0,0.2,0,0,0.2,0,0,0,1,0.0,0\n\
+                    1.5,0,0,0,0,0,0,0,1,1.0,10\n1.5,0.1,0,0,0.1,0,0,0,1,0.0,0\n1.5,0.2,0,0,0.2,0,0,0,1,1.0,10\n";
         let csv = parse_csv(text, "line").unwrap();
         let (times, heights) = heights_of(&csv, Path::new("line")).unwrap();
-        assert_eq!(times, vec![0.5, 1.0]);
+        assert_eq!(times, vec![0.5, 1.0, 1.5]);
         assert!((heights[0] - (0.1 + 0.1 * 0.5 / 0.75)).abs() < 1e-12, "{heights:?}");
         assert_eq!(heights[1], 0.0);
+        assert!((heights[2] - 0.1).abs() < 1e-12, "{heights:?}");
     }
 
     #[test]
