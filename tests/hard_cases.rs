@@ -106,6 +106,7 @@ hard_cases! {
     falling_drop => "falling-drop",
     thin_jet => "thin-jet",
     corner_impact => "corner-impact",
+    dam_break_over_a_step => "dam-break-step",
     particle_started_on_a_wall => "particle-on-wall",
     particle_started_on_a_wall_with_the_quintic_spline => "particle-on-wall-quintic",
     coincident_particles_are_refused_at_setup => "coincident-particles",
