@@ -125,7 +125,7 @@ pub enum Part {
 }
 
 /// The detectors `names` selects (all when empty).
-fn selected(names: &[String], veto: f64) -> Vec<FreeSurfaceDetector> {
+pub(crate) fn selected(names: &[String], veto: f64) -> Vec<FreeSurfaceDetector> {
     detectors(veto).into_iter().filter(|d| names.is_empty() || names.iter().any(|n| n == detector_kind(*d))).collect()
 }
 
@@ -180,7 +180,7 @@ fn detector_kind(detector: FreeSurfaceDetector) -> &'static str {
 
 /// The detector's name in labels and tables: its kind, and Marrone's compression veto where it is
 /// not the default 1 (`marrone_veto<c>`, `marrone_no_veto` for none).
-fn detector_name(detector: FreeSurfaceDetector) -> String {
+pub(crate) fn detector_name(detector: FreeSurfaceDetector) -> String {
     match detector {
         FreeSurfaceDetector::Marrone { compressed_above, .. } if compressed_above.is_infinite() => {
             "marrone_no_veto".into()

@@ -14,13 +14,17 @@
 //! count, the wall time and throughput, the free-surface detector's share of the step, and
 //! what the paper's Δx = 0.01 m (676,500 particles) would take at the same throughput.
 //!
-//! `--from DIR` analyses a run already on disk (from `study run studies/scenes/dam_break_3d.toml`
-//! or an earlier run of this study) instead of running it.
+//! Each run writes under `results/dam-break-3d/<label>/` (`explicit_<detector>[_di<γ>]_dx<Δx>`):
+//! the run's own output, `pressures`, `heights` and `run` tables (CSV and Markdown) and
+//! `plots/`. `--from DIR` analyses a run already on disk (from `study run
+//! studies/scenes/dam_break_3d.toml` or an earlier run of this study) into
+//! `results/dam-break-3d/<DIR's name>/` instead of running it.
 
 use crate::common::{read_csv, read_reference, run_scene, scene, CsvText, Progress};
+use crate::dam_break;
 use crate::CommonArgs;
 use anyhow::{bail, Context, Result};
-use exisph::scene::Scheme;
+use exisph::scene::{FreeSurface, Scheme};
 use exisph_analysis::plot::{line_plot, LinePlotOptions, XySeries};
 use exisph_analysis::signal::{first_impact, moving_average, peak_in, FirstImpact};
 use exisph_analysis::table::{Cell, Table};
@@ -57,6 +61,10 @@ pub struct DamBreak3dArgs {
     /// default none (the paper's ISPH_DF).
     #[arg(long)]
     pub density_relaxation: Option<f64>,
+    /// The free-surface treatment (marrone, density, position_divergence, intrinsic) instead of
+    /// the scene's Marrone.
+    #[arg(long)]
+    pub detector: Option<String>,
     /// Analyse the run already in this directory (its `summary.json` and `probes/`) instead
     /// of running the scene.
     #[arg(long)]
@@ -74,22 +82,26 @@ type Series = (Vec<f64>, Vec<f64>);
 pub fn run(args: &DamBreak3dArgs) -> Result<()> {
     let dir = args.common.results.join("dam-break-3d");
     std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
-    let run_dir = match &args.from {
-        Some(from) => from.clone(),
+    match &args.from {
+        Some(from) => {
+            let name = from.file_name().map_or("from".into(), |n| n.to_string_lossy().into_owned());
+            analyse(&dir.join(name), from)
+        }
         None => {
             let s = case_scene(args)?;
+            let detector =
+                s.free_surface.as_ref().map_or("no_surface".into(), |f| dam_break::detector_name(f.detector));
             let relaxation = args.density_relaxation.map(|g| format!("_di{g}")).unwrap_or_default();
-            let label = format!("explicit_marrone{relaxation}_dx{}", s.resolution.dx);
+            let label = format!("explicit_{detector}{relaxation}_dx{}", s.resolution.dx);
             let run_dir = dir.join(&label);
             let mut progress = Progress::new(&label, s.time.end);
             if let Err(e) = run_scene::<3>(&s, &run_dir, &label, &mut progress) {
                 // A failed run keeps what it wrote: its record up to the failure is analysed.
                 println!("{label}: {e:#}; analysing what it wrote");
             }
-            run_dir
+            analyse(&run_dir, &run_dir)
         }
-    };
-    analyse(&dir, &run_dir)
+    }
 }
 
 /// The scene with the command line's overrides.
@@ -101,6 +113,12 @@ fn case_scene(args: &DamBreak3dArgs) -> Result<exisph::scene::Scene> {
     }
     if let Some(end) = args.end.or(quick.then_some(0.6)) {
         s.time.end = end;
+    }
+    if let Some(name) = &args.detector {
+        let Some(&detector) = dam_break::selected(std::slice::from_ref(name), 1.0).first() else {
+            bail!("--detector {name}: the treatments are marrone, density, position_divergence, intrinsic");
+        };
+        s.free_surface = Some(FreeSurface { detector });
     }
     if let Some(gamma) = args.density_relaxation {
         let Scheme::ExplicitIsph { density_relaxation, .. } = &mut s.scheme else {
@@ -221,6 +239,7 @@ fn summary_number(summary: &serde_json::Value, key: &str) -> f64 {
     summary[key].as_f64().unwrap_or(f64::NAN)
 }
 
+/// Writes the tables and plots of the run in `run_dir` under `dir`.
 fn analyse(dir: &Path, run_dir: &Path) -> Result<()> {
     // A run still going (or killed) has written its probes but no summary yet: its record is
     // analysed and its run row left empty.
