@@ -234,11 +234,6 @@ fn plot_against(plots: &Path, name: &str, what: &str, y_label: &str, sph: Series
     Ok(())
 }
 
-/// A number from the run's `summary.json`.
-fn summary_number(summary: &serde_json::Value, key: &str) -> f64 {
-    summary[key].as_f64().unwrap_or(f64::NAN)
-}
-
 /// Writes the tables and plots of the run in `run_dir` under `dir`.
 fn analyse(dir: &Path, run_dir: &Path) -> Result<()> {
     // A run still going (or killed) has written its probes but no summary yet: its record is
@@ -347,17 +342,20 @@ fn analyse(dir: &Path, run_dir: &Path) -> Result<()> {
         plot_against(&plots, &format!("height_{name}"), &format!("water height {name}"), "h [m]", sph, exp)?;
     }
 
-    let particles = summary_number(&summary, "particles");
-    let wall = summary_number(&summary, "wall_seconds");
-    let dx = summary["scene"]["resolution"]["dx"].as_f64().unwrap_or(f64::NAN);
+    // The run's figures from its `summary.json`, each empty without one.
+    let number = |key: &str| summary[key].as_f64();
+    let (particles, wall) = (number("particles"), number("wall_seconds"));
+    let dx = summary["scene"]["resolution"]["dx"].as_f64();
     let free_surface_share = summary["stages"]
         .as_array()
         .and_then(|stages| stages.iter().find(|s| s["stage"] == "free_surface"))
-        .and_then(|s| s["share"].as_f64())
-        .unwrap_or(f64::NAN);
+        .and_then(|s| s["share"].as_f64());
     // At the paper's Δx: its particle count, and twice the steps (Δt ∝ h), at this run's
     // particle-steps per second.
-    let paper_hours = wall * (PAPER_PARTICLES / particles) * (dx / 0.01) / 3600.0;
+    let paper_hours = match (wall, particles, dx) {
+        (Some(wall), Some(particles), Some(dx)) => Some(wall * (PAPER_PARTICLES / particles) * (dx / 0.01) / 3600.0),
+        _ => None,
+    };
     let mut run_table = Table::new([
         "dx",
         "particles",
@@ -370,23 +368,26 @@ fn analyse(dir: &Path, run_dir: &Path) -> Result<()> {
         "status",
         "paper_dx0.01_hours",
     ]);
+    let int = |x: Option<f64>| Cell::opt(x, |x| Cell::Int(x as i64));
     run_table.push_row(vec![
-        Cell::sig(dx, 3),
-        Cell::Int(particles as i64),
-        Cell::fixed(summary_number(&summary, "simulated_time"), 3),
-        Cell::Int(summary_number(&summary, "steps") as i64),
-        Cell::fixed(wall, 0),
-        Cell::Int(summary_number(&summary, "threads") as i64),
-        Cell::sci(summary_number(&summary, "particle_steps_per_second"), 3),
-        Cell::fixed(free_surface_share, 3),
+        Cell::opt(dx, |dx| Cell::sig(dx, 3)),
+        int(particles),
+        Cell::opt(number("simulated_time"), |t| Cell::fixed(t, 3)),
+        int(number("steps")),
+        Cell::opt(wall, |wall| Cell::fixed(wall, 0)),
+        int(number("threads")),
+        Cell::opt(number("particle_steps_per_second"), |rate| Cell::sci(rate, 3)),
+        Cell::opt(free_surface_share, |share| Cell::fixed(share, 3)),
         Cell::text(summary["status"].as_str().unwrap_or("no summary")),
-        Cell::fixed(paper_hours, 1),
+        Cell::opt(paper_hours, |hours| Cell::fixed(hours, 1)),
     ])?;
-    println!(
-        "{} particles at dx = {dx}, {wall:.0} s wall; at the paper's dx = 0.01 ({PAPER_PARTICLES} particles) about \
-         {paper_hours:.1} h at the same throughput",
-        particles as i64
-    );
+    if let (Some(particles), Some(wall), Some(dx), Some(paper_hours)) = (particles, wall, dx, paper_hours) {
+        println!(
+            "{} particles at dx = {dx}, {wall:.0} s wall; at the paper's dx = 0.01 ({PAPER_PARTICLES} particles) \
+             about {paper_hours:.1} h at the same throughput",
+            particles as i64
+        );
+    }
     for (table, name) in [(&sensors, "pressures"), (&heights, "heights"), (&run_table, "run")] {
         table.write_csv(dir.join(format!("{name}.csv")))?;
         table.write_markdown(dir.join(format!("{name}.md")))?;
