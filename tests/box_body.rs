@@ -156,6 +156,7 @@ fn the_load_on_a_box_in_water_at_rest_is_the_weight_of_the_water_above_it() {
     // floor stand for the floor and are not counted).
     let weight = RHO * G * 0.7 * 0.4;
     let force = loads[0].total();
+    eprintln!("load on the box {force:?} N/m, {:+.2} % off the water above", 100.0 * (-force[1] / weight - 1.0));
     assert!((force[1] + weight).abs() < 0.02 * weight, "force {force:?}, water above {weight}");
     assert!(force[0].abs() < 0.01 * weight, "force {force:?}");
 }
