@@ -12,7 +12,8 @@
 //! [`IMPACT_FROM`]) and the RMS deviation over the record the run covers; for each height the
 //! arrival (first above [`ARRIVAL_HEIGHT`]) and the RMS. The run table gives the particle
 //! count, the wall time and throughput, the free-surface detector's share of the step, and
-//! what the paper's Δx = 0.01 m (676,500 particles) would take at the same throughput.
+//! what the same simulated time at the paper's Δx = 0.01 m (676,500 particles) would take at
+//! the same throughput.
 //!
 //! Each run writes under `results/dam-break-3d/<label>/` (`explicit_<detector>[_di<γ>]_dx<Δx>`):
 //! the run's own output, `pressures`, `heights` and `run` tables (CSV and Markdown) and
@@ -381,10 +382,12 @@ fn analyse(dir: &Path, run_dir: &Path) -> Result<()> {
         Cell::text(summary["status"].as_str().unwrap_or("no summary")),
         Cell::opt(paper_hours, |hours| Cell::fixed(hours, 1)),
     ])?;
-    if let (Some(particles), Some(wall), Some(dx), Some(paper_hours)) = (particles, wall, dx, paper_hours) {
+    if let (Some(particles), Some(wall), Some(dx), Some(paper_hours), Some(end)) =
+        (particles, wall, dx, paper_hours, number("simulated_time"))
+    {
         println!(
-            "{} particles at dx = {dx}, {wall:.0} s wall; at the paper's dx = 0.01 ({PAPER_PARTICLES} particles) \
-             about {paper_hours:.1} h at the same throughput",
+            "{} particles at dx = {dx}, {wall:.0} s wall to t = {end} s; the same at the paper's dx = 0.01 \
+             ({PAPER_PARTICLES} particles) would take about {paper_hours:.1} h at this throughput",
             particles as i64
         );
     }
