@@ -200,19 +200,6 @@ fn heights_of(csv: &CsvText, path: &Path) -> Result<Series> {
     Ok((times, heights))
 }
 
-/// RMS of `model − reference` over the reference times within the model's range.
-fn rms(model: &Series, reference: &Series) -> f64 {
-    let end = model.0.last().copied().unwrap_or(0.0);
-    let deviations: Vec<f64> = reference
-        .0
-        .iter()
-        .zip(&reference.1)
-        .filter(|(t, _)| **t <= end)
-        .map(|(t, v)| crate::common::interpolate_linear(&model.0, &model.1, *t) - v)
-        .collect();
-    (deviations.iter().map(|d| d * d).sum::<f64>() / deviations.len().max(1) as f64).sqrt()
-}
-
 fn averaged(series: &Series) -> Result<Series> {
     Ok((series.0.clone(), moving_average(&series.0, &series.1, WINDOW)?))
 }
@@ -289,7 +276,7 @@ fn analyse(dir: &Path, run_dir: &Path) -> Result<()> {
             }
         };
         let (exp_first, sph_first) = (peak(&exp), peak(&sph));
-        let deviation = rms(&sph, &exp);
+        let deviation = dam_break::rms_against(&sph.0, &sph.1, &exp);
         let field = |f: fn(&FirstImpact) -> f64, x: Option<FirstImpact>| x.as_ref().map(f).filter(|v| v.is_finite());
         let (exp_peak, sph_peak) = (field(|i| i.peak, exp_first), field(|i| i.peak, sph_first));
         let (exp_t, sph_t) = (field(|i| i.time, exp_first), field(|i| i.time, sph_first));
@@ -328,7 +315,7 @@ fn analyse(dir: &Path, run_dir: &Path) -> Result<()> {
         let largest = |s: &Series| {
             s.0.iter().zip(&s.1).filter(|(t, _)| **t <= end).map(|(_, h)| *h).fold(f64::NEG_INFINITY, f64::max)
         };
-        let deviation = rms(&sph, &exp);
+        let deviation = dam_break::rms_against(&sph.0, &sph.1, &exp);
         // The reservoir's probe starts full: no arrival.
         let (exp_arrival, sph_arrival) = if *name == "H4" { (None, None) } else { (arrival(&exp), arrival(&sph)) };
         heights.push_row(vec![
