@@ -171,11 +171,20 @@ pub fn read_reference(name: &str, columns: &[&str]) -> Result<Vec<Vec<f64>>> {
     Ok(out)
 }
 
-/// Reads a reference CSV (lines starting with `#` are comments, then a header): the named
-/// columns of each row, as text.
+/// Reads a reference CSV of `../shared/reference/` (lines starting with `#` are comments, then
+/// a header): the named columns of each row, as text.
 pub fn read_reference_text(name: &str, columns: &[&str]) -> Result<Vec<Vec<String>>> {
-    let path = repository_root().join("../shared/reference").join(name);
-    let text = std::fs::read_to_string(&path).with_context(|| format!("reading {}", path.display()))?;
+    read_csv_columns(&repository_root().join("../shared/reference").join(name), columns)
+}
+
+/// Reads a CSV of `studies/reference/` (numerical cross-checks that `../shared/reference/` does
+/// not hold, each with its source in its header), as [`read_reference_text`] does.
+pub fn read_study_reference_text(name: &str, columns: &[&str]) -> Result<Vec<Vec<String>>> {
+    read_csv_columns(&repository_root().join("studies/reference").join(name), columns)
+}
+
+fn read_csv_columns(path: &Path, columns: &[&str]) -> Result<Vec<Vec<String>>> {
+    let text = std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
     let mut lines = text.lines().filter(|l| !l.starts_with('#') && !l.trim().is_empty());
     let header: Vec<&str> = lines.next().context("reference file has no header")?.split(',').map(str::trim).collect();
     let index: Vec<usize> = columns

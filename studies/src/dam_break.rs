@@ -11,6 +11,16 @@
 //! that scale); the raw maximum is reported beside it. The RMS error is over the experimental
 //! record (TrixiParticles' digitisation, the one with both sensors) of the averaged signal.
 //!
+//! p1 is also compared with a numerical cross-check: De Courcy et al.'s (2024) SPH at
+//! H/Δx = 400, the same set-up, at the same height (`studies/reference/`, to `t √(g/H)` = 4),
+//! as the RMS of the difference of the averaged signals (`p1_rms_vs_sph`). That converged
+//! single-phase SPH does not show Buchner's first impact at p1 either: by this study's metric
+//! it arrives at 2.849 and peaks at 0.213 at 3.317, against the experiment's rise at 2.47 and
+//! 0.687 at 2.774. In exisph's runs at Δx = 0.01 (explicit ISPH and δ-SPH alike) the surge
+//! reaches the wall at 2.43 as a tongue as thin as Ritter's shallow-water solution (0.04–0.05 m
+//! at x = 3.0 m), and its turn into the run-up jet loads the wall below about 0.1 m only: the
+//! jet climbs past p1 at 4–5 m/s and near zero pressure until the bulk behind it arrives.
+//!
 //! Surge front: Buchner's column is twice as wide as high (n² = 0.5), for which Martin & Moyce
 //! give no series, so the front is measured on a separate column a = 0.3 m wide and 0.6 m high
 //! (n² = 2) in the same tank, against their a = 2.25 in series (PySPH's transcription), up to
@@ -18,7 +28,9 @@
 //! (1996) MPS simulation of the same collapse as a numerical cross-check. The front is the largest x of a fluid
 //! particle; `surge_front_<case>.csv` holds the SPH front at every reference time with its error.
 
-use crate::common::{interpolate_linear, kernel_named, read_reference_text, run_scene, scene};
+use crate::common::{
+    interpolate_linear, kernel_named, read_reference_text, read_study_reference_text, run_scene, scene,
+};
 use crate::CommonArgs;
 
 use anyhow::{bail, Context, Result};
@@ -314,6 +326,26 @@ pub(crate) struct Experiment {
     p1_peaks: Vec<(String, f64, f64)>,
 }
 
+/// A numerical cross-check of p1, not experiment: De Courcy et al.'s (2024) SPH at H/Δx = 400 at the same height, 0.160 m, to `t √(g/H)` = 4
+/// (`studies/reference/dambreak2d_decourcy2024_sph_y160mm.csv`), averaged over [`WINDOW`] as the
+/// runs are (the digitisation interleaves two curves about 0.03 apart).
+struct SphReference {
+    p1: (Vec<f64>, Vec<f64>),
+    /// Its first impact by the runs' metric ([`impact_of`] of the averaged record).
+    impact: Option<FirstImpact>,
+}
+
+fn sph_reference() -> Result<SphReference> {
+    let rows = read_study_reference_text("dambreak2d_decourcy2024_sph_y160mm.csv", &["t_nd", "p_nd"])?;
+    let mut points: Vec<(f64, f64)> =
+        rows.iter().map(|r| Ok((r[0].parse::<f64>()?, r[1].parse::<f64>()?))).collect::<Result<_>>()?;
+    points.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let (t, p): (Vec<f64>, Vec<f64>) = points.into_iter().unzip();
+    let p = moving_average(&t, &p, WINDOW)?;
+    let impact = impact_of(&t, &p);
+    Ok(SphReference { p1: (t, p), impact })
+}
+
 pub(crate) fn experiment() -> Result<Experiment> {
     let rows = read_reference_text("dambreak2d_buchner2002_pressure.csv", &["source", "sensor", "t_nd", "p_nd"])?;
     let series = |source: &str, sensor: &str| -> Result<(Vec<f64>, Vec<f64>)> {
@@ -403,6 +435,7 @@ fn relaxations(given: &[f64], detector: FreeSurfaceDetector) -> Vec<Option<f64>>
 /// The dam break against a wall with each case: sensor pressures against Buchner's record.
 fn pressure_study(args: &DamBreakArgs, dir: &Path, base: &Scene, spacings: &[f64]) -> Result<()> {
     let experiment = experiment()?;
+    let sph = sph_reference()?;
     let quick = args.common.quick;
     let mut cases = Vec::new();
     for &dx in spacings {
@@ -444,6 +477,14 @@ fn pressure_study(args: &DamBreakArgs, dir: &Path, base: &Scene, spacings: &[f64
     for (source, t, p) in &experiment.p1_peaks {
         println!("experiment {source}: P1 first impact {p:.3} at t√(g/H) = {t:.3}");
     }
+    match sph.impact {
+        Some(i) => println!(
+            "De Courcy et al. 2024 (SPH, H/Δx = 400, not experiment) at p1's height: arrives at t√(g/H) = {:.3}, \
+             first impact {:.3} at {:.3}",
+            i.arrival, i.peak, i.time
+        ),
+        None => println!("De Courcy et al. 2024 (SPH, H/Δx = 400) at p1's height: no first impact by t√(g/H) = 4"),
+    }
     let mut table = Table::new([
         "scheme",
         "detector",
@@ -462,6 +503,7 @@ fn pressure_study(args: &DamBreakArgs, dir: &Path, base: &Scene, spacings: &[f64
         "t_peak_error",
         "p1_rms",
         "p2_rms",
+        "p1_rms_vs_sph",
         "wall_put_backs",
         "meets_target",
     ]);
@@ -501,6 +543,7 @@ fn pressure_study(args: &DamBreakArgs, dir: &Path, base: &Scene, spacings: &[f64
         let (_, max_p) = peak_in(&recorder.time, &smooth_p1, IMPACT_WINDOW.0, IMPACT_WINDOW.1).unwrap_or((0.0, 0.0));
         let peak_error = (p_peak - exp_p) / exp_p;
         let t_error = t_peak - exp_t;
+        let sph_rms = rms_against(&recorder.time, &smooth_p1, &sph.p1);
         let judged = (case.dx - 0.005).abs() < 1e-12 && matches!(case.scheme, SchemeCase::Explicit(_));
         let meets = peak_error.abs() <= 0.15 && t_error.abs() <= 0.1;
         table.push_row(vec![
@@ -521,6 +564,7 @@ fn pressure_study(args: &DamBreakArgs, dir: &Path, base: &Scene, spacings: &[f64
             Cell::fixed(t_error, 3),
             Cell::fixed(rms_against(&recorder.time, &smooth_p1, &experiment.p1), 3),
             Cell::fixed(rms_against(&recorder.time, &smooth_p2, &experiment.p2), 3),
+            Cell::fixed(sph_rms, 3),
             Cell::Int(outcome.summary.wall_put_backs as i64),
             Cell::text(match (judged, meets) {
                 (true, true) => "yes",
@@ -530,7 +574,8 @@ fn pressure_study(args: &DamBreakArgs, dir: &Path, base: &Scene, spacings: &[f64
         ])?;
         println!(
             "{label}: p1 arrives at t√(g/H) = {arrival:.3}, first impact {p_peak:.3} at {t_peak:.3} (raw \
-             {raw_p:.3}; largest in [2, 4] {max_p:.3}; experiment {exp_p:.3} at {exp_t:.3})"
+             {raw_p:.3}; largest in [2, 4] {max_p:.3}; experiment {exp_p:.3} at {exp_t:.3}); RMS from De \
+             Courcy's SPH to t√(g/H) = 4: {sph_rms:.3}"
         );
         recorder.p1 = smooth_p1;
         recorder.p2 = smooth_p2;
@@ -541,10 +586,15 @@ fn pressure_study(args: &DamBreakArgs, dir: &Path, base: &Scene, spacings: &[f64
         table.write_csv(dir.join(format!("{name}.csv")))?;
         table.write_markdown(dir.join(format!("{name}.md")))?;
     }
-    pressure_plots(&dir.join("plots"), &series, &experiment)
+    pressure_plots(&dir.join("plots"), &series, &experiment, &sph)
 }
 
-fn pressure_plots(plots: &Path, series: &[(Case, Recorder)], experiment: &Experiment) -> Result<()> {
+fn pressure_plots(
+    plots: &Path,
+    series: &[(Case, Recorder)],
+    experiment: &Experiment,
+    sph: &SphReference,
+) -> Result<()> {
     let mut spacings: Vec<f64> = series.iter().map(|(c, _)| c.dx).collect();
     spacings.sort_by(f64::total_cmp);
     spacings.dedup();
@@ -562,15 +612,23 @@ fn pressure_plots(plots: &Path, series: &[(Case, Recorder)], experiment: &Experi
                     )
                 })
                 .collect();
+            let mut references = vec![XySeries::new(
+                "Buchner 2002 (TrixiParticles digitisation)",
+                reference.0.clone(),
+                reference.1.clone(),
+            )];
+            if sensor == "p1" {
+                references.push(XySeries::new(
+                    "De Courcy et al. 2024, SPH H/400 (numerical)",
+                    sph.p1.0.clone(),
+                    sph.p1.1.clone(),
+                ));
+            }
             line_plot(
                 plots,
                 &format!("{sensor}_dx{dx}"),
                 &lines,
-                &[XySeries::new(
-                    "Buchner 2002 (TrixiParticles digitisation)",
-                    reference.0.clone(),
-                    reference.1.clone(),
-                )],
+                &references,
                 &LinePlotOptions::new(
                     format!("Dam break, sensor {sensor}, Δx = {dx} m (SPH averaged over Δt √(g/H) = {WINDOW})"),
                     "t √(g/H)",
@@ -829,4 +887,22 @@ fn tank_at_rest(dir: &Path, args: &DamBreakArgs) -> Result<()> {
     table.write_csv(dir.join("tank_at_rest.csv"))?;
     table.write_markdown(dir.join("tank_at_rest.md"))?;
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The cross-check's record reads in time order and the runs' metric finds its first impact
+    /// where the figure has it: an arrival at 0.1 ρgH after the experiment's (2.47) and a peak
+    /// well below the experiment's 0.69.
+    #[test]
+    fn the_sph_cross_check_reads_and_its_first_impact_is_found_by_the_runs_metric() {
+        let sph = sph_reference().unwrap();
+        assert!(sph.p1.0.windows(2).all(|w| w[0] <= w[1]));
+        assert!(sph.p1.0.len() > 90 && sph.p1.1.iter().all(|p| p.is_finite()));
+        let impact = sph.impact.expect("a first impact");
+        assert!(impact.arrival > 2.7 && impact.arrival < 3.0, "arrival {}", impact.arrival);
+        assert!(impact.peak > 0.1 && impact.peak < 0.35, "peak {}", impact.peak);
+    }
 }
