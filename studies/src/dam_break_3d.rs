@@ -28,7 +28,7 @@ use crate::common::{read_csv, read_reference, run_scene, scene, CsvText, Progres
 use crate::dam_break;
 use crate::CommonArgs;
 use anyhow::{bail, Context, Result};
-use exisph::scene::{FreeSurface, Scheme};
+use exisph::scene::{FreeSurface, Scene, Scheme};
 use exisph_analysis::plot::{line_plot, LinePlotOptions, XySeries};
 use exisph_analysis::signal::{first_impact, moving_average, peak_in, FirstImpact};
 use exisph_analysis::table::{Cell, Table};
@@ -72,7 +72,7 @@ pub struct DamBreak3dArgs {
     /// The scheme: the scene's explicit ISPH, or δ-SPH (the 2D dam break's reference case).
     #[arg(long, value_enum, default_value_t = SchemeChoice::Explicit)]
     pub scheme: SchemeChoice,
-    /// Analyse the run already in this directory (its `summary.json` and `probes/`) instead
+    /// Analyse the run already in this directory (its `scene.toml`, `summary.json` and `probes/`) instead
     /// of running the scene.
     #[arg(long)]
     pub from: Option<PathBuf>,
@@ -127,7 +127,7 @@ pub fn run(args: &DamBreak3dArgs) -> Result<()> {
 }
 
 /// The scene with the command line's overrides.
-fn case_scene(args: &DamBreak3dArgs) -> Result<exisph::scene::Scene> {
+fn case_scene(args: &DamBreak3dArgs) -> Result<Scene> {
     let mut s = scene("dam_break_3d.toml")?;
     let quick = args.common.quick;
     if let Some(dx) = args.dx.or(quick.then_some(0.025)) {
@@ -256,6 +256,16 @@ fn plot_against(
     Ok(())
 }
 
+/// The name a plot gives `scheme`'s series.
+fn scheme_name(scheme: &Scheme) -> &'static str {
+    match scheme {
+        Scheme::ExplicitIsph { .. } => "explicit ISPH",
+        Scheme::SemiImplicitIsph { .. } => "semi-implicit ISPH",
+        Scheme::Wcsph { density_diffusion: Some(_), .. } => "δ-SPH",
+        Scheme::Wcsph { density_diffusion: None, .. } => "WCSPH",
+    }
+}
+
 /// Writes the tables and plots of the run in `run_dir` under `dir`.
 fn analyse(dir: &Path, run_dir: &Path) -> Result<()> {
     // A run still going (or killed) has written its probes but no summary yet: its record is
@@ -268,12 +278,10 @@ fn analyse(dir: &Path, run_dir: &Path) -> Result<()> {
             serde_json::Value::Null
         }
     };
-    let scheme = match summary["scene"]["scheme"]["kind"].as_str() {
-        Some("explicit_isph") => "explicit ISPH",
-        Some("wcsph") if summary["scene"]["scheme"]["density_diffusion"].is_number() => "δ-SPH",
-        Some("wcsph") => "WCSPH",
-        _ => "SPH",
-    };
+    // The scheme from the resolved scene the run wrote first (a run still going has it too).
+    let scene_path = run_dir.join("scene.toml");
+    let scene = Scene::from_file(&scene_path).with_context(|| format!("loading {}", scene_path.display()))?;
+    let scheme = scheme_name(&scene.scheme);
     let (exp_pressures, exp_heights) = experiment()?;
     let probes = run_dir.join("probes");
     let plots = dir.join("plots");
@@ -373,15 +381,15 @@ fn analyse(dir: &Path, run_dir: &Path) -> Result<()> {
     // The run's figures from its `summary.json`, each empty without one.
     let number = |key: &str| summary[key].as_f64();
     let (particles, wall) = (number("particles"), number("wall_seconds"));
-    let dx = summary["scene"]["resolution"]["dx"].as_f64();
+    let dx = scene.resolution.dx;
     let free_surface_share = summary["stages"]
         .as_array()
         .and_then(|stages| stages.iter().find(|s| s["stage"] == "free_surface"))
         .and_then(|s| s["share"].as_f64());
     // At the paper's Δx: its particle count, and twice the steps (Δt ∝ h), at this run's
     // particle-steps per second.
-    let paper_hours = match (wall, particles, dx) {
-        (Some(wall), Some(particles), Some(dx)) => Some(wall * (PAPER_PARTICLES / particles) * (dx / 0.01) / 3600.0),
+    let paper_hours = match (wall, particles) {
+        (Some(wall), Some(particles)) => Some(wall * (PAPER_PARTICLES / particles) * (dx / 0.01) / 3600.0),
         _ => None,
     };
     let mut run_table = Table::new([
@@ -398,7 +406,7 @@ fn analyse(dir: &Path, run_dir: &Path) -> Result<()> {
     ]);
     let int = |x: Option<f64>| Cell::opt(x, |x| Cell::Int(x as i64));
     run_table.push_row(vec![
-        Cell::opt(dx, |dx| Cell::sig(dx, 3)),
+        Cell::sig(dx, 3),
         int(particles),
         Cell::opt(number("simulated_time"), |t| Cell::fixed(t, 3)),
         int(number("steps")),
@@ -409,8 +417,8 @@ fn analyse(dir: &Path, run_dir: &Path) -> Result<()> {
         Cell::text(summary["status"].as_str().unwrap_or("no summary")),
         Cell::opt(paper_hours, |hours| Cell::fixed(hours, 1)),
     ])?;
-    if let (Some(particles), Some(wall), Some(dx), Some(paper_hours), Some(end)) =
-        (particles, wall, dx, paper_hours, number("simulated_time"))
+    if let (Some(particles), Some(wall), Some(paper_hours), Some(end)) =
+        (particles, wall, paper_hours, number("simulated_time"))
     {
         println!(
             "{} particles at dx = {dx}, {wall:.0} s wall to t = {end} s; the same at the paper's dx = 0.01 \
@@ -463,10 +471,12 @@ mod tests {
     fn delta_sph_replaces_the_explicit_scheme_and_its_surface_treatment() {
         let s = case_scene(&args(SchemeChoice::DeltaSph, None)).unwrap();
         assert!(matches!(s.scheme, Scheme::Wcsph { density_diffusion: Some(_), .. }), "{:?}", s.scheme);
+        assert_eq!(scheme_name(&s.scheme), "δ-SPH");
         assert!(s.free_surface.is_none() && s.stabilisation.xsph_eps.is_none());
         assert_eq!(s.bodies.len(), 1, "the box stays");
         let explicit = case_scene(&args(SchemeChoice::Explicit, None)).unwrap();
         assert!(matches!(explicit.scheme, Scheme::ExplicitIsph { .. }) && explicit.free_surface.is_some());
+        assert_eq!(scheme_name(&explicit.scheme), "explicit ISPH");
         let refused = case_scene(&args(SchemeChoice::DeltaSph, Some("density"))).unwrap_err();
         assert!(format!("{refused:#}").contains("--detector"), "{refused:#}");
     }
