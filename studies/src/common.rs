@@ -161,8 +161,19 @@ pub fn run_scene_with<const D: usize>(
 /// Reads a reference CSV (lines starting with `#` are comments, then a header): the named
 /// columns as numbers, column by column.
 pub fn read_reference(name: &str, columns: &[&str]) -> Result<Vec<Vec<f64>>> {
-    let rows = read_reference_text(name, columns)?;
-    let mut out = vec![Vec::with_capacity(rows.len()); columns.len()];
+    numeric_columns(name, columns.len(), read_reference_text(name, columns)?)
+}
+
+/// [`read_reference`] of a CSV of `studies/reference/`: numerical cross-checks that
+/// `../shared/reference/` does not hold, each with its source in its header.
+pub fn read_study_reference(name: &str, columns: &[&str]) -> Result<Vec<Vec<f64>>> {
+    let rows = read_csv_columns(&repository_root().join("studies/reference").join(name), columns)?;
+    numeric_columns(name, columns.len(), rows)
+}
+
+/// The `n_columns` columns of `rows` (of file `name`) as numbers.
+fn numeric_columns(name: &str, n_columns: usize, rows: Vec<Vec<String>>) -> Result<Vec<Vec<f64>>> {
+    let mut out = vec![Vec::with_capacity(rows.len()); n_columns];
     for (n, row) in rows.iter().enumerate() {
         for (column, cell) in out.iter_mut().zip(row) {
             column.push(cell.parse().with_context(|| format!("{name}: row {n}: {cell:?}"))?);
@@ -175,12 +186,6 @@ pub fn read_reference(name: &str, columns: &[&str]) -> Result<Vec<Vec<f64>>> {
 /// a header): the named columns of each row, as text.
 pub fn read_reference_text(name: &str, columns: &[&str]) -> Result<Vec<Vec<String>>> {
     read_csv_columns(&repository_root().join("../shared/reference").join(name), columns)
-}
-
-/// Reads a CSV of `studies/reference/` (numerical cross-checks that `../shared/reference/` does
-/// not hold, each with its source in its header), as [`read_reference_text`] does.
-pub fn read_study_reference_text(name: &str, columns: &[&str]) -> Result<Vec<Vec<String>>> {
-    read_csv_columns(&repository_root().join("studies/reference").join(name), columns)
 }
 
 fn read_csv_columns(path: &Path, columns: &[&str]) -> Result<Vec<Vec<String>>> {

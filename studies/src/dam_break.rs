@@ -28,9 +28,7 @@
 //! (1996) MPS simulation of the same collapse as a numerical cross-check. The front is the largest x of a fluid
 //! particle; `surge_front_<case>.csv` holds the SPH front at every reference time with its error.
 
-use crate::common::{
-    interpolate_linear, kernel_named, read_reference_text, read_study_reference_text, run_scene, scene,
-};
+use crate::common::{interpolate_linear, kernel_named, read_reference_text, read_study_reference, run_scene, scene};
 use crate::CommonArgs;
 
 use anyhow::{bail, Context, Result};
@@ -326,7 +324,8 @@ pub(crate) struct Experiment {
     p1_peaks: Vec<(String, f64, f64)>,
 }
 
-/// A numerical cross-check of p1, not experiment: De Courcy et al.'s (2024) SPH at H/Δx = 400 at the same height, 0.160 m, to `t √(g/H)` = 4
+/// A numerical cross-check of p1, not experiment: De Courcy et al.'s (2024) SPH at
+/// H/Δx = 400 at the same height, 0.160 m, to `t √(g/H)` = 4
 /// (`studies/reference/dambreak2d_decourcy2024_sph_y160mm.csv`), averaged over [`WINDOW`] as the
 /// runs are (the digitisation interleaves two curves about 0.03 apart).
 struct SphReference {
@@ -335,12 +334,10 @@ struct SphReference {
     impact: Option<FirstImpact>,
 }
 
+/// Reads [`SphReference`] (its rows are in time order; [`moving_average`] refuses them if not).
 fn sph_reference() -> Result<SphReference> {
-    let rows = read_study_reference_text("dambreak2d_decourcy2024_sph_y160mm.csv", &["t_nd", "p_nd"])?;
-    let mut points: Vec<(f64, f64)> =
-        rows.iter().map(|r| Ok((r[0].parse::<f64>()?, r[1].parse::<f64>()?))).collect::<Result<_>>()?;
-    points.sort_by(|a, b| a.0.total_cmp(&b.0));
-    let (t, p): (Vec<f64>, Vec<f64>) = points.into_iter().unzip();
+    let columns = read_study_reference("dambreak2d_decourcy2024_sph_y160mm.csv", &["t_nd", "p_nd"])?;
+    let [t, p]: [Vec<f64>; 2] = columns.try_into().map_err(|_| anyhow::anyhow!("two columns were asked for"))?;
     let p = moving_average(&t, &p, WINDOW)?;
     let impact = impact_of(&t, &p);
     Ok(SphReference { p1: (t, p), impact })

@@ -72,8 +72,8 @@ pub struct DamBreak3dArgs {
     /// The scheme: the scene's explicit ISPH, or δ-SPH (the 2D dam break's reference case).
     #[arg(long, value_enum, default_value_t = SchemeChoice::Explicit)]
     pub scheme: SchemeChoice,
-    /// Analyse the run already in this directory (its `scene.toml`, `summary.json` and `probes/`) instead
-    /// of running the scene.
+    /// Analyse the run already in this directory (its `scene.toml`, `summary.json` and
+    /// `probes/`) instead of running the scene.
     #[arg(long)]
     pub from: Option<PathBuf>,
 }
