@@ -1025,6 +1025,14 @@ impl Scene {
         }
         if let Some(a) = self.stabilisation.shifting {
             positive("stabilisation.shifting", a)?;
+            if matches!(self.scheme, Scheme::Wcsph { .. }) && self.has_free_surface() {
+                return Err(invalid(
+                    "stabilisation.shifting",
+                    "with scheme.kind = \"wcsph\" shifts across the free surface: wcsph has no surface detection to \
+                     keep the shift tangential there, so the surface particles are pushed out and the fluid swells \
+                     (the 3D dam break at A = 2 brings water to P1 0.08 s early, at 93–317 kPa); omit it",
+                ));
+            }
         }
         if self.stabilisation.shift_correction.is_some() {
             if self.stabilisation.shifting.is_none() {
@@ -1366,6 +1374,12 @@ mod tests {
         assert!(error_of(&wcsph).contains("wcsph treats the free surface intrinsically"));
         let semi = format!("{roofed}\n[free_surface]\ndetector = {{ kind = \"intrinsic\" }}\n[scheme]\nkind = \"semi_implicit_isph\"\n");
         assert!(error_of(&semi).contains("`free_surface.detector`"));
+        // WCSPH shifts only where there is no free surface to shift across.
+        let shifted = "\n[stabilisation]\nshifting = 2.0\n[scheme]\nkind = \"wcsph\"\n";
+        let e = error_of(&(roofed.clone() + shifted));
+        assert!(e.contains("`stabilisation.shifting`") && e.contains("across the free surface"), "{e}");
+        let full = roofed.replace("max = [1.0, 0.5] }", "max = [1.0, 1.0] }");
+        assert!(Scene::from_toml(&(full + shifted)).is_ok());
     }
 
     #[test]
