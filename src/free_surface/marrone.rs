@@ -66,6 +66,12 @@ use rayon::prelude::*;
 /// gives the normal (the inverse would amplify round-off by `1/λ_i`).
 pub const SINGULAR_EIGENVALUE: f64 = 1e-6;
 
+/// Marrone et al.'s (2010) bound of set `E`, jets and drops: `λ_i ≤ 0.2`. There the support is
+/// too empty for a first-order renormalisation, and `L_i = M_i⁻¹` would amplify by up to
+/// `1/λ_i` (since `λ_i ≤ σ_min(M_i)`, above it `‖L_i‖₂ < 5`); δ-SPH's density gradient
+/// ([`crate::schemes::wcsph`]) renormalises only above it too.
+pub const ISOLATED_BELOW: f64 = 0.2;
+
 /// The two eigenvalue thresholds of step 1 (Marrone et al. 2010, section 2.1) and the
 /// compression veto.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -81,7 +87,7 @@ pub struct MarroneParams {
 
 impl Default for MarroneParams {
     fn default() -> Self {
-        Self { isolated_below: 0.2, interior_above: 0.75, compressed_above: 1.0 }
+        Self { isolated_below: ISOLATED_BELOW, interior_above: 0.75, compressed_above: 1.0 }
     }
 }
 
@@ -118,7 +124,7 @@ impl<const D: usize> Marrone<D> {
 /// `q + 2 p cos(φ + 2πk/3)` with `φ = acos(r)/3`, the smallest at `k = 1`. Near a double
 /// eigenvalue (`|r| → 1`) the arccosine costs accuracy: about `p √ε` absolute, 1e-9 for the
 /// moments met here, far inside the detector's thresholds.
-fn smallest_eigenvalue<const D: usize>(m: &Matrix<D>) -> f64 {
+pub fn smallest_eigenvalue<const D: usize>(m: &Matrix<D>) -> f64 {
     let s = 0.5 * (m + m.transpose());
     match D {
         1 => s[(0, 0)],

@@ -13,7 +13,8 @@
 //!   `ψ_ij = 2 (ρ_j − ρ_i) r_ji/|r_ij|² − (⟨∇ρ⟩_i + ⟨∇ρ⟩_j)` [kg/(m³ s)],
 //!   with the renormalised density gradient `⟨∇ρ⟩_i = L_iᵀ Σ_j V_j (ρ_j − ρ_i) ∇W_ij` (the
 //!   second term removes the first-order part of the first, so hydrostatic pressure is not
-//!   diffused away). Since `r_ij·∇W_ij/|r_ij|² = F_ij`, the first part is `−2 (ρ_j − ρ_i) F_ij`
+//!   diffused away), not renormalised in jets, drops and films (`λ_i ≤ 0.2`, see
+//!   [`renormalised_density_gradient`]). Since `r_ij·∇W_ij/|r_ij|² = F_ij`, the first part is `−2 (ρ_j − ρ_i) F_ij`
 //!   exactly, with no regulariser;
 //! - momentum:
 //!   `du_i/dt = −(1/ρ_i) Σ_j V_j (p_i + p_j + 2 p_b) ∇W_ij + α h c0 (ρ0/ρ_i) Σ_j V_j π_ij ∇W_ij +
@@ -44,6 +45,7 @@
 //! [`crate::simulation::Simulation::time_step`].
 
 use crate::domain::Vector;
+use crate::free_surface::marrone::{smallest_eigenvalue, ISOLATED_BELOW};
 use crate::operators::{Matrix, Sph};
 use crate::particles::Kind;
 use crate::scene::WcsphIntegrator;
@@ -86,6 +88,20 @@ impl Tait {
     pub fn density(&self, pressure: f64) -> f64 {
         let ratio = (1.0 + pressure / self.stiffness()).max(1e-9);
         self.rest_density * ratio.powf(1.0 / self.exponent)
+    }
+}
+
+/// δ-SPH's density gradient `⟨∇ρ⟩_i = L_iᵀ g_i` from the moment `M_i = Σ_j V_j r_ji ⊗ ∇W_ij`
+/// and the plain gradient `g_i = Σ_j V_j (ρ_j − ρ_i) ∇W_ij` [kg/m⁴]: renormalised only where
+/// the smallest eigenvalue of `M_i`'s symmetric part exceeds Marrone's bound of jets and drops
+/// ([`ISOLATED_BELOW`]), `g_i` elsewhere. A particle of a film one layer thick on the floor
+/// has `M_zz ≈ 0`: in the 3D dam break (Δx = 0.025) such films behind the box had
+/// `‖L_i‖ ~ 10¹⁰` and vertical gradients up to 10⁹ kg/m⁴, and the first fluid to land on
+/// them took its density through zero in two steps (t = 0.80 s).
+fn renormalised_density_gradient<const D: usize>(moment: &Matrix<D>, plain: Vector<D>) -> Vector<D> {
+    match moment.try_inverse() {
+        Some(inverse) if smallest_eigenvalue(moment) > ISOLATED_BELOW => inverse.transpose() * plain,
+        _ => plain,
     }
 }
 
@@ -402,10 +418,7 @@ impl<const D: usize> Wcsph<D> {
                         moment -= r_ij * grad_w.transpose();
                         raw += grad_w * (density[j] - rho_i);
                     });
-                    *gradient = match moment.try_inverse() {
-                        Some(inverse) if inverse.iter().all(|v| v.is_finite()) => inverse.transpose() * raw,
-                        _ => raw,
-                    };
+                    *gradient = renormalised_density_gradient(&moment, raw);
                 });
                 if let Some(ghosts) = &world.ghosts {
                     let c0 = eos.sound_speed;
@@ -490,5 +503,31 @@ impl<const D: usize> Wcsph<D> {
             }
         });
         Ok(passes)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_density_gradient_is_renormalised_only_where_the_moment_is_well_conditioned() {
+        let plain = Vector::<3>::new(3.0, -2.0, 0.5);
+        // A truncated support (a free surface above): renormalised, exactly L_iᵀ g_i.
+        let surface = Matrix::<3>::from_diagonal(&Vector::<3>::new(1.0, 1.0, 0.5));
+        let renormalised = renormalised_density_gradient(&surface, plain);
+        assert!((renormalised - Vector::<3>::new(3.0, -2.0, 1.0)).norm() < 1e-12, "{renormalised}");
+        // A film one layer thick (M_zz ≈ 0, invertible in floating point): the plain gradient,
+        // not one amplified 10¹⁰ times.
+        let film = Matrix::<3>::from_diagonal(&Vector::<3>::new(1.0, 1.0, 1e-10));
+        assert_eq!(renormalised_density_gradient(&film, plain), plain);
+        // Just inside and just outside Marrone's bound of jets and drops.
+        let near = |lambda: f64| Matrix::<3>::from_diagonal(&Vector::<3>::new(1.0, lambda, 1.0));
+        assert_eq!(renormalised_density_gradient(&near(0.9999 * ISOLATED_BELOW), plain), plain);
+        let kept = renormalised_density_gradient(&near(1.0001 * ISOLATED_BELOW), plain);
+        assert!((kept.y - plain.y / (1.0001 * ISOLATED_BELOW)).abs() < 1e-9, "{kept}");
+        // A non-symmetric moment with a small singular value is refused by its symmetric part.
+        let sheared = Matrix::<3>::new(1.0, 4.0, 0.0, 0.0, 0.05, 0.0, 0.0, 0.0, 1.0);
+        assert_eq!(renormalised_density_gradient(&sheared, plain), plain);
     }
 }
