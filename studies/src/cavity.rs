@@ -191,16 +191,6 @@ pub struct CavityArgs {
     pub analyse_only: bool,
 }
 
-/// The fields of a run's `summary.json` the table shows.
-#[derive(serde::Deserialize)]
-struct RunFigures {
-    particles: usize,
-    simulated_time: f64,
-    steps: u64,
-    wall_seconds: f64,
-    particle_steps_per_second: f64,
-}
-
 impl CavityArgs {
     /// Applies the command line's overrides to a cavity scene.
     fn apply_overrides(&self, s: &mut exisph::scene::Scene) -> Result<()> {
@@ -299,10 +289,7 @@ pub fn run(args: &CavityArgs) -> Result<()> {
         if !args.analyse_only {
             run_scene::<2>(&s, &run_dir, &label, &mut Silent)?;
         }
-        let summary = run_dir.join("summary.json");
-        let run: RunFigures =
-            serde_json::from_slice(&std::fs::read(&summary).with_context(|| format!("reading {}", summary.display()))?)
-                .with_context(|| format!("parsing {}", summary.display()))?;
+        let run = crate::common::SummaryFigures::read(&run_dir)?;
         let GhiaDeviation { rms_u, max_u, rms_v, max_v, u_line, v_line, ghia_u, ghia_v } =
             ghia_deviation(&run_dir, case.reynolds)?;
         let averaged = averaged_ghia_deviation(&run_dir, case.reynolds, args.average_window)?;

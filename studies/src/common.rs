@@ -158,6 +158,47 @@ pub fn run_scene_with<const D: usize>(
     Ok(outcome)
 }
 
+/// The figures of a run's `summary.json` (written by [`exisph::output::summary::RunSummary`])
+/// that the studies read; serde skips the rest, the resolved scene among them (JSON writes
+/// its infinite thresholds, such as an `inf` Marrone veto, as null, which no `f64` reads).
+#[derive(Debug, Clone, serde::Deserialize)]
+pub struct SummaryFigures {
+    pub status: exisph::output::summary::RunStatus,
+    pub failure: Option<String>,
+    pub wall_seconds: f64,
+    pub steps: u64,
+    pub simulated_time: f64,
+    pub particles: usize,
+    /// Null for a run that failed before its first step.
+    pub mean_dt: Option<f64>,
+    pub mean_neighbours: f64,
+    pub threads: usize,
+    pub particle_steps_per_second: f64,
+    pub git_revision: Option<String>,
+    pub stages: Vec<StageShare>,
+}
+
+/// One stage's share of a run's step time, from its `summary.json`.
+#[derive(Debug, Clone, serde::Deserialize)]
+pub struct StageShare {
+    pub stage: String,
+    pub share: f64,
+}
+
+impl SummaryFigures {
+    /// Reads `dir/summary.json`.
+    pub fn read(dir: &Path) -> Result<Self> {
+        let path = dir.join("summary.json");
+        let text = std::fs::read(&path).with_context(|| format!("reading {}", path.display()))?;
+        serde_json::from_slice(&text).with_context(|| format!("parsing {}", path.display()))
+    }
+
+    /// The share of the step time spent in `stage`, if the run had that stage.
+    pub fn share(&self, stage: exisph::stages::Stage) -> Option<f64> {
+        self.stages.iter().find(|s| s.stage == stage.name()).map(|s| s.share)
+    }
+}
+
 /// Reads a reference CSV (lines starting with `#` are comments, then a header): the named
 /// columns as numbers, column by column.
 pub fn read_reference(name: &str, columns: &[&str]) -> Result<Vec<Vec<f64>>> {
@@ -475,6 +516,31 @@ mod tests {
         let error = read_line_samples(&path, 1, 0).map(|_| ()).unwrap_err().to_string();
         std::fs::remove_file(&path).unwrap();
         assert!(error.contains(&format!("{}: line 3 has 3 cells", path.display())), "{error}");
+    }
+
+    #[test]
+    fn a_run_summary_reads_back_as_its_figures_with_an_infinite_veto_and_no_steps() {
+        use exisph::output::summary::{RunStatus, RunSummary, StageTiming};
+        use exisph::scene::FreeSurfaceDetector;
+        let mut scene = scene("dam_break_2d.toml").unwrap();
+        scene.free_surface.as_mut().unwrap().detector =
+            FreeSurfaceDetector::Marrone { isolated_below: 0.2, interior_above: 0.75, compressed_above: f64::INFINITY };
+        let mut summary = RunSummary::new(scene);
+        summary.particles = 7200;
+        summary.wall_seconds = 2.5;
+        summary.stages = StageTiming::from_totals([("free_surface", 1.0, 3), ("pressure_poisson", 3.0, 3)]);
+        summary.fail("step 0: blow-up");
+        let dir = std::env::temp_dir().join(format!("exisph-summary-figures-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        summary.write_json(&dir.join("summary.json")).unwrap();
+        let figures = SummaryFigures::read(&dir).unwrap();
+        std::fs::remove_dir_all(&dir).unwrap();
+        assert_eq!(figures.status, RunStatus::Failed);
+        assert_eq!(figures.failure.as_deref(), Some("step 0: blow-up"));
+        assert_eq!((figures.particles, figures.steps, figures.wall_seconds), (7200, 0, 2.5));
+        assert_eq!(figures.mean_dt, None, "no step: the mean time step is NaN, written as null");
+        assert_eq!(figures.share(exisph::stages::Stage::FreeSurface), Some(0.25));
+        assert_eq!(figures.share(exisph::stages::Stage::Viscosity), None);
     }
 
     #[test]

@@ -24,11 +24,12 @@
 //! studies/scenes/dam_break_3d.toml` or an earlier run of this study) into
 //! `results/dam-break-3d/<DIR's name>/` instead of running it.
 
-use crate::common::{read_csv, read_reference, run_scene, scene, CsvText, Progress};
+use crate::common::{read_csv, read_reference, run_scene, scene, CsvText, Progress, SummaryFigures};
 use crate::dam_break;
 use crate::CommonArgs;
 use anyhow::{bail, Context, Result};
 use exisph::scene::{FreeSurface, Scene, Scheme};
+use exisph::stages::Stage;
 use exisph_analysis::plot::{line_plot, LinePlotOptions, XySeries};
 use exisph_analysis::signal::{first_impact, moving_average, peak_in, FirstImpact};
 use exisph_analysis::table::{Cell, Table};
@@ -270,13 +271,11 @@ fn scheme_name(scheme: &Scheme) -> &'static str {
 fn analyse(dir: &Path, run_dir: &Path) -> Result<()> {
     // A run still going (or killed) has written its probes but no summary yet: its record is
     // analysed and its run row left empty.
-    let summary_path = run_dir.join("summary.json");
-    let summary: serde_json::Value = match std::fs::read_to_string(&summary_path) {
-        Ok(text) => serde_json::from_str(&text).with_context(|| format!("parsing {}", summary_path.display()))?,
-        Err(_) => {
-            println!("{}: no summary yet; the probes' record so far is analysed", run_dir.display());
-            serde_json::Value::Null
-        }
+    let summary = if run_dir.join("summary.json").exists() {
+        Some(SummaryFigures::read(run_dir)?)
+    } else {
+        println!("{}: no summary yet; the probes' record so far is analysed", run_dir.display());
+        None
     };
     // The scheme from the resolved scene the run wrote first (a run still going has it too).
     let scene_path = run_dir.join("scene.toml");
@@ -379,13 +378,10 @@ fn analyse(dir: &Path, run_dir: &Path) -> Result<()> {
     }
 
     // The run's figures from its `summary.json`, each empty without one.
-    let number = |key: &str| summary[key].as_f64();
-    let (particles, wall) = (number("particles"), number("wall_seconds"));
+    let figure = |f: fn(&SummaryFigures) -> f64| summary.as_ref().map(f);
+    let (particles, wall) = (figure(|s| s.particles as f64), figure(|s| s.wall_seconds));
     let dx = scene.resolution.dx;
-    let free_surface_share = summary["stages"]
-        .as_array()
-        .and_then(|stages| stages.iter().find(|s| s["stage"] == "free_surface"))
-        .and_then(|s| s["share"].as_f64());
+    let free_surface_share = summary.as_ref().and_then(|s| s.share(Stage::FreeSurface));
     // At the paper's Δx: its particle count, and twice the steps (Δt ∝ h), at this run's
     // particle-steps per second.
     let paper_hours = match (wall, particles) {
@@ -408,17 +404,17 @@ fn analyse(dir: &Path, run_dir: &Path) -> Result<()> {
     run_table.push_row(vec![
         Cell::sig(dx, 3),
         int(particles),
-        Cell::opt(number("simulated_time"), |t| Cell::fixed(t, 3)),
-        int(number("steps")),
+        Cell::opt(figure(|s| s.simulated_time), |t| Cell::fixed(t, 3)),
+        int(figure(|s| s.steps as f64)),
         Cell::opt(wall, |wall| Cell::fixed(wall, 0)),
-        int(number("threads")),
-        Cell::opt(number("particle_steps_per_second"), |rate| Cell::sci(rate, 3)),
+        int(figure(|s| s.threads as f64)),
+        Cell::opt(figure(|s| s.particle_steps_per_second), |rate| Cell::sci(rate, 3)),
         Cell::opt(free_surface_share, |share| Cell::fixed(share, 3)),
-        Cell::text(summary["status"].as_str().unwrap_or("no summary")),
+        Cell::text(summary.as_ref().map(|s| s.status.name()).unwrap_or("no summary")),
         Cell::opt(paper_hours, |hours| Cell::fixed(hours, 1)),
     ])?;
     if let (Some(particles), Some(wall), Some(paper_hours), Some(end)) =
-        (particles, wall, paper_hours, number("simulated_time"))
+        (particles, wall, paper_hours, figure(|s| s.simulated_time))
     {
         println!(
             "{} particles at dx = {dx}, {wall:.0} s wall to t = {end} s; the same at the paper's dx = 0.01 \

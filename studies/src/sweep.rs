@@ -10,9 +10,10 @@
 //! scene fails the same way); `--force` reruns everything. An interrupted study leaves the
 //! case it was running without a summary, so running the study again resumes there.
 
-use crate::common::{git_revision, utc_now};
+use crate::common::{git_revision, utc_now, SummaryFigures};
 use crate::spec::{value_text, Case, FitSpec, PlotSpec, StudySpec};
 use anyhow::{bail, Context, Result};
+use exisph::output::summary::RunStatus;
 use exisph::runner::{self, Observer, RunOptions};
 use exisph::simulation::{Simulation, StepInfo};
 use exisph_analysis::convergence::{fit_order, richardson_three_grids};
@@ -21,7 +22,6 @@ use exisph_analysis::plot::{
 };
 use exisph_analysis::table::{Cell, Table};
 use indicatif::{MultiProgress, ProgressBar, ProgressDrawTarget, ProgressStyle};
-use serde::Deserialize;
 use std::collections::{BTreeMap, HashMap, VecDeque};
 use std::path::{Path, PathBuf};
 use std::sync::Mutex;
@@ -76,27 +76,11 @@ impl Status {
     }
 }
 
-/// The fields of a run's `summary.json` a study tabulates.
-#[derive(Debug, Clone, Deserialize)]
-struct SummaryRecord {
-    status: String,
-    failure: Option<String>,
-    wall_seconds: f64,
-    steps: u64,
-    simulated_time: f64,
-    particles: usize,
-    mean_dt: Option<f64>,
-    mean_neighbours: f64,
-    threads: usize,
-    particle_steps_per_second: f64,
-    git_revision: Option<String>,
-}
-
 /// One case's outcome.
 #[derive(Debug, Clone)]
 struct CaseResult {
     status: Status,
-    summary: Option<SummaryRecord>,
+    summary: Option<SummaryFigures>,
     metrics: BTreeMap<String, Option<f64>>,
 }
 
@@ -193,15 +177,14 @@ impl CaseResult {
 /// Reads a case's finished result from `dir`, if it is finished for `case` (see the module
 /// documentation).
 fn finished(case: &Case, dir: &Path) -> Option<CaseResult> {
-    let summary: SummaryRecord = serde_json::from_slice(&std::fs::read(dir.join("summary.json")).ok()?).ok()?;
+    let summary = SummaryFigures::read(dir).ok()?;
     let written = std::fs::read_to_string(dir.join("scene.toml")).ok()?;
     if toml::to_string(&case.scene).ok()? != written {
         return None;
     }
-    let status = match summary.status.as_str() {
-        "completed" => Status::Completed,
-        "failed" => Status::Failed,
-        _ => return None,
+    let status = match summary.status {
+        RunStatus::Completed => Status::Completed,
+        RunStatus::Failed => Status::Failed,
     };
     if let Ok(measured) = std::fs::read_to_string(dir.join("metrics.spec")) {
         if measured != metric_specs(case) {
@@ -277,7 +260,7 @@ fn run_case<const D: usize>(case: &Case, dir: &Path, progress: &mut CaseProgress
     // Written last: a case is finished only once its metrics are on disk (TOML: its floats,
     // NaN included, read back exactly).
     std::fs::write(dir.join("metrics.toml"), toml::to_string(&metrics)?)?;
-    let summary = serde_json::from_slice(&std::fs::read(dir.join("summary.json"))?)?;
+    let summary = SummaryFigures::read(dir)?;
     let metrics = metrics.into_iter().map(|(k, v)| (k, v.is_finite().then_some(v))).collect();
     Ok(CaseResult { status, summary: Some(summary), metrics })
 }
