@@ -14,8 +14,8 @@
 //!   with the renormalised density gradient `⟨∇ρ⟩_i = L_iᵀ Σ_j V_j (ρ_j − ρ_i) ∇W_ij` (the
 //!   second term removes the first-order part of the first, so hydrostatic pressure is not
 //!   diffused away), not renormalised in jets, drops and films (`λ_i ≤ 0.2`, see
-//!   [`renormalised_density_gradient`]). Since `r_ij·∇W_ij/|r_ij|² = F_ij`, the first part is `−2 (ρ_j − ρ_i) F_ij`
-//!   exactly, with no regulariser;
+//!   [`renormalised_density_gradient`]). Since `r_ij·∇W_ij/|r_ij|² = F_ij`, the first part
+//!   is `−2 (ρ_j − ρ_i) F_ij` exactly, with no regulariser;
 //! - momentum:
 //!   `du_i/dt = −(1/ρ_i) Σ_j V_j (p_i + p_j + 2 p_b) ∇W_ij + α h c0 (ρ0/ρ_i) Σ_j V_j π_ij ∇W_ij +
 //!   ν Σ_j V_j (1 + ρ_j/ρ_i) F_ij (u_i − u_j) + F` [m/s²],
