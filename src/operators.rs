@@ -11,11 +11,69 @@ use crate::domain::{Domain, Vector};
 use crate::kernel::Kernel;
 use crate::neighbours::NeighbourList;
 use crate::scene::PressureGradientForm;
-use nalgebra::SMatrix;
+use nalgebra::{Matrix3, SMatrix};
 use rayon::prelude::*;
 
 /// A `D × D` matrix.
 pub type Matrix<const D: usize> = SMatrix<f64, D, D>;
+
+/// The smallest eigenvalue of a renormalisation moment `M_i` above which `L_i = M_i⁻¹` is
+/// used: Marrone et al.'s (2010) bound of jets and drops, `λ_i ≤ 0.2` (their set `E`, the
+/// default of [`crate::free_surface::marrone::MarroneParams::isolated_below`]). Below it the
+/// support is too empty for a first-order correction; above it `‖L_i‖₂ < 5`, since `λ_i`
+/// (of the symmetric part) bounds the smallest singular value of `M_i` from below.
+pub const RENORMALISABLE_ABOVE: f64 = 0.2;
+
+/// `L_i = M_i⁻¹` where the smallest eigenvalue of the moment's symmetric part exceeds
+/// `well_conditioned_above`, `None` elsewhere (the caller then keeps the uncorrected sum).
+///
+/// One guard for every renormalised sum (the renormalised gradient, δ-SPH's density
+/// gradient, Marrone's normal). `try_inverse` alone is no guard: on a film one layer thick
+/// (`M_zz ≈ 0`) it succeeds in floating point with `‖L_i‖ ~ 10¹⁰` (the δ-SPH blow-up of the
+/// 3D dam break at t = 0.80 s, see [`crate::schemes::wcsph`]).
+pub fn renormalisation_inverse<const D: usize>(moment: &Matrix<D>, well_conditioned_above: f64) -> Option<Matrix<D>> {
+    if smallest_eigenvalue(moment) > well_conditioned_above {
+        moment.try_inverse()
+    } else {
+        None
+    }
+}
+
+/// The smallest eigenvalue of the symmetric part of `m`, in closed form (no allocation, no
+/// iteration: in place of nalgebra's iterative decomposition in 3D, it cut Marrone's
+/// detector's time in `study dam-break-3d --quick` from 36.5 s to 32.2 s, the flags unchanged).
+///
+/// In 3D, the trigonometric solution of the characteristic cubic (Smith, "Eigenvalues of a
+/// symmetric 3 × 3 matrix", Comm. ACM 4 (1961) 168): with `q = tr S / 3`,
+/// `p = √(|S − q I|²_F / 6)` and `r = det((S − q I)/p) / 2`, the eigenvalues are
+/// `q + 2 p cos(φ + 2πk/3)` with `φ = acos(r)/3`, the smallest at `k = 1`. Near a double
+/// eigenvalue (`|r| → 1`) the arccosine costs accuracy: about `p √ε` absolute, 1e-9 for the
+/// moments met here, far inside the thresholds
+/// ([`RENORMALISABLE_ABOVE`], Marrone's).
+pub fn smallest_eigenvalue<const D: usize>(m: &Matrix<D>) -> f64 {
+    let s = 0.5 * (m + m.transpose());
+    match D {
+        1 => s[(0, 0)],
+        2 => {
+            // λ_min = (a + c)/2 − √(((a − c)/2)² + b²) for [[a, b], [b, c]].
+            let (a, b, c) = (s[(0, 0)], s[(0, 1)], s[(1, 1)]);
+            0.5 * (a + c) - (0.25 * (a - c) * (a - c) + b * b).sqrt()
+        }
+        3 => {
+            let off_diagonal = s[(0, 1)].powi(2) + s[(0, 2)].powi(2) + s[(1, 2)].powi(2);
+            if off_diagonal == 0.0 {
+                return s[(0, 0)].min(s[(1, 1)]).min(s[(2, 2)]);
+            }
+            let q = s.trace() / 3.0;
+            let shifted = s - Matrix::<D>::identity() * q;
+            let p = ((shifted.norm_squared()) / 6.0).sqrt();
+            let r = (Matrix3::from_fn(|r, c| shifted[(r, c)] / p).determinant() / 2.0).clamp(-1.0, 1.0);
+            let phi = r.acos() / 3.0;
+            q + 2.0 * p * (phi + 2.0 * std::f64::consts::FRAC_PI_3).cos()
+        }
+        _ => unreachable!("a Kernel<D>, hence an Sph<D>, exists only for D = 1, 2, 3"),
+    }
+}
 
 /// The pressure term of a pair `(i, j)` in the correction's gradient
 /// `∇p_i = Σ_j V_j P_ij ∇W_ij` (eq 8, with the background pressure `p_b` of eq 12), in the
@@ -184,19 +242,20 @@ impl<'a, const D: usize> Sph<'a, D> {
         });
     }
 
-    /// The renormalisation matrix `L_i = M_i⁻¹`; where `M_i` is singular (an isolated
-    /// particle, a one-dimensional filament), `L_i = I` (no correction) and the particle is
-    /// counted in the returned number.
+    /// The renormalisation matrix `L_i = M_i⁻¹`; where `M_i` is near singular (its smallest
+    /// eigenvalue at most [`RENORMALISABLE_ABOVE`]: an isolated particle, a filament, a film
+    /// one layer thick), `L_i = I` (no correction) and the particle is counted in the
+    /// returned number.
     pub fn renormalisation_matrix(&self, out: &mut [Matrix<D>]) -> usize {
         self.renormalisation_moment(out);
         out[..self.rows()]
             .par_iter_mut()
-            .map(|m| match m.try_inverse() {
-                Some(inverse) if inverse.iter().all(|v| v.is_finite()) => {
+            .map(|m| match renormalisation_inverse(m, RENORMALISABLE_ABOVE) {
+                Some(inverse) => {
                     *m = inverse;
                     0
                 }
-                _ => {
+                None => {
                     *m = Matrix::<D>::identity();
                     1
                 }
@@ -232,6 +291,57 @@ mod tests {
     use crate::kernel::KernelKind;
     use crate::lattice;
     use crate::neighbours::NeighbourSearch;
+
+    #[test]
+    fn eigenvalues_in_closed_form_match_nalgebra() {
+        let m2 = Matrix::<2>::new(0.7, 0.2, 0.2, 0.4);
+        let reference = m2.symmetric_eigenvalues().min();
+        assert!((smallest_eigenvalue(&m2) - reference).abs() < 1e-14);
+        let m3 = Matrix::<3>::new(1.0, 0.1, 0.0, 0.1, 0.5, 0.2, 0.0, 0.2, 0.8);
+        let reference = m3.symmetric_eigenvalues().min();
+        assert!((smallest_eigenvalue(&m3) - reference).abs() < 1e-14);
+    }
+
+    proptest::proptest! {
+        /// The 3D closed form against nalgebra's iterative decomposition, on symmetric parts of
+        /// moments near the identity (the interior), of rank-deficient shape (a surface, a
+        /// filament: a small diagonal entry) and on general matrices.
+        #[test]
+        fn the_3d_closed_form_eigenvalue_matches_nalgebra(
+            entries in proptest::array::uniform9(-1.0f64..1.0),
+            diagonal in proptest::array::uniform3(0.0f64..1.5),
+            spread in 0.0f64..1.0,
+        ) {
+            let m = Matrix::<3>::from_fn(|r, c| {
+                (if r == c { diagonal[r] } else { 0.0 }) + spread * entries[3 * r + c]
+            });
+            let symmetric = 0.5 * (m + m.transpose());
+            let reference = symmetric.symmetric_eigenvalues().min();
+            let tolerance = 1e-9 * (1.0 + symmetric.norm());
+            proptest::prop_assert!(
+                (smallest_eigenvalue(&m) - reference).abs() < tolerance,
+                "{} against {reference} for {m}", smallest_eigenvalue(&m)
+            );
+        }
+    }
+
+    #[test]
+    fn the_3d_closed_form_holds_at_double_and_triple_eigenvalues() {
+        // The identity (triple), a flat surface's moment (double 1, single 0.5), the same
+        // rotated about the x axis, and a perturbation of 1e-12 of the identity.
+        let (c, s) = (0.6f64, 0.8f64);
+        let rotation = Matrix::<3>::new(1.0, 0.0, 0.0, 0.0, c, -s, 0.0, s, c);
+        let surface = Matrix::<3>::from_diagonal(&Vector::<3>::new(1.0, 1.0, 0.5));
+        let perturbed = Matrix::<3>::identity() + Matrix::<3>::from_fn(|r, c| 1e-12 * (r + 2 * c) as f64);
+        for (m, expected) in [
+            (Matrix::<3>::identity(), 1.0),
+            (surface, 0.5),
+            (rotation * surface * rotation.transpose(), 0.5),
+            (perturbed, perturbed.symmetric_eigenvalues().min()),
+        ] {
+            assert!((smallest_eigenvalue(&m) - expected).abs() < 1e-9, "{} for {m}", smallest_eigenvalue(&m));
+        }
+    }
 
     /// `∇p_i = Σ_j V_j (p_j + own_i) ∇W_ij` on a periodic lattice perturbed by `perturbation`
     /// Δx, with `p = level + 3 x + 2 y` [Pa]. The linear field jumps at the periodic seam, so
@@ -272,6 +382,41 @@ mod tests {
                 gradient
             })
             .collect()
+    }
+
+    /// A film one layer thick, its particles off the line by 10⁻⁸ Δx (as the 3D dam break's
+    /// floor films are off the floor): the moment's `M_yy ~ 10⁻¹⁶` is invertible in floating
+    /// point, but every film particle gets `L_i = I` and is counted; a particle deep in a
+    /// block beside it gets `L_i ≈ I` from the inverse and is not counted.
+    #[test]
+    fn a_film_one_layer_thick_is_not_renormalised_and_a_full_block_is() {
+        let dx = 0.02;
+        let film: Vec<Vector<2>> =
+            (0..30).map(|k| Vector::<2>::new(k as f64 * dx, 1e-8 * dx * (k % 2) as f64)).collect();
+        let block = lattice::regular(&Vector::<2>::new(0.0, 0.5), &Vector::<2>::new(0.6, 1.1), dx);
+        let position: Vec<Vector<2>> = film.iter().chain(&block).copied().collect();
+        let n = position.len();
+        let domain = Domain::<2>::new(Vector::<2>::repeat(-0.2), Vector::<2>::repeat(1.3), [false; 2]).unwrap();
+        let kernel = Kernel::<2>::new(KernelKind::CubicSpline, 1.3 * dx).unwrap();
+        let mut neighbours = NeighbourList::new();
+        NeighbourSearch::new(&domain, kernel.support()).unwrap().build(&position, n, &mut neighbours).unwrap();
+        let volume = vec![dx * dx; n];
+        let sph =
+            Sph { domain: &domain, kernel: &kernel, neighbours: &neighbours, position: &position, volume: &volume };
+        let mut moment = vec![Matrix::<2>::zeros(); n];
+        sph.renormalisation_moment(&mut moment);
+        // The guard it replaces: the film's moments invert, to norms of 10⁸ and more.
+        let film_inverse = moment[10].try_inverse().expect("invertible in floating point");
+        assert!(film_inverse.norm() > 1e8, "{}", film_inverse.norm());
+        let mut correction = vec![Matrix::<2>::zeros(); n];
+        let singular = sph.renormalisation_matrix(&mut correction);
+        assert!(correction[..film.len()].iter().all(|l| *l == Matrix::<2>::identity()));
+        let centre =
+            film.len() + block.iter().position(|x| (x - Vector::<2>::new(0.31, 0.81)).norm() < 0.6 * dx).unwrap();
+        assert!((correction[centre] - Matrix::<2>::identity()).norm() < 0.05, "{}", correction[centre]);
+        assert!(correction[centre] != Matrix::<2>::identity());
+        // The block's corners have λ ≈ 0.2 and may be counted; no more than its perimeter.
+        assert!(singular >= film.len() && singular <= film.len() + 4 * 30, "{singular}");
     }
 
     fn largest_difference(a: &[Vector<2>], b: &[Vector<2>]) -> f64 {

@@ -378,7 +378,7 @@ fn default_density_threshold() -> f64 {
 }
 
 fn default_isolated_below() -> f64 {
-    crate::free_surface::marrone::ISOLATED_BELOW
+    crate::operators::RENORMALISABLE_ABOVE
 }
 
 fn default_interior_above() -> f64 {

@@ -57,20 +57,13 @@
 
 use super::{set_surface, unit_or_zero, Detector};
 use crate::domain::Vector;
-use crate::operators::{Matrix, Sph};
+use crate::operators::{renormalisation_inverse, smallest_eigenvalue, Matrix, Sph, RENORMALISABLE_ABOVE};
 use crate::particles::Flags;
-use nalgebra::Matrix3;
 use rayon::prelude::*;
 
 /// Below this smallest eigenvalue `M_i` is treated as singular and the plain colour gradient
 /// gives the normal (the inverse would amplify round-off by `1/λ_i`).
 pub const SINGULAR_EIGENVALUE: f64 = 1e-6;
-
-/// Marrone et al.'s (2010) bound of set `E`, jets and drops: `λ_i ≤ 0.2`. There the support is
-/// too empty for a first-order renormalisation, and `L_i = M_i⁻¹` would amplify by up to
-/// `1/λ_i` (since `λ_i ≤ σ_min(M_i)`, above it `‖L_i‖₂ < 5`); δ-SPH's density gradient
-/// ([`crate::schemes::wcsph`]) renormalises only above it too.
-pub const ISOLATED_BELOW: f64 = 0.2;
 
 /// The two eigenvalue thresholds of step 1 (Marrone et al. 2010, section 2.1) and the
 /// compression veto.
@@ -87,7 +80,7 @@ pub struct MarroneParams {
 
 impl Default for MarroneParams {
     fn default() -> Self {
-        Self { isolated_below: ISOLATED_BELOW, interior_above: 0.75, compressed_above: 1.0 }
+        Self { isolated_below: RENORMALISABLE_ABOVE, interior_above: 0.75, compressed_above: 1.0 }
     }
 }
 
@@ -111,41 +104,6 @@ impl<const D: usize> Marrone<D> {
     /// [`detect`](Detector::detect) (dimensionless; 1 inside a regular lattice).
     pub fn eigenvalues(&self) -> &[f64] {
         &self.eigenvalue
-    }
-}
-
-/// The smallest eigenvalue of the symmetric part of `m`, in closed form (no allocation, no
-/// iteration: in place of nalgebra's iterative decomposition in 3D, it cut this detector's
-/// time in `study dam-break-3d --quick` from 36.5 s to 32.2 s, the flags unchanged).
-///
-/// In 3D, the trigonometric solution of the characteristic cubic (Smith, "Eigenvalues of a
-/// symmetric 3 × 3 matrix", Comm. ACM 4 (1961) 168): with `q = tr S / 3`,
-/// `p = √(|S − q I|²_F / 6)` and `r = det((S − q I)/p) / 2`, the eigenvalues are
-/// `q + 2 p cos(φ + 2πk/3)` with `φ = acos(r)/3`, the smallest at `k = 1`. Near a double
-/// eigenvalue (`|r| → 1`) the arccosine costs accuracy: about `p √ε` absolute, 1e-9 for the
-/// moments met here, far inside the detector's thresholds.
-pub fn smallest_eigenvalue<const D: usize>(m: &Matrix<D>) -> f64 {
-    let s = 0.5 * (m + m.transpose());
-    match D {
-        1 => s[(0, 0)],
-        2 => {
-            // λ_min = (a + c)/2 − √(((a − c)/2)² + b²) for [[a, b], [b, c]].
-            let (a, b, c) = (s[(0, 0)], s[(0, 1)], s[(1, 1)]);
-            0.5 * (a + c) - (0.25 * (a - c) * (a - c) + b * b).sqrt()
-        }
-        3 => {
-            let off_diagonal = s[(0, 1)].powi(2) + s[(0, 2)].powi(2) + s[(1, 2)].powi(2);
-            if off_diagonal == 0.0 {
-                return s[(0, 0)].min(s[(1, 1)]).min(s[(2, 2)]);
-            }
-            let q = s.trace() / 3.0;
-            let shifted = s - Matrix::<D>::identity() * q;
-            let p = ((shifted.norm_squared()) / 6.0).sqrt();
-            let r = (Matrix3::from_fn(|r, c| shifted[(r, c)] / p).determinant() / 2.0).clamp(-1.0, 1.0);
-            let phi = r.acos() / 3.0;
-            q + 2.0 * p * (phi + 2.0 * std::f64::consts::FRAC_PI_3).cos()
-        }
-        _ => unreachable!("a Kernel<D>, hence an Sph<D>, exists only for D = 1, 2, 3"),
     }
 }
 
@@ -215,9 +173,9 @@ impl<const D: usize> Detector<D> for Marrone<D> {
                     *n = Vector::<D>::zeros();
                     return;
                 }
-                let renormalised = match m.try_inverse() {
-                    Some(l) if *lambda > isolated_below.max(SINGULAR_EIGENVALUE) => l.transpose() * colour,
-                    _ => colour,
+                let renormalised = match renormalisation_inverse(m, isolated_below.max(SINGULAR_EIGENVALUE)) {
+                    Some(l) => l.transpose() * colour,
+                    None => colour,
                 };
                 *n = unit_or_zero(-renormalised);
                 if *lambda <= isolated_below {
@@ -296,57 +254,6 @@ mod tests {
     /// Angle between two vectors [degrees].
     fn angle<const D: usize>(a: &Vector<D>, b: &Vector<D>) -> f64 {
         (a.dot(b) / (a.norm() * b.norm())).clamp(-1.0, 1.0).acos().to_degrees()
-    }
-
-    #[test]
-    fn eigenvalues_in_closed_form_match_nalgebra() {
-        let m2 = Matrix::<2>::new(0.7, 0.2, 0.2, 0.4);
-        let reference = m2.symmetric_eigenvalues().min();
-        assert!((smallest_eigenvalue(&m2) - reference).abs() < 1e-14);
-        let m3 = Matrix::<3>::new(1.0, 0.1, 0.0, 0.1, 0.5, 0.2, 0.0, 0.2, 0.8);
-        let reference = m3.symmetric_eigenvalues().min();
-        assert!((smallest_eigenvalue(&m3) - reference).abs() < 1e-14);
-    }
-
-    proptest::proptest! {
-        /// The 3D closed form against nalgebra's iterative decomposition, on symmetric parts of
-        /// moments near the identity (the interior), of rank-deficient shape (a surface, a
-        /// filament: a small diagonal entry) and on general matrices.
-        #[test]
-        fn the_3d_closed_form_eigenvalue_matches_nalgebra(
-            entries in proptest::array::uniform9(-1.0f64..1.0),
-            diagonal in proptest::array::uniform3(0.0f64..1.5),
-            spread in 0.0f64..1.0,
-        ) {
-            let m = Matrix::<3>::from_fn(|r, c| {
-                (if r == c { diagonal[r] } else { 0.0 }) + spread * entries[3 * r + c]
-            });
-            let symmetric = 0.5 * (m + m.transpose());
-            let reference = symmetric.symmetric_eigenvalues().min();
-            let tolerance = 1e-9 * (1.0 + symmetric.norm());
-            proptest::prop_assert!(
-                (smallest_eigenvalue(&m) - reference).abs() < tolerance,
-                "{} against {reference} for {m}", smallest_eigenvalue(&m)
-            );
-        }
-    }
-
-    #[test]
-    fn the_3d_closed_form_holds_at_double_and_triple_eigenvalues() {
-        // The identity (triple), a flat surface's moment (double 1, single 0.5), the same
-        // rotated about the x axis, and a perturbation of 1e-12 of the identity.
-        let (c, s) = (0.6f64, 0.8f64);
-        let rotation = Matrix::<3>::new(1.0, 0.0, 0.0, 0.0, c, -s, 0.0, s, c);
-        let surface = Matrix::<3>::from_diagonal(&Vector::<3>::new(1.0, 1.0, 0.5));
-        let perturbed = Matrix::<3>::identity() + Matrix::<3>::from_fn(|r, c| 1e-12 * (r + 2 * c) as f64);
-        for (m, expected) in [
-            (Matrix::<3>::identity(), 1.0),
-            (surface, 0.5),
-            (rotation * surface * rotation.transpose(), 0.5),
-            (perturbed, perturbed.symmetric_eigenvalues().min()),
-        ] {
-            assert!((smallest_eigenvalue(&m) - expected).abs() < 1e-9, "{} for {m}", smallest_eigenvalue(&m));
-        }
     }
 
     #[test]

@@ -45,7 +45,7 @@
 //! [`crate::simulation::Simulation::time_step`].
 
 use crate::domain::Vector;
-use crate::free_surface::marrone::{smallest_eigenvalue, ISOLATED_BELOW};
+use crate::operators::{renormalisation_inverse, RENORMALISABLE_ABOVE};
 use crate::operators::{Matrix, Sph};
 use crate::particles::Kind;
 use crate::scene::WcsphIntegrator;
@@ -94,14 +94,14 @@ impl Tait {
 /// δ-SPH's density gradient `⟨∇ρ⟩_i = L_iᵀ g_i` from the moment `M_i = Σ_j V_j r_ji ⊗ ∇W_ij`
 /// and the plain gradient `g_i = Σ_j V_j (ρ_j − ρ_i) ∇W_ij` [kg/m⁴]: renormalised only where
 /// the smallest eigenvalue of `M_i`'s symmetric part exceeds Marrone's bound of jets and drops
-/// ([`ISOLATED_BELOW`]), `g_i` elsewhere. A particle of a film one layer thick on the floor
+/// ([`RENORMALISABLE_ABOVE`]), `g_i` elsewhere. A particle of a film one layer thick on the floor
 /// has `M_zz ≈ 0`: in the 3D dam break (Δx = 0.025) such films behind the box had
 /// `‖L_i‖ ~ 10¹⁰` and vertical gradients up to 10⁹ kg/m⁴, and the first fluid to land on
 /// them took its density through zero in two steps (t = 0.80 s).
 fn renormalised_density_gradient<const D: usize>(moment: &Matrix<D>, plain: Vector<D>) -> Vector<D> {
-    match moment.try_inverse() {
-        Some(inverse) if smallest_eigenvalue(moment) > ISOLATED_BELOW => inverse.transpose() * plain,
-        _ => plain,
+    match renormalisation_inverse(moment, RENORMALISABLE_ABOVE) {
+        Some(inverse) => inverse.transpose() * plain,
+        None => plain,
     }
 }
 
@@ -523,9 +523,9 @@ mod tests {
         assert_eq!(renormalised_density_gradient(&film, plain), plain);
         // Just inside and just outside Marrone's bound of jets and drops.
         let near = |lambda: f64| Matrix::<3>::from_diagonal(&Vector::<3>::new(1.0, lambda, 1.0));
-        assert_eq!(renormalised_density_gradient(&near(0.9999 * ISOLATED_BELOW), plain), plain);
-        let kept = renormalised_density_gradient(&near(1.0001 * ISOLATED_BELOW), plain);
-        assert!((kept.y - plain.y / (1.0001 * ISOLATED_BELOW)).abs() < 1e-9, "{kept}");
+        assert_eq!(renormalised_density_gradient(&near(0.9999 * RENORMALISABLE_ABOVE), plain), plain);
+        let kept = renormalised_density_gradient(&near(1.0001 * RENORMALISABLE_ABOVE), plain);
+        assert!((kept.y - plain.y / (1.0001 * RENORMALISABLE_ABOVE)).abs() < 1e-9, "{kept}");
         // A non-symmetric moment with a small singular value is refused by its symmetric part.
         let sheared = Matrix::<3>::new(1.0, 4.0, 0.0, 0.0, 0.05, 0.0, 0.0, 0.0, 1.0);
         assert_eq!(renormalised_density_gradient(&sheared, plain), plain);
