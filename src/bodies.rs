@@ -480,7 +480,7 @@ impl<const D: usize> Shape<D> {
     /// symmetry points feels a net force of a third of p D in fluid at uniform pressure p
     /// (measured: 3346 N/m at p = 10⁴ Pa, D = 1 m, Δx = 0.05 m, centre (2.013, 1.968)); on
     /// fitted layers the gap is ½ Δx everywhere and that force is 10⁻¹¹ N/m
-    /// (`tests/bodies.rs`). In 2D the layers
+    /// (`tests/integration/bodies.rs`). In 2D the layers
     /// are circles of `round(2π r/Δx)` points, alternate ones staggered by half a spacing; in
     /// 3D spherical Fibonacci lattices of `round(4π r²/Δx²)` points. A box has planar faces,
     /// and the fluid lattice is kept to its first point off them (none fitted).
@@ -596,8 +596,8 @@ pub struct LoadInput<'a, const D: usize> {
 /// `F_v = −Σ_i Σ_g m_i 2 ν V_g (u_i − u_g) F_ig` (eq 7, `u_g` the viscous ghost velocity),
 ///
 /// summed over fluid particles `i` and the ghosts `g` of the body within the support. The
-/// symmetric pair sum is a quadrature of `−∮ p n dS` (tests/bodies.rs) whichever pair form
-/// moves the fluid: with the difference form or the tensile control
+/// symmetric pair sum is a quadrature of `−∮ p n dS` (`tests/integration/bodies.rs`)
+/// whichever pair form moves the fluid: with the difference form or the tensile control
 /// ([`crate::scene::PressureGradientForm`]) the fluid's pair forces are not antisymmetric, so
 /// the rate of momentum the ghosts give it is not the body's load. A
 /// fluid particle within the support of a mirror ghost of a body is within the ghost layer of

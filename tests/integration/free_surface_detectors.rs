@@ -5,7 +5,7 @@
 // The study's case builder and scorer, shared so that the test judges what the study reports
 // (the study uses parts of it this test does not).
 #[allow(dead_code)]
-#[path = "../studies/src/free_surface/cases.rs"]
+#[path = "../../studies/src/free_surface/cases.rs"]
 mod cases;
 
 use cases::{Case, Score, Shape};

@@ -1,7 +1,7 @@
 //! Fuzzing the inputs (proptest): random valid scenes of a few hundred particles run 20 steps
 //! and either stay finite or stop with a guard error, never a panic; random byte-mangled
 //! scene files give a parse or validation error, never a panic. Each test prints how many
-//! cases ran and how they ended (`cargo test --test fuzz_scenes -- --nocapture`).
+//! cases ran and how they ended (`cargo test --test integration fuzz_scenes -- --nocapture`).
 
 use exisph::particles::Kind;
 use exisph::scene::Scene;

@@ -1,0 +1,21 @@
+//! The integration tests, one module per file, built as one test binary: each separate binary
+//! would instantiate the solver's generic code (`D = 2` and `3`) anew at the test profile's
+//! `opt-level = 2`, and linking seventeen of them dominated CI's build.
+
+mod bodies;
+mod box_body;
+mod explicit_isph;
+mod free_surface;
+mod free_surface_detectors;
+mod fuzz_scenes;
+mod guards;
+mod hard_cases;
+mod jacobi_lag;
+mod neighbour_search;
+mod operators_mms;
+mod ppe_mms;
+mod restart;
+mod scene_errors;
+mod semi_implicit_isph;
+mod vtk_meshio;
+mod wcsph;
