@@ -200,14 +200,20 @@ impl RandomScene {
         text
     }
 
-    /// The TOML with a free-surface section when the scene needs one (ISPH schemes).
+    /// The TOML with a free-surface section when the scene needs one (ISPH schemes; a WCSPH
+    /// scene with a free surface has no shifting instead).
     fn complete_toml(&self) -> String {
         let text = self.toml();
         let Ok(scene) = toml::from_str::<Scene>(&text) else {
             return text;
         };
-        if !scene.has_free_surface() || self.scheme == 4 {
+        if !scene.has_free_surface() {
             return text;
+        }
+        if self.scheme == 4 {
+            // WCSPH detects no surface to keep a shift tangential: the scene check refuses
+            // shifting there, so a valid scene has none.
+            return RandomScene { shifting: None, ..self.clone() }.toml();
         }
         let detector = match (self.detector, self.scheme) {
             (0, _) => "marrone",
