@@ -144,16 +144,22 @@ impl BodySpec {
     /// A box: inside the domain; each face either on a walled domain face (closed) or two
     /// layers off the domain's faces; at least one open face; along an axis with both faces
     /// open, two layers thick, so that the fixed ghosts of the two faces do not overlap; and
-    /// a scheme that takes interpolated ghost pressures (not the semi-implicit matrix).
+    /// with the semi-implicit scheme, the BiCGStab solver (the fixed ghosts' interpolation makes
+    /// the PPE matrix non-symmetric).
     fn validate_box(&self, scene: &Scene, key: &str, min: &[f64], max: &[f64], layer: f64) -> Result<(), SceneError> {
         scene.check_vector(&format!("{key}.min"), min)?;
         scene.check_vector(&format!("{key}.max"), max)?;
-        if matches!(scene.scheme, crate::scene::Scheme::SemiImplicitIsph { .. }) {
-            return Err(invalid(
-                format!("{key}.shape"),
-                "a box's fixed ghosts take their pressure by interpolation from the fluid, which the semi-implicit \
-                 PPE matrix does not assemble: use explicit_isph or wcsph",
-            ));
+        if let crate::scene::Scheme::SemiImplicitIsph { solver, .. } = &scene.scheme {
+            if !matches!(solver, crate::scene::PpeSolver::BiCgStab { .. }) {
+                return Err(invalid(
+                    "scheme.solver",
+                    format!(
+                        "{key} is a box, whose fixed ghosts interpolate their pressure from the fluid: the PPE \
+                         matrix is then not symmetric, so conjugate gradient and Cholesky do not apply; use \
+                         solver = {{ kind = \"bicgstab\" }}"
+                    ),
+                ));
+            }
         }
         let walled =
             |a: usize, is_max: bool| scene.walls.faces().iter().any(|&(axis, m, _, _)| axis == a && m == is_max);

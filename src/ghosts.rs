@@ -120,6 +120,37 @@ pub struct GhostWalls<const D: usize> {
     weights: Vec<f64>,
 }
 
+/// The fixed ghosts' interpolation, for a linear system that takes their pressures as
+/// unknowns' combinations: fixed ghost `k` has
+/// `p_k = Σ_m w_m (p_{j_m} + ρ0 F · (x_k − x_{j_m}))` over its stencil `j_m` (fluid indices)
+/// with Shepard weights `w_m` (see [`GhostWalls::update_pressures`]).
+#[derive(Debug, Clone, Copy, Default)]
+pub struct FixedStencils<'a> {
+    /// Fixed ghost `k`'s stencil is `members[offsets[k]..offsets[k + 1]]` (`offsets` is empty
+    /// or has one entry more than there are fixed ghosts).
+    pub offsets: &'a [usize],
+    pub members: &'a [u32],
+    /// The Shepard weight of each member (all zero for an image with no fluid near it).
+    pub weights: &'a [f64],
+}
+
+impl FixedStencils<'_> {
+    /// The number of fixed ghosts.
+    pub fn len(&self) -> usize {
+        self.offsets.len().saturating_sub(1)
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// Fixed ghost `k`'s stencil members and their weights.
+    pub fn of(&self, k: usize) -> (&[u32], &[f64]) {
+        let range = self.offsets[k]..self.offsets[k + 1];
+        (&self.members[range.clone()], &self.weights[range])
+    }
+}
+
 impl<const D: usize> GhostWalls<D> {
     /// Ghost walls with the given treatment; `hydrostatic` is `ρ0 F` when a body force acts.
     pub fn new(walls: Vec<PlanarWall<D>>, no_slip: NoSlipTreatment, hydrostatic: Option<Vector<D>>) -> Self {
@@ -207,6 +238,11 @@ impl<const D: usize> GhostWalls<D> {
     /// range; the fixed ghosts follow and have none).
     pub fn sources(&self) -> &[u32] {
         &self.sources
+    }
+
+    /// The boxes' fixed ghosts' stencils and Shepard weights (empty without a box).
+    pub fn fixed_stencils(&self) -> FixedStencils<'_> {
+        FixedStencils { offsets: &self.stencil_offsets, members: &self.stencil, weights: &self.weights }
     }
 
     /// `ρ0 F` [Pa/m] when a body force acts: a ghost's pressure is its source's plus

@@ -29,7 +29,11 @@
 //! [`crate::ghosts::GhostWalls::update_pressures`]). So a ghost neighbour contributes `A_ig`
 //! to the coefficient of `p_{s(g)}` and `A_ig c_g` to the right-hand side; a particle's own
 //! mirror (`s(g) = i`) cancels out of the matrix and leaves only `A_ig c_g`, the discrete
-//! Neumann condition `∂p/∂n = ρ0 F · n`.
+//! Neumann condition `∂p/∂n = ρ0 F · n`. A box's fixed ghost `k` interpolates its stencil,
+//! `p_k = Σ_m w_m (p_m + ρ0 F · (x_k − x_m))` (Shepard weights `w_m`), so it contributes as a
+//! mirror of each member `m` with weight `w_m`. That coupling is not reciprocal: with fixed
+//! ghosts only the row form `N` is assembled (BiCGStab), and a system with no Dirichlet row
+//! is refused, since its consistency condition is no longer `Σ_i V_i g_i = 0`.
 //!
 //! # The linear system
 //! Written with a positive diagonal, row `i` is `N_ii p_i − Σ_{k≠i} a_ik p_k = g_i` with
@@ -94,7 +98,7 @@
 //! only rewrites the values in place.
 
 use crate::domain::Vector;
-use crate::ghosts::GhostWalls;
+use crate::ghosts::{FixedStencils, GhostWalls};
 use crate::neighbours::NeighbourList;
 use crate::operators::{PressurePairs, Sph};
 use crate::particles::Flags;
@@ -153,6 +157,16 @@ pub enum PressureSolveError {
     Length { what: &'static str, len: usize, expected: usize },
     #[error("ghost {ghost} mirrors particle {source_row}, which is not one of the PPE's {rows} rows")]
     GhostSource { ghost: usize, source_row: usize, rows: usize },
+    #[error(
+        "a box's fixed ghosts make the PPE non-symmetric (a ghost's interpolation is not reciprocal): \
+         the symmetric form for conjugate gradient and Cholesky cannot be assembled; use bicgstab"
+    )]
+    FixedGhostsNotSymmetric,
+    #[error(
+        "no particle is on the free surface, so the PPE with a box's fixed ghosts is singular, and not \
+         symmetric: its consistency condition is unknown and the solve would diverge"
+    )]
+    FixedGhostsWithoutSurface,
 }
 
 impl PressureSolveError {
@@ -189,11 +203,18 @@ impl<'a, const D: usize> PpeSource<'a, D> {
 #[derive(Debug, Clone, Copy)]
 pub enum PpeBoundary<'a, const D: usize> {
     /// Ghosts: particle `n + g` mirrors row `sources[g]`, `p_{n+g} = p_s + ρ0 F · (x_{n+g} − x_s)`
-    /// with `hydrostatic = ρ0 F` [Pa/m] (none without a body force). With `surface`, the rows
-    /// flagged `FREE_SURFACE` there carry the dynamic condition `p_i = 0` (their unknowns move
-    /// to the right-hand side of the other rows); without, no row is fixed and every constant is
-    /// in the null space.
-    Mirrors { sources: &'a [u32], hydrostatic: Option<Vector<D>>, surface: Option<&'a [Flags]> },
+    /// with `hydrostatic = ρ0 F` [Pa/m] (none without a body force); after them a box's fixed
+    /// ghosts, particle `n + sources.len() + k` interpolating its stencil,
+    /// `p = Σ_m w_m (p_{j_m} + ρ0 F · (x − x_{j_m}))` (their rows form the row-form matrix only:
+    /// the interpolation is not reciprocal). With `surface`, the rows flagged `FREE_SURFACE`
+    /// there carry the dynamic condition `p_i = 0` (their unknowns move to the right-hand side
+    /// of the other rows); without, no row is fixed and every constant is in the null space.
+    Mirrors {
+        sources: &'a [u32],
+        fixed: FixedStencils<'a>,
+        hydrostatic: Option<Vector<D>>,
+        surface: Option<&'a [Flags]>,
+    },
     /// Fixed (Dirichlet) pressures: particle `n + b` holds `pressure[b]` [Pa].
     Dirichlet { pressure: &'a [f64] },
 }
@@ -203,8 +224,13 @@ impl<'a, const D: usize> PpeBoundary<'a, D> {
     /// flags of the rows if the scene has a free surface.
     pub fn of_ghosts(ghosts: Option<&'a GhostWalls<D>>, surface: Option<&'a [Flags]>) -> Self {
         match ghosts {
-            Some(g) => PpeBoundary::Mirrors { sources: g.sources(), hydrostatic: g.hydrostatic_gradient(), surface },
-            None => PpeBoundary::Mirrors { sources: &[], hydrostatic: None, surface },
+            Some(g) => PpeBoundary::Mirrors {
+                sources: g.sources(),
+                fixed: g.fixed_stencils(),
+                hydrostatic: g.hydrostatic_gradient(),
+                surface,
+            },
+            None => PpeBoundary::Mirrors { sources: &[], fixed: FixedStencils::default(), hydrostatic: None, surface },
         }
     }
 }
@@ -313,9 +339,11 @@ impl Work {
 /// entries map to; built from the list alone, so it holds while the list is unchanged.
 #[derive(Debug, Clone)]
 struct Pattern {
-    /// The list, ghost sources and boundary kind it was built for.
+    /// The list, ghost sources, fixed ghosts' stencils and boundary kind it was built for.
     list: NeighbourList,
     sources: Vec<u32>,
+    stencil_offsets: Vec<usize>,
+    stencil_members: Vec<u32>,
     dirichlet: bool,
     symbolic: SymbolicSparseColMat<usize>,
     /// Index in the values of each row's diagonal entry.
@@ -326,7 +354,7 @@ struct Pattern {
 }
 
 impl Pattern {
-    fn new(list: &NeighbourList, sources: &[u32], dirichlet: bool) -> Self {
+    fn new(list: &NeighbourList, sources: &[u32], fixed: FixedStencils<'_>, dirichlet: bool) -> Self {
         let n = list.len();
         let mut col_ptr = Vec::with_capacity(n + 1);
         let mut row_idx = Vec::with_capacity(n + list.pair_count());
@@ -337,10 +365,11 @@ impl Pattern {
             row_idx.push(i);
             for &j in list.of(i) {
                 let j = j as usize;
-                if j < n {
-                    row_idx.push(j);
-                } else if !dirichlet {
-                    row_idx.push(sources[j - n] as usize);
+                match j.checked_sub(n) {
+                    None => row_idx.push(j),
+                    Some(_) if dirichlet => {}
+                    Some(g) if g < sources.len() => row_idx.push(sources[g] as usize),
+                    Some(g) => row_idx.extend(fixed.of(g - sources.len()).0.iter().map(|&m| m as usize)),
                 }
             }
             row_idx[start..].sort_unstable();
@@ -358,6 +387,8 @@ impl Pattern {
         Self {
             list: list.clone(),
             sources: sources.to_vec(),
+            stencil_offsets: fixed.offsets.to_vec(),
+            stencil_members: fixed.members.to_vec(),
             dirichlet,
             symbolic: SymbolicSparseColMat::new_checked(n, n, col_ptr, None, row_idx),
             diagonal_slots,
@@ -365,8 +396,12 @@ impl Pattern {
         }
     }
 
-    fn matches(&self, list: &NeighbourList, sources: &[u32], dirichlet: bool) -> bool {
-        self.dirichlet == dirichlet && self.sources == sources && self.list == *list
+    fn matches(&self, list: &NeighbourList, sources: &[u32], fixed: FixedStencils<'_>, dirichlet: bool) -> bool {
+        self.dirichlet == dirichlet
+            && self.sources == sources
+            && self.stencil_offsets == fixed.offsets
+            && self.stencil_members == fixed.members
+            && self.list == *list
     }
 }
 
@@ -418,7 +453,9 @@ impl PressureSystem {
                 PpeSource::Given(values) => ("the source", values.len(), n),
             },
             match boundary {
-                PpeBoundary::Mirrors { sources, .. } => ("the rows and ghost sources", n + sources.len(), all),
+                PpeBoundary::Mirrors { sources, fixed, .. } => {
+                    ("the rows, ghost sources and fixed ghosts", n + sources.len() + fixed.len(), all)
+                }
                 PpeBoundary::Dirichlet { pressure } => ("the rows and Dirichlet pressures", n + pressure.len(), all),
             },
             ("the volume", sph.volume.len(), all),
@@ -437,17 +474,24 @@ impl PressureSystem {
                 });
             }
         }
-        if let PpeBoundary::Mirrors { sources, .. } = boundary {
+        if let PpeBoundary::Mirrors { sources, fixed, .. } = boundary {
             if let Some(ghost) = sources.iter().position(|&s| s as usize >= n) {
                 return Err(PressureSolveError::GhostSource { ghost, source_row: sources[ghost] as usize, rows: n });
             }
+            if let Some(k) = (0..fixed.len()).find(|&k| fixed.of(k).0.iter().any(|&m| m as usize >= n)) {
+                let source_row = fixed.of(k).0.iter().map(|&m| m as usize).find(|&m| m >= n).unwrap_or(n);
+                return Err(PressureSolveError::GhostSource { ghost: sources.len() + k, source_row, rows: n });
+            }
+            if symmetric && !fixed.is_empty() {
+                return Err(PressureSolveError::FixedGhostsNotSymmetric);
+            }
         }
-        let (sources, dirichlet) = match boundary {
-            PpeBoundary::Mirrors { sources, .. } => (sources, false),
-            PpeBoundary::Dirichlet { .. } => (&[][..], true),
+        let (sources, fixed, dirichlet) = match boundary {
+            PpeBoundary::Mirrors { sources, fixed, .. } => (sources, fixed, false),
+            PpeBoundary::Dirichlet { .. } => (&[][..], FixedStencils::default(), true),
         };
-        if !self.pattern.as_ref().is_some_and(|p| p.matches(sph.neighbours, sources, dirichlet)) {
-            self.pattern = Some(Pattern::new(sph.neighbours, sources, dirichlet));
+        if !self.pattern.as_ref().is_some_and(|p| p.matches(sph.neighbours, sources, fixed, dirichlet)) {
+            self.pattern = Some(Pattern::new(sph.neighbours, sources, fixed, dirichlet));
         }
         let Some(pattern) = &self.pattern else { unreachable!("the pattern was just built") };
         let symbolic = pattern.symbolic.as_ref();
@@ -463,6 +507,9 @@ impl PressureSystem {
         };
         let on_surface = |k: usize| surface.is_some_and(|flags| flags[k].contains(Flags::FREE_SURFACE));
         self.singular = !dirichlet && !(0..n).any(on_surface);
+        if self.singular && !fixed.is_empty() {
+            return Err(PressureSolveError::FixedGhostsWithoutSurface);
+        }
 
         let (position, volume) = (sph.position, sph.volume);
         let self_weight = sph.kernel.value(0.0);
@@ -495,6 +542,26 @@ impl PressureSystem {
                     Some(j)
                 } else {
                     match boundary {
+                        PpeBoundary::Mirrors { sources, fixed, hydrostatic, .. } if j - n >= sources.len() => {
+                            // A fixed ghost: `A_ij (Σ_m w_m (p_m + c_m) − p_i)`, each member
+                            // `m` taken as a mirror source of weight `w_m`.
+                            diagonal += a;
+                            let (members, weights) = fixed.of(j - n - sources.len());
+                            for (&m, &weight) in members.iter().zip(weights) {
+                                let (m, aw) = (m as usize, a * weight);
+                                if let Some(gradient) = &hydrostatic {
+                                    known += aw * gradient.dot(&(position[j] - position[m]));
+                                }
+                                if m == i {
+                                    diagonal -= aw;
+                                } else if !on_surface(m) {
+                                    let slot =
+                                        columns.binary_search(&m).expect("the pattern holds every stencil member");
+                                    values[slot] -= scale * aw;
+                                }
+                            }
+                            return;
+                        }
                         PpeBoundary::Mirrors { sources, hydrostatic, .. } => {
                             let s = sources[j - n] as usize;
                             if let Some(gradient) = &hydrostatic {

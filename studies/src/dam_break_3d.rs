@@ -1,8 +1,8 @@
 //! `study dam-break-3d`: the 3D dam break against a box (the paper's section 8.2, Figure 10;
 //! Kleefsman et al. 2005, the MARIN experiment, SPHERIC test 2), explicit ISPH with Marrone's
 //! detector and the box's fixed ghosts (`studies/scenes/dam_break_3d.toml`), or with
-//! `--scheme delta_sph` the reference δ-SPH of the 2D dam break (the semi-implicit scheme
-//! refuses a box: its matrix has no rows for fixed ghosts).
+//! `--scheme delta_sph` the reference δ-SPH of the 2D dam break (the semi-implicit scheme takes
+//! a box only with BiCGStab, which this study does not offer yet).
 //!
 //! The pressures at P1–P8 on the box and the water heights H1–H4 against the experimental
 //! record (`shared/reference/dambreak3d_kleefsman2005_marin_exp.csv`, raw at 1 kHz). Both

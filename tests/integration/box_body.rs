@@ -31,6 +31,23 @@ const DELTA_SPH: &str = r#"
         [time]
         cfl = 0.2"#;
 
+/// Semi-implicit ISPH with Marrone's detector and XSPH, its PPE solved by BiCGStab (a box's
+/// fixed ghosts make the matrix non-symmetric, so conjugate gradient and Cholesky are refused).
+/// Without the compression veto: the tank's top layer sinks towards the second (measured at
+/// Δx = 0.05, without the box too: 0.027 m apart at t = 1.04 s, 0.023 m below its place), its
+/// Shepard sum reaches 1.0001, the veto takes every surface particle at once, and with no
+/// Dirichlet row the fixed ghosts' PPE is singular (an error, not a diverging solve).
+const SEMI_IMPLICIT: &str = r#"
+        [free_surface]
+        detector = { kind = "marrone", compressed_above = inf }
+        [stabilisation]
+        xsph_eps = 0.5
+        [scheme]
+        kind = "semi_implicit_isph"
+        solver = { kind = "bicgstab", tolerance = 1e-8 }
+        [time]
+        cfl = 0.1"#;
+
 /// A tank of `extent` with a free surface at `depth`, Marrone's detector, and a box of
 /// `box_min`–`box_max` standing on its floor.
 fn tank(dimension: usize, dx: f64, extent: &[f64], depth: f64, box_min: &[f64], box_max: &[f64], extra: &str) -> Scene {
@@ -258,6 +275,18 @@ fn a_tank_at_rest_with_a_box_on_its_floor_stays_near_rest_with_delta_sph() {
 }
 
 #[test]
+fn a_tank_at_rest_with_a_box_on_its_floor_stays_at_rest_with_semi_implicit_isph() {
+    // The fixed ghosts enter the PPE matrix through their interpolation stencils. To 2 s at
+    // Δx = 0.05, measured: 8.60e-3 √(gH) anywhere (8.60e-3 without the box) and 2.12e-4
+    // within 0.15 m of the box (2.11e-4 without it).
+    let (min, max) = ([0.8, 0.0], [1.2, 0.3]);
+    let text = tank_text(2, 0.05, &[2.0, 1.2], 1.0, &min, &max, &format!("{SEMI_IMPLICIT}\nend = 2.0"));
+    let [(speed, near), (plain, plain_near)] = speeds_with_and_without_the_box::<2>(&text, 1.0, &min, &max);
+    assert!(speed < 1.1 * plain && speed < 0.01, "largest speed {speed} √(gH), {plain} without the box");
+    assert!(near < 1.5 * plain_near && near < 3e-3, "near the box {near} √(gH), {plain_near} without it");
+}
+
+#[test]
 fn bad_boxes_are_rejected_by_key() {
     let text = |box_min: &[f64], box_max: &[f64]| {
         tank_text(2, 0.05, &[2.0, 1.2], 1.0, box_min, box_max, &format!("{EXPLICIT}\nend = 1.0"))
@@ -278,7 +307,12 @@ fn bad_boxes_are_rejected_by_key() {
         let e = Scene::from_toml(&text(min, max)).unwrap_err().to_string();
         assert!(e.contains(&format!("`{key}`")), "expected {key} in: {e}");
     }
-    let semi_implicit = text(&[0.8, 0.0], &[1.2, 0.3]) + "\n[scheme]\nkind = \"semi_implicit_isph\"\n";
-    let e = Scene::from_toml(&semi_implicit).unwrap_err().to_string();
-    assert!(e.contains("`bodies[0].shape`"), "{e}");
+    // The semi-implicit scheme takes a box with BiCGStab only.
+    let semi_implicit =
+        |solver: &str| text(&[0.8, 0.0], &[1.2, 0.3]) + &format!("\n[scheme]\nkind = \"semi_implicit_isph\"\n{solver}");
+    for solver in ["", "solver = { kind = \"direct\" }\n"] {
+        let e = Scene::from_toml(&semi_implicit(solver)).unwrap_err().to_string();
+        assert!(e.contains("`scheme.solver`") && e.contains("bicgstab"), "{e}");
+    }
+    Scene::from_toml(&semi_implicit("solver = { kind = \"bicgstab\" }\n")).unwrap();
 }
