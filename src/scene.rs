@@ -507,6 +507,14 @@ fn default_max_iterations() -> usize {
     5000
 }
 
+impl PpeSolver {
+    /// BiCGStab with the default tolerance and iteration limit (the solver a scene with a box
+    /// needs).
+    pub fn bicgstab() -> Self {
+        PpeSolver::BiCgStab { tolerance: default_tolerance(), max_iterations: default_max_iterations() }
+    }
+}
+
 impl Default for PpeSolver {
     fn default() -> Self {
         PpeSolver::ConjugateGradient { tolerance: default_tolerance(), max_iterations: default_max_iterations() }

@@ -1,8 +1,9 @@
 //! `study dam-break-3d`: the 3D dam break against a box (the paper's section 8.2, Figure 10;
 //! Kleefsman et al. 2005, the MARIN experiment, SPHERIC test 2), explicit ISPH with Marrone's
 //! detector and the box's fixed ghosts (`studies/scenes/dam_break_3d.toml`), or with
-//! `--scheme delta_sph` the reference δ-SPH of the 2D dam break (the semi-implicit scheme takes
-//! a box only with BiCGStab, which this study does not offer yet).
+//! `--scheme delta_sph` the reference δ-SPH of the 2D dam break, or with `--scheme
+//! semi_implicit` the semi-implicit ISPH with the scene's detector (its PPE solved by BiCGStab:
+//! the box's fixed ghosts make the matrix non-symmetric).
 //!
 //! The pressures at P1–P8 on the box and the water heights H1–H4 against the experimental
 //! record (`shared/reference/dambreak3d_kleefsman2005_marin_exp.csv`, raw at 1 kHz). Both
@@ -17,8 +18,8 @@
 //! what the same simulated time at the paper's Δx = 0.01 m (676,500 particles) would take at
 //! the same throughput.
 //!
-//! Each run writes under `results/dam-break-3d/<label>/` (`explicit_<detector>[_di<γ>]_dx<Δx>`
-//! or `delta_sph_dx<Δx>`):
+//! Each run writes under `results/dam-break-3d/<label>/` (`explicit_<detector>[_di<γ>]_dx<Δx>`,
+//! `semi_implicit_<detector>_dx<Δx>` or `delta_sph_dx<Δx>`):
 //! the run's own output, `pressures`, `heights` and `run` tables (CSV and Markdown) and
 //! `plots/`. `--from DIR` analyses a run already on disk (from `study run
 //! studies/scenes/dam_break_3d.toml` or an earlier run of this study) into
@@ -28,7 +29,7 @@ use crate::common::{read_csv, read_reference, run_scene, scene, CsvText, Progres
 use crate::dam_break;
 use crate::CommonArgs;
 use anyhow::{bail, Context, Result};
-use exisph::scene::{FreeSurface, Scene, Scheme};
+use exisph::scene::{FreeSurface, PpeSolver, Scene, Scheme};
 use exisph::stages::Stage;
 use exisph_analysis::plot::{line_plot, LinePlotOptions, XySeries};
 use exisph_analysis::signal::{first_impact, moving_average, peak_in, FirstImpact};
@@ -70,7 +71,8 @@ pub struct DamBreak3dArgs {
     /// the scene's Marrone.
     #[arg(long)]
     pub detector: Option<String>,
-    /// The scheme: the scene's explicit ISPH, or δ-SPH (the 2D dam break's reference case).
+    /// The scheme: the scene's explicit ISPH, semi-implicit ISPH (BiCGStab), or δ-SPH (the 2D
+    /// dam break's reference case).
     #[arg(long, value_enum, default_value_t = SchemeChoice::Explicit)]
     pub scheme: SchemeChoice,
     /// Analyse the run already in this directory (its `scene.toml`, `summary.json` and
@@ -87,6 +89,9 @@ pub enum SchemeChoice {
     /// δ-SPH (Marrone et al. 2011), as in the 2D dam break.
     #[value(name = "delta_sph")]
     DeltaSph,
+    /// Semi-implicit ISPH (ISPH_DF, BiCGStab), with the scene's or `--detector`'s detector.
+    #[value(name = "semi_implicit")]
+    SemiImplicit,
 }
 
 /// Whether the sensor `name` is on the box's top (P5–P8) rather than its front (P1–P4).
@@ -113,6 +118,11 @@ pub fn run(args: &DamBreak3dArgs) -> Result<()> {
                         s.free_surface.as_ref().map_or("no_surface".into(), |f| dam_break::detector_name(f.detector));
                     let relaxation = args.density_relaxation.map(|g| format!("_di{g}")).unwrap_or_default();
                     format!("explicit_{detector}{relaxation}_dx{}", s.resolution.dx)
+                }
+                SchemeChoice::SemiImplicit => {
+                    let detector =
+                        s.free_surface.as_ref().map_or("no_surface".into(), |f| dam_break::detector_name(f.detector));
+                    format!("semi_implicit_{detector}_dx{}", s.resolution.dx)
                 }
                 SchemeChoice::DeltaSph => format!("delta_sph_dx{}", s.resolution.dx),
             };
@@ -142,6 +152,12 @@ fn case_scene(args: &DamBreak3dArgs) -> Result<Scene> {
             bail!("--scheme delta_sph treats the surface intrinsically: --detector and --density-relaxation are the explicit scheme's");
         }
         dam_break::delta_sph(&mut s);
+    }
+    if args.scheme == SchemeChoice::SemiImplicit {
+        if args.density_relaxation.is_some() {
+            bail!("--density-relaxation is the explicit scheme's");
+        }
+        s.scheme = Scheme::SemiImplicitIsph { variant: Default::default(), solver: PpeSolver::bicgstab() };
     }
     if let Some(name) = &args.detector {
         let Some(&detector) = dam_break::selected(std::slice::from_ref(name), 1.0).first() else {
@@ -475,6 +491,17 @@ mod tests {
         assert_eq!(scheme_name(&explicit.scheme), "explicit ISPH");
         let refused = case_scene(&args(SchemeChoice::DeltaSph, Some("density"))).unwrap_err();
         assert!(format!("{refused:#}").contains("--detector"), "{refused:#}");
+    }
+
+    #[test]
+    fn the_semi_implicit_case_solves_by_bicgstab_with_the_scenes_detector_and_box() {
+        let s = case_scene(&args(SchemeChoice::SemiImplicit, None)).unwrap();
+        assert!(matches!(s.scheme, Scheme::SemiImplicitIsph { solver: PpeSolver::BiCgStab { .. }, .. }));
+        assert_eq!(scheme_name(&s.scheme), "semi-implicit ISPH");
+        assert!(s.free_surface.is_some() && s.bodies.len() == 1);
+        // The scene check refuses the intrinsic treatment for it.
+        let refused = case_scene(&args(SchemeChoice::SemiImplicit, Some("intrinsic"))).unwrap_err();
+        assert!(format!("{refused:#}").contains("free_surface"), "{refused:#}");
     }
 
     #[test]
