@@ -205,8 +205,8 @@ pub enum PpeBoundary<'a, const D: usize> {
     /// Ghosts: particle `n + g` mirrors row `sources[g]`, `p_{n+g} = p_s + ρ0 F · (x_{n+g} − x_s)`
     /// with `hydrostatic = ρ0 F` [Pa/m] (none without a body force); after them a box's fixed
     /// ghosts, particle `n + sources.len() + k` interpolating its stencil,
-    /// `p = Σ_m w_m (p_{j_m} + ρ0 F · (x − x_{j_m}))` (their rows form the row-form matrix only:
-    /// the interpolation is not reciprocal). With `surface`, the rows flagged `FREE_SURFACE`
+    /// `p = Σ_m w_m (p_{j_m} + ρ0 F · (x − x_{j_m}))` (they enter the row form only: the
+    /// interpolation is not reciprocal). With `surface`, the rows flagged `FREE_SURFACE`
     /// there carry the dynamic condition `p_i = 0` (their unknowns move to the right-hand side
     /// of the other rows); without, no row is fixed and every constant is in the null space.
     Mirrors {
