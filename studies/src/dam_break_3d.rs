@@ -112,18 +112,14 @@ pub fn run(args: &DamBreak3dArgs) -> Result<()> {
         }
         None => {
             let s = case_scene(args)?;
+            let detector =
+                s.free_surface.as_ref().map_or("no_surface".into(), |f| dam_break::detector_name(f.detector));
             let label = match args.scheme {
                 SchemeChoice::Explicit => {
-                    let detector =
-                        s.free_surface.as_ref().map_or("no_surface".into(), |f| dam_break::detector_name(f.detector));
                     let relaxation = args.density_relaxation.map(|g| format!("_di{g}")).unwrap_or_default();
                     format!("explicit_{detector}{relaxation}_dx{}", s.resolution.dx)
                 }
-                SchemeChoice::SemiImplicit => {
-                    let detector =
-                        s.free_surface.as_ref().map_or("no_surface".into(), |f| dam_break::detector_name(f.detector));
-                    format!("semi_implicit_{detector}_dx{}", s.resolution.dx)
-                }
+                SchemeChoice::SemiImplicit => format!("semi_implicit_{detector}_dx{}", s.resolution.dx),
                 SchemeChoice::DeltaSph => format!("delta_sph_dx{}", s.resolution.dx),
             };
             let run_dir = dir.join(&label);
