@@ -6,7 +6,8 @@
 use exisph::bodies;
 use exisph::particles::Kind;
 use exisph::scene::Scene;
-use exisph::simulation::Simulation;
+use exisph::schemes::semi_implicit_isph::PressureSolveError;
+use exisph::simulation::{Simulation, SimulationError};
 use nalgebra::Vector2;
 
 const G: f64 = 9.81;
@@ -284,6 +285,32 @@ fn a_tank_at_rest_with_a_box_on_its_floor_stays_at_rest_with_semi_implicit_isph(
     let [(speed, near), (plain, plain_near)] = speeds_with_and_without_the_box::<2>(&text, 1.0, &min, &max);
     assert!(speed < 1.1 * plain && speed < 0.01, "largest speed {speed} √(gH), {plain} without the box");
     assert!(near < 1.5 * plain_near && near < 3e-3, "near the box {near} √(gH), {plain_near} without it");
+}
+
+#[test]
+fn a_box_ppe_left_without_a_surface_is_an_error_not_a_diverging_solve() {
+    // With the compression veto the tank's sunken top layer is vetoed all at once (measured:
+    // at step 711, t = 1.04 s; see [`SEMI_IMPLICIT`]): no Dirichlet row is left, and BiCGStab
+    // on the singular, non-symmetric system broke down after 3,051 iterations. (Should the top
+    // layer stop sinking, this run completes and the test needs another surface-free case.)
+    let (min, max) = ([0.8, 0.0], [1.2, 0.3]);
+    let treatment = SEMI_IMPLICIT.replace("compressed_above = inf", "compressed_above = 1.0");
+    let text = tank_text(2, 0.05, &[2.0, 1.2], 1.0, &min, &max, &format!("{treatment}\nend = 2.0"));
+    let mut simulation = Simulation::<2>::new(&Scene::from_toml(&text).unwrap()).unwrap();
+    while !simulation.finished() {
+        if let Err(error) = simulation.advance() {
+            eprintln!("{error}");
+            assert!(
+                matches!(
+                    error,
+                    SimulationError::PressureSolve { source: PressureSolveError::FixedGhostsWithoutSurface, .. }
+                ),
+                "{error}"
+            );
+            return;
+        }
+    }
+    panic!("the run completed: no step was left without a surface particle");
 }
 
 #[test]
