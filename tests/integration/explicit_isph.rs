@@ -1,6 +1,7 @@
 //! The explicit ISPH solver at small sizes: the Jacobi update against a hand-computed
 //! system, the stage list a scene assembles, and short runs that must stay bounded.
 
+use crate::repository_scene;
 use exisph::free_surface::SurfaceCondition;
 use exisph::neighbours::brute_force;
 use exisph::operators::Sph;
@@ -9,11 +10,6 @@ use exisph::schemes::explicit_isph::{jacobi_sweep, DensityRelaxation};
 use exisph::simulation::Simulation;
 use exisph::stages::Stage;
 use exisph::{Domain, Kernel, KernelKind, Vector};
-
-fn repository_scene(name: &str) -> Scene {
-    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("studies/scenes").join(name);
-    Scene::from_file(&path).unwrap()
-}
 
 /// Three particles on a line at spacing `delta` = 0.1 m, volumes 0.01 m², cubic spline with
 /// h = 1.3 Δ: the middle one sees both others at r = Δ, each end one sees the middle at Δ and the

@@ -2,16 +2,12 @@
 //! (explicit and semi-implicit schemes), the stage a detector adds, a tank at rest that stays
 //! at rest, and a short dam break that stays bounded and keeps its mass.
 
+use crate::repository_scene;
 use exisph::operators::Sph;
 use exisph::particles::{Flags, Kind};
 use exisph::scene::{FreeSurface, FreeSurfaceDetector, Scene, Scheme};
 use exisph::simulation::Simulation;
 use exisph::stages::Stage;
-
-fn repository_scene(name: &str) -> Scene {
-    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("studies/scenes").join(name);
-    Scene::from_file(&path).unwrap()
-}
 
 fn with_detector(mut scene: Scene, detector: FreeSurfaceDetector) -> Scene {
     scene.free_surface = Some(FreeSurface { detector });

@@ -2,15 +2,11 @@
 //! error naming step, time, particle and field, the run writes a last snapshot and a summary
 //! marked failed, and what it wrote before stays readable.
 
+use crate::repository_scene;
 use exisph::particles::Kind;
 use exisph::runner::{self, RunOptions, Silent};
 use exisph::scene::{FreeSurface, FreeSurfaceDetector, Probe, Scene};
 use exisph::simulation::{Simulation, SimulationError};
-
-fn repository_scene(name: &str) -> Scene {
-    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("studies/scenes").join(name);
-    Scene::from_file(&path).unwrap()
-}
 
 /// The dam break at Δx = 0.05 and CFL 0.1 with the plain detector of Marrone et al. (no
 /// compression veto): particles pile up in the far corner after the impact and one is shot out

@@ -2,17 +2,13 @@
 //! the pinned sweeps (walls included), switching it on leaves the run unchanged, and bad
 //! requests are errors.
 
+use crate::repository_scene;
 use exisph::free_surface::SurfaceCondition;
 use exisph::scene::{FreeSurface, FreeSurfaceDetector, Scene, Scheme};
 use exisph::schemes::explicit_isph::{jacobi_sweep, ExplicitIsph};
 use exisph::schemes::jacobi_lag::JacobiLagError;
 use exisph::schemes::semi_implicit_isph::{PpeBoundary, PpeSource, PressureSystem};
 use exisph::simulation::{SchemeState, Simulation};
-
-fn repository_scene(name: &str) -> Scene {
-    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("studies/scenes").join(name);
-    Scene::from_file(&path).unwrap()
-}
 
 fn small(name: &str, dx: f64, jacobi_sweeps: usize) -> Scene {
     let mut scene = repository_scene(name);

@@ -19,3 +19,9 @@ mod scene_errors;
 mod semi_implicit_isph;
 mod vtk_meshio;
 mod wcsph;
+
+/// The repository's scene `studies/scenes/<name>`, loaded and checked.
+fn repository_scene(name: &str) -> exisph::scene::Scene {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("studies/scenes").join(name);
+    exisph::scene::Scene::from_file(&path).unwrap()
+}

@@ -3,15 +3,11 @@
 //! with two threads it agrees to rounding; the runner writes and continues from checkpoints;
 //! a checkpoint of another scene, truncated or foreign is a clear error.
 
+use crate::repository_scene;
 use exisph::checkpoint::Checkpoint;
 use exisph::runner::{self, RunOptions, Silent};
 use exisph::scene::{PpeSolver, PpeVariant, Scene, Scheme, WcsphIntegrator};
 use exisph::simulation::Simulation;
-
-fn repository_scene(name: &str) -> Scene {
-    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("studies/scenes").join(name);
-    Scene::from_file(&path).unwrap()
-}
 
 /// The 2D dam break at Δx = 0.1 (72 particles, Marrone's detector, walls on every face): a
 /// flow that moves, with ghosts, a free surface, list rebuilds and wall put-backs.

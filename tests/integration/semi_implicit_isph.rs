@@ -2,6 +2,7 @@
 //! an independent brute-force assembly; the solvers against each other; the explicit scheme's
 //! Jacobi sweeps against it; bad input; and a short run that must stay bounded.
 
+use crate::repository_scene;
 use exisph::free_surface::SurfaceCondition;
 use exisph::neighbours::brute_force;
 use exisph::operators::Sph;
@@ -10,11 +11,6 @@ use exisph::scene::{PpeSolver, PpeVariant, Scene, Scheme};
 use exisph::schemes::explicit_isph::{jacobi_sweep, pin_mean_pressure};
 use exisph::schemes::semi_implicit_isph::SemiImplicitIsph;
 use exisph::simulation::{SchemeState, Simulation, SimulationError};
-
-fn repository_scene(name: &str) -> Scene {
-    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("studies/scenes").join(name);
-    Scene::from_file(&path).unwrap()
-}
 
 fn small(name: &str, variant: PpeVariant, solver: PpeSolver) -> Scene {
     let mut scene = repository_scene(name);
