@@ -21,7 +21,7 @@ use thiserror::Error;
 /// The first eight bytes of every checkpoint file.
 pub const MAGIC: &[u8; 8] = b"EXISPHCK";
 /// The format version this build writes and reads.
-pub const FORMAT_VERSION: u32 = 1;
+pub const FORMAT_VERSION: u32 = 2;
 /// Magic, version, body length and checksum.
 const HEADER_LEN: usize = 8 + 4 + 8 + 4;
 
@@ -79,6 +79,8 @@ pub struct Counters {
     pub passes: u64,
     pub rebuilds: u64,
     pub wall_put_backs: u64,
+    /// Groups the semi-implicit PPE grounded so far.
+    pub ppe_grounded_groups: u64,
     /// Wall time of the run up to the checkpoint [s] and each stage's seconds and calls (in
     /// the order of `Stage::ALL`).
     pub wall_seconds: f64,
@@ -183,6 +185,7 @@ mod tests {
                 passes: 70,
                 rebuilds: 2,
                 wall_put_backs: 1,
+                ppe_grounded_groups: 3,
                 wall_seconds: 1.5,
                 stage_seconds: vec![0.1, 0.2],
                 stage_calls: vec![7, 7],

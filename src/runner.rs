@@ -191,6 +191,7 @@ pub fn run<const D: usize>(
         StageTiming::from_totals(simulation.timer.report().iter().map(|t| (t.stage.name(), t.seconds, t.calls)));
     summary.neighbour_passes_per_step = simulation.passes_per_step();
     summary.wall_put_backs = simulation.world.wall_put_backs;
+    summary.ppe_grounded_groups = simulation.world.ppe_grounded_groups;
     summary.restarted_from = options.restart.as_ref().map(|path| path.display().to_string());
     summary.checkpoints_written = checkpoints_written;
     summary.health_check_share =

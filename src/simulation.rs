@@ -94,6 +94,9 @@ pub struct World<const D: usize> {
     /// Fluid particles put back inside a wall they had crossed, so far
     /// ([`GhostWalls::put_back`]).
     pub wall_put_backs: u64,
+    /// Groups of fluid particles the semi-implicit PPE found without a known pressure and
+    /// grounded, summed over the steps ([`SolveInfo::grounded_groups`]).
+    pub ppe_grounded_groups: u64,
 }
 
 impl<const D: usize> World<D> {
@@ -159,6 +162,7 @@ impl<const D: usize> World<D> {
             free_surface: None,
             rebuilds: 0,
             wall_put_backs: 0,
+            ppe_grounded_groups: 0,
         };
         if let Some(free_surface) = &scene.free_surface {
             world.free_surface = Some(Treatment::new(free_surface.detector, &world.kernel, scene.resolution.dx));
@@ -860,6 +864,7 @@ impl<const D: usize> Simulation<D> {
                 passes: self.passes,
                 rebuilds: self.world.rebuilds,
                 wall_put_backs: self.world.wall_put_backs,
+                ppe_grounded_groups: self.world.ppe_grounded_groups,
                 wall_seconds,
                 stage_seconds,
                 stage_calls,
@@ -917,6 +922,7 @@ impl<const D: usize> Simulation<D> {
         simulation.passes = c.passes;
         simulation.world.rebuilds = c.rebuilds;
         simulation.world.wall_put_backs = c.wall_put_backs;
+        simulation.world.ppe_grounded_groups = c.ppe_grounded_groups;
         simulation.timer = StageTimer::from_totals(&c.stage_seconds, &c.stage_calls)
             .ok_or_else(|| mismatch("its stage timings are not one per stage of this version".into()))?;
         Ok(simulation)

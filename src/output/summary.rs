@@ -126,6 +126,9 @@ pub struct RunSummary {
     /// Fluid particles put back inside a wall they had crossed (impermeability, summed over
     /// the steps).
     pub wall_put_backs: u64,
+    /// Groups of fluid particles the semi-implicit PPE found without a known pressure (no
+    /// detected surface particle among them) and grounded at zero, summed over the steps.
+    pub ppe_grounded_groups: u64,
     /// The checkpoint this run continued from, with its step and time.
     pub restarted_from: Option<String>,
     /// Checkpoints this run wrote.
@@ -159,6 +162,7 @@ impl RunSummary {
             stages: Vec::new(),
             neighbour_passes_per_step: 0.0,
             wall_put_backs: 0,
+            ppe_grounded_groups: 0,
             restarted_from: None,
             checkpoints_written: 0,
             health_check_share: 0.0,

@@ -77,6 +77,17 @@
 //!    symmetric indefinite bordered matrix that plain Cholesky cannot factor); no diagonal
 //!    shift or noise changes the equations.
 //!
+//! A free-surface flow has the same null space on a smaller scale: a group of fluid
+//! particles coupled to each other but to no known pressure (a fragment thrown into the air,
+//! or a pair left on a wall, in which the detector flagged no particle) has a block of `N`
+//! with zero row sums, and its own sources do not sum to zero, so no solution exists and
+//! conjugate gradient breaks down on it (measured: the 2D dam break with shifting at
+//! t = 1.07 s). Such a group is in the air, so its level is fixed the way a detected surface
+//! fixes it: its most exposed particle (the smallest `Σ_j A_ij`: the fewest, farthest
+//! neighbours) is grounded at `p = 0` and the rows are assembled again
+//! ([`SolveInfo::grounded_groups`] counts them). A system with no surface particle at all is
+//! the singular case above, not grounded.
+//!
 //! # Solvers
 //! The Krylov solvers are written here on the assembled faer matrix rather than taken from
 //! faer: the matrix is stored as the transpose of the operator (column `i` holds row `i`), so
@@ -138,6 +149,10 @@ pub struct SolveInfo {
     /// The change made to the right-hand side to make it consistent, `‖λ N_ii‖/‖g‖` (see the
     /// module documentation): how far the discrete sources are from summing to zero.
     pub consistency_change: f64,
+    /// Groups of fluid particles that no known pressure reached (fragments without a detected
+    /// surface particle, in a flow with a surface elsewhere), each grounded at zero at its most
+    /// exposed particle (see the module documentation).
+    pub grounded_groups: usize,
 }
 
 /// Why the PPE could not be solved.
@@ -255,6 +270,32 @@ struct Row {
     sweep_diagonal: f64,
     /// `g_i` [Pa/m²].
     rhs: f64,
+    /// Whether a known pressure (a surface particle, its mirror, a Dirichlet value) enters the
+    /// row: `N_ii` then exceeds the sum of the row's off-diagonal magnitudes.
+    anchored: bool,
+}
+
+/// The work arrays of [`PressureSystem::ground_unanchored_groups`] (sized once).
+#[derive(Debug, Clone, Default)]
+struct Groups {
+    /// Union-find parent of each row.
+    parent: Vec<u32>,
+    /// Per group root: whether a member is anchored, and the member with the smallest
+    /// `Σ_j A_ij` (the fewest, farthest neighbours: the most exposed).
+    anchored: Vec<bool>,
+    exposed: Vec<u32>,
+}
+
+impl Groups {
+    /// The root of `i`'s group (path halving).
+    fn root(&mut self, mut i: u32) -> u32 {
+        while self.parent[i as usize] != i {
+            let grandparent = self.parent[self.parent[i as usize] as usize];
+            self.parent[i as usize] = grandparent;
+            i = grandparent;
+        }
+        i
+    }
 }
 
 /// The work vectors of the solvers (sized once).
@@ -426,6 +467,11 @@ pub struct PressureSystem {
     symmetric: bool,
     /// Whether no row is fixed by a Dirichlet neighbour (constants in the null space).
     singular: bool,
+    /// Rows whose pressure is fixed at zero because their group had no known pressure.
+    grounded: Vec<bool>,
+    /// How many groups were grounded in the last assembly.
+    grounded_groups: usize,
+    groups: Groups,
     work: Work,
 }
 
@@ -494,116 +540,33 @@ impl PressureSystem {
             self.pattern = Some(Pattern::new(sph.neighbours, sources, fixed, dirichlet));
         }
         let Some(pattern) = &self.pattern else { unreachable!("the pattern was just built") };
-        let symbolic = pattern.symbolic.as_ref();
-        let (col_ptr, row_idx) = (symbolic.col_ptr(), symbolic.row_idx());
-        self.values.resize(row_idx.len(), 0.0);
+        self.values.resize(pattern.symbolic.row_idx().len(), 0.0);
         self.rows.resize(n, Row::default());
         self.volume.clear();
         self.volume.extend_from_slice(&sph.volume[..n]);
         self.symmetric = symmetric;
-        let surface = match boundary {
-            PpeBoundary::Mirrors { surface, .. } => surface,
-            PpeBoundary::Dirichlet { .. } => None,
-        };
+        let surface = surface_of(boundary);
         let on_surface = |k: usize| surface.is_some_and(|flags| flags[k].contains(Flags::FREE_SURFACE));
         self.singular = !dirichlet && !(0..n).any(on_surface);
         if self.singular && !fixed.is_empty() {
             return Err(PressureSolveError::FixedGhostsWithoutSurface);
         }
 
-        let (position, volume) = (sph.position, sph.volume);
-        let self_weight = sph.kernel.value(0.0);
-        // A row without an equation keeps a diagonal of the Laplacian's scale.
-        let isolated = 1.0 / (sph.kernel.h() * sph.kernel.h());
-        let diagonal_slots = &pattern.diagonal_slots;
-        let visit = |i: usize, values: &mut [f64], row: &mut Row| {
-            let columns = &row_idx[col_ptr[i]..col_ptr[i + 1]];
-            let scale = if symmetric { volume[i] } else { 1.0 };
-            let u_i = match source {
-                PpeSource::DivergenceFree { velocity, .. } => velocity[i],
-                _ => Vector::<D>::zeros(),
-            };
-            values.fill(0.0);
-            if on_surface(i) {
-                values[diagonal_slots[i] - col_ptr[i]] = scale * isolated;
-                *row = Row::default();
-                return;
-            }
-            let (mut diagonal, mut sweep_diagonal, mut sum, mut known) = (0.0, 0.0, 0.0, 0.0);
-            sph.for_each_neighbour(i, |j, r_ij, w, f| {
-                let a = -2.0 * volume[j] * f;
-                sweep_diagonal += a;
-                sum += match source {
-                    PpeSource::DivergenceFree { velocity, .. } => volume[j] * f * (velocity[j] - u_i).dot(&r_ij),
-                    PpeSource::DensityInvariant { mass, .. } => mass[j] * w,
-                    PpeSource::Given(_) => 0.0,
-                };
-                let column = if j < n {
-                    Some(j)
-                } else {
-                    match boundary {
-                        PpeBoundary::Mirrors { sources, fixed, hydrostatic, .. } if j - n >= sources.len() => {
-                            // A fixed ghost: `A_ij (Σ_m w_m (p_m + c_m) − p_i)`, each member
-                            // `m` taken as a mirror source of weight `w_m`.
-                            diagonal += a;
-                            let (members, weights) = fixed.of(j - n - sources.len());
-                            for (&m, &weight) in members.iter().zip(weights) {
-                                let (m, aw) = (m as usize, a * weight);
-                                if let Some(gradient) = &hydrostatic {
-                                    known += aw * gradient.dot(&(position[j] - position[m]));
-                                }
-                                if m == i {
-                                    diagonal -= aw;
-                                } else if !on_surface(m) {
-                                    let slot =
-                                        columns.binary_search(&m).expect("the pattern holds every stencil member");
-                                    values[slot] -= scale * aw;
-                                }
-                            }
-                            return;
-                        }
-                        PpeBoundary::Mirrors { sources, hydrostatic, .. } => {
-                            let s = sources[j - n] as usize;
-                            if let Some(gradient) = &hydrostatic {
-                                known += a * gradient.dot(&(position[j] - position[s]));
-                            }
-                            Some(s)
-                        }
-                        PpeBoundary::Dirichlet { pressure } => {
-                            known += a * pressure[j - n];
-                            None
-                        }
-                    }
-                };
-                match column {
-                    // A particle's own mirror cancels out of its row.
-                    Some(k) if k == i => {}
-                    // A surface particle's pressure is known (zero; its mirror's is the
-                    // hydrostatic offset, already in `known`).
-                    Some(k) if on_surface(k) => diagonal += a,
-                    Some(k) => {
-                        diagonal += a;
-                        let slot = columns.binary_search(&k).expect("the pattern holds every column of the list");
-                        values[slot] -= scale * a;
-                    }
-                    None => diagonal += a,
-                }
-            });
-            let b = match source {
-                PpeSource::DivergenceFree { rho0, dt, .. } => rho0 / dt * sum,
-                PpeSource::DensityInvariant { mass, rho0, dt } => (rho0 - (sum + mass[i] * self_weight)) / (dt * dt),
-                PpeSource::Given(values) => values[i],
-            };
-            let slot = diagonal_slots[i] - col_ptr[i];
-            if diagonal > 0.0 {
-                values[slot] = scale * diagonal;
-                *row = Row { diagonal, sweep_diagonal, rhs: known - b };
-            } else {
-                values[slot] = scale * isolated;
-                *row = Row::default();
-            }
-        };
-        assemble_rows(0, col_ptr, &mut self.values, &mut self.rows, &visit);
+        self.grounded.clear();
+        self.grounded.resize(n, false);
+        let Self { pattern, values, rows, grounded, .. } = self;
+        let Some(pattern) = pattern.as_ref() else { unreachable!("the pattern was just built") };
+        fill_rows(pattern, values, rows, grounded, sph, source, boundary, symmetric);
+        // A group of rows that no known pressure reaches (a fragment the detector left without
+        // a surface particle, in a flow that has one elsewhere) is singular on its own, and
+        // the global consistency fix cannot reach it: its level is fixed at zero at its most
+        // exposed particle, and the rows are filled again.
+        self.grounded_groups = if self.singular { 0 } else { self.ground_unanchored_groups() };
+        if self.grounded_groups > 0 {
+            let Self { pattern, values, rows, grounded, .. } = self;
+            let Some(pattern) = pattern.as_ref() else { unreachable!("the pattern was just built") };
+            fill_rows(pattern, values, rows, grounded, sph, source, boundary, symmetric);
+        }
         match self.rows.par_iter().position_first(|row| !row.rhs.is_finite()) {
             Some(particle) => Err(PressureSolveError::NonFinite { particle, what: "right-hand side" }),
             None => Ok(()),
@@ -623,6 +586,58 @@ impl PressureSystem {
     /// Whether no row is fixed by a Dirichlet value (every constant is in the null space).
     pub fn singular(&self) -> bool {
         self.singular
+    }
+
+    /// How many groups of rows that no known pressure reached the last assembly grounded.
+    pub fn grounded_groups(&self) -> usize {
+        self.grounded_groups
+    }
+
+    /// Finds the groups of coupled rows (rows with an equation, linked by a nonzero
+    /// off-diagonal entry) that no known pressure enters, and marks in `grounded` the most
+    /// exposed row of each (the smallest `Σ_j A_ij`); returns how many there were. Such a
+    /// group's block of `N` has zero row sums: it is singular, and a Krylov solver breaks down
+    /// on it unless its own sources happen to sum to zero.
+    fn ground_unanchored_groups(&mut self) -> usize {
+        let Some(pattern) = &self.pattern else { return 0 };
+        let symbolic = pattern.symbolic.as_ref();
+        let (col_ptr, row_idx) = (symbolic.col_ptr(), symbolic.row_idx());
+        let (rows, values, groups) = (&self.rows, &self.values, &mut self.groups);
+        let n = rows.len();
+        groups.parent.clear();
+        groups.parent.extend(0..n as u32);
+        let has_equation = |i: usize| rows[i].diagonal > 0.0;
+        for i in (0..n).filter(|&i| has_equation(i)) {
+            for slot in col_ptr[i]..col_ptr[i + 1] {
+                let k = row_idx[slot];
+                if k != i && values[slot] != 0.0 && has_equation(k) {
+                    let (a, b) = (groups.root(i as u32), groups.root(k as u32));
+                    if a != b {
+                        groups.parent[a.max(b) as usize] = a.min(b);
+                    }
+                }
+            }
+        }
+        groups.anchored.clear();
+        groups.anchored.resize(n, false);
+        groups.exposed.clear();
+        groups.exposed.resize(n, u32::MAX);
+        for i in (0..n).filter(|&i| has_equation(i)) {
+            let root = groups.root(i as u32) as usize;
+            groups.anchored[root] |= rows[i].anchored;
+            let best = groups.exposed[root];
+            if best == u32::MAX || rows[i].sweep_diagonal < rows[best as usize].sweep_diagonal {
+                groups.exposed[root] = i as u32;
+            }
+        }
+        let mut grounded = 0;
+        for root in (0..n).filter(|&i| has_equation(i) && groups.parent[i] == i as u32) {
+            if !groups.anchored[root] {
+                self.grounded[groups.exposed[root] as usize] = true;
+                grounded += 1;
+            }
+        }
+        grounded
     }
 
     /// Makes the right-hand side of a singular system consistent (`Σ_i V_i g_i = 0`) by
@@ -887,9 +902,140 @@ impl<const D: usize> SemiImplicitIsph<D> {
             iterations,
             relative_residual,
             consistency_change,
+            grounded_groups: self.system.grounded_groups(),
         });
+        world.ppe_grounded_groups += self.system.grounded_groups() as u64;
         Ok(())
     }
+}
+
+/// The free-surface flags of `boundary`'s rows, if it has them.
+fn surface_of<'a, const D: usize>(boundary: PpeBoundary<'a, D>) -> Option<&'a [Flags]> {
+    match boundary {
+        PpeBoundary::Mirrors { surface, .. } => surface,
+        PpeBoundary::Dirichlet { .. } => None,
+    }
+}
+
+/// Fills the matrix values and the rows of [`PressureSystem::assemble`] on `pattern`: the
+/// pressure of a row flagged on the free surface, or `grounded`, is known (zero).
+#[allow(clippy::too_many_arguments)]
+fn fill_rows<const D: usize>(
+    pattern: &Pattern,
+    values: &mut [f64],
+    rows: &mut [Row],
+    grounded: &[bool],
+    sph: &Sph<'_, D>,
+    source: PpeSource<'_, D>,
+    boundary: PpeBoundary<'_, D>,
+    symmetric: bool,
+) {
+    let symbolic = pattern.symbolic.as_ref();
+    let (col_ptr, row_idx) = (symbolic.col_ptr(), symbolic.row_idx());
+    let n = rows.len();
+    let surface = surface_of(boundary);
+    let on_surface = |k: usize| grounded[k] || surface.is_some_and(|flags| flags[k].contains(Flags::FREE_SURFACE));
+    let (position, volume) = (sph.position, sph.volume);
+    let self_weight = sph.kernel.value(0.0);
+    // A row without an equation keeps a diagonal of the Laplacian's scale.
+    let isolated = 1.0 / (sph.kernel.h() * sph.kernel.h());
+    let diagonal_slots = &pattern.diagonal_slots;
+    let visit = |i: usize, values: &mut [f64], row: &mut Row| {
+        let columns = &row_idx[col_ptr[i]..col_ptr[i + 1]];
+        let scale = if symmetric { volume[i] } else { 1.0 };
+        let u_i = match source {
+            PpeSource::DivergenceFree { velocity, .. } => velocity[i],
+            _ => Vector::<D>::zeros(),
+        };
+        values.fill(0.0);
+        if on_surface(i) {
+            values[diagonal_slots[i] - col_ptr[i]] = scale * isolated;
+            *row = Row::default();
+            return;
+        }
+        let (mut diagonal, mut sweep_diagonal, mut sum, mut known) = (0.0, 0.0, 0.0, 0.0);
+        let mut anchored = false;
+        sph.for_each_neighbour(i, |j, r_ij, w, f| {
+            let a = -2.0 * volume[j] * f;
+            sweep_diagonal += a;
+            sum += match source {
+                PpeSource::DivergenceFree { velocity, .. } => volume[j] * f * (velocity[j] - u_i).dot(&r_ij),
+                PpeSource::DensityInvariant { mass, .. } => mass[j] * w,
+                PpeSource::Given(_) => 0.0,
+            };
+            let column = if j < n {
+                Some(j)
+            } else {
+                match boundary {
+                    PpeBoundary::Mirrors { sources, fixed, hydrostatic, .. } if j - n >= sources.len() => {
+                        // A fixed ghost: `A_ij (Σ_m w_m (p_m + c_m) − p_i)`, each member
+                        // `m` taken as a mirror source of weight `w_m`.
+                        diagonal += a;
+                        let (members, weights) = fixed.of(j - n - sources.len());
+                        for (&m, &weight) in members.iter().zip(weights) {
+                            let (m, aw) = (m as usize, a * weight);
+                            if let Some(gradient) = &hydrostatic {
+                                known += aw * gradient.dot(&(position[j] - position[m]));
+                            }
+                            if m == i {
+                                diagonal -= aw;
+                            } else if on_surface(m) {
+                                anchored |= aw > 0.0;
+                            } else {
+                                let slot = columns.binary_search(&m).expect("the pattern holds every stencil member");
+                                values[slot] -= scale * aw;
+                            }
+                        }
+                        return;
+                    }
+                    PpeBoundary::Mirrors { sources, hydrostatic, .. } => {
+                        let s = sources[j - n] as usize;
+                        if let Some(gradient) = &hydrostatic {
+                            known += a * gradient.dot(&(position[j] - position[s]));
+                        }
+                        Some(s)
+                    }
+                    PpeBoundary::Dirichlet { pressure } => {
+                        known += a * pressure[j - n];
+                        None
+                    }
+                }
+            };
+            match column {
+                // A particle's own mirror cancels out of its row.
+                Some(k) if k == i => {}
+                // A surface particle's pressure is known (zero; its mirror's is the
+                // hydrostatic offset, already in `known`).
+                Some(k) if on_surface(k) => {
+                    diagonal += a;
+                    anchored |= a > 0.0;
+                }
+                Some(k) => {
+                    diagonal += a;
+                    let slot = columns.binary_search(&k).expect("the pattern holds every column of the list");
+                    values[slot] -= scale * a;
+                }
+                None => {
+                    diagonal += a;
+                    anchored |= a > 0.0;
+                }
+            }
+        });
+        let b = match source {
+            PpeSource::DivergenceFree { rho0, dt, .. } => rho0 / dt * sum,
+            PpeSource::DensityInvariant { mass, rho0, dt } => (rho0 - (sum + mass[i] * self_weight)) / (dt * dt),
+            PpeSource::Given(values) => values[i],
+        };
+        let slot = diagonal_slots[i] - col_ptr[i];
+        if diagonal > 0.0 {
+            values[slot] = scale * diagonal;
+            *row = Row { diagonal, sweep_diagonal, rhs: known - b, anchored };
+        } else {
+            values[slot] = scale * isolated;
+            *row = Row::default();
+        }
+    };
+    assemble_rows(0, col_ptr, values, rows, &visit);
 }
 
 /// Runs `visit(i, values of column i, row)` for every row, in parallel by halving.
@@ -1210,4 +1356,60 @@ fn direct(
     let rhs = MatMut::from_column_major_slice_mut(&mut work.x, n, 1);
     llt.solve_in_place_with_conj(Conj::No, rhs, parallelism, MemStack::new(buffer));
     Ok(0)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::domain::Domain;
+    use crate::kernel::{Kernel, KernelKind};
+    use crate::neighbours::brute_force;
+
+    fn boundary(flags: &[Flags]) -> PpeBoundary<'_, 2> {
+        PpeBoundary::Mirrors { sources: &[], fixed: FixedStencils::default(), hydrostatic: None, surface: Some(flags) }
+    }
+
+    /// A 6 × 6 block whose top row is on the free surface, and a 2 × 2 fragment 0.5 m away
+    /// that the detector left unflagged, with a source of nonzero sum on the fragment: its
+    /// block of the PPE is singular and inconsistent, so no solver could meet a tolerance on it
+    /// (conjugate gradient broke down on such a fragment at t = 1.07 s of a 2D dam break).
+    /// Grounded at its most exposed particle it is solved, to the tolerance, with `p = 0`
+    /// there; flagging one fragment particle instead leaves nothing to ground.
+    #[test]
+    fn a_fragment_without_a_surface_particle_is_grounded_and_solved() {
+        let dx = 0.1;
+        let domain = Domain::<2>::new(Vector::<2>::zeros(), Vector::<2>::repeat(2.0), [false; 2]).unwrap();
+        let kernel = Kernel::<2>::new(KernelKind::CubicSpline, 1.3 * dx).unwrap();
+        let mut position: Vec<Vector<2>> =
+            (0..36).map(|k| Vector::<2>::new(0.05 + dx * (k % 6) as f64, 0.05 + dx * (k / 6) as f64)).collect();
+        // The fragment: a 2 × 2 square with one corner pulled out, so one particle is the
+        // most exposed.
+        position.extend([[1.2, 0.3], [1.3, 0.3], [1.2, 0.4], [1.33, 0.43]].map(|[x, y]| Vector::<2>::new(x, y)));
+        let n = position.len();
+        let volume = vec![dx * dx; n];
+        let neighbours = brute_force(&domain, &position, n, kernel.support());
+        let sph =
+            Sph { domain: &domain, kernel: &kernel, neighbours: &neighbours, position: &position, volume: &volume };
+        let source: Vec<f64> = (0..n).map(|i| 1.0e4 * (1.0 + (i % 3) as f64)).collect();
+        let solver = PpeSolver::ConjugateGradient { tolerance: 1e-10, max_iterations: 1000 };
+
+        let mut flags = vec![Flags::empty(); n];
+        flags[30..36].iter_mut().for_each(|f| f.insert(Flags::FREE_SURFACE));
+        let mut system = PressureSystem::new();
+        system.assemble(&sph, PpeSource::Given(&source), boundary(&flags), true).unwrap();
+        assert!(!system.singular());
+        assert_eq!(system.grounded_groups(), 1);
+        let (_, residual) = system.solve(&solver, &vec![0.0; n]).unwrap();
+        assert!(residual < 1e-10, "relative residual {residual:e}");
+        let fragment = &system.solution()[36..];
+        assert_eq!(fragment[3], 0.0, "the pulled-out corner is the most exposed: {fragment:?}");
+        assert!(fragment[..3].iter().all(|p| *p != 0.0), "{fragment:?}");
+        assert!(system.solution()[30..36].iter().all(|p| *p == 0.0), "the surface row holds p = 0");
+
+        flags[36].insert(Flags::FREE_SURFACE);
+        system.assemble(&sph, PpeSource::Given(&source), boundary(&flags), true).unwrap();
+        assert_eq!(system.grounded_groups(), 0);
+        let (_, residual) = system.solve(&solver, &vec![0.0; n]).unwrap();
+        assert!(residual < 1e-10, "relative residual {residual:e}");
+    }
 }
