@@ -20,6 +20,21 @@
 //! reaches the wall at 2.43 as a tongue as thin as Ritter's shallow-water solution (0.04–0.05 m
 //! at x = 3.0 m), and its turn into the run-up jet loads the wall below about 0.1 m only: the
 //! jet climbs past p1 at 4–5 m/s and near zero pressure until the bulk behind it arrives.
+//! With ordered particles every scheme agrees with that cross-check: `--dx 0.01 --detector
+//! marrone --shifting 2 --end 4` gives δ-SPH 0.238 at 3.292 (RMS 0.030 from De Courcy's run),
+//! explicit ISPH with shifting 0.196 at 3.308 (0.025) and semi-implicit ISPH with shifting 0.196
+//! at 3.300 (0.026); explicit ISPH without shifting reads more, 0.363 at 3.235 (0.122), with
+//! 20,076 wall put-backs against 376.
+//!
+//! Semi-implicit ISPH needs `--shifting` to pass the impact. Without it, at Δx = 0.01, it is
+//! stopped by the speed guard at the floor–wall corner as the surge arrives (CFL 0.1: step
+//! 3,157, t = 0.686 s; CFL 0.2 and 0.4: 0.596 and 0.591 s), and a smaller step fails sooner (CFL
+//! 0.02: 0.365 s, on the collapsing column's surface, where particles had paired up 0.02–0.04 Δx
+//! apart under −10 ρgH). Run on to `t √(g/H)` = 8 with shifting it stops at 1.114 s (4.5): a lone
+//! particle (7.7 Δx from any other at 1.10 s, flagged isolated) climbs the wall into the roof's
+//! corner, is not flagged in its last step, and its PPE row, coupled to little but its own
+//! mirrors, gives it 2,057 ρgH. With Marrone's compression veto off the shifted run fails at
+//! the impact instead (0.641 s, at the floor–wall corner).
 //!
 //! Surge front: Buchner's column is twice as wide as high (n² = 0.5), for which Martin & Moyce
 //! give no series, so the front is measured on a separate column a = 0.3 m wide and 0.6 m high
