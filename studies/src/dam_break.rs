@@ -32,9 +32,11 @@
 //! 0.02: 0.365 s, on the collapsing column's surface, where particles had paired up 0.02–0.04 Δx
 //! apart under −10 ρgH). Run on to `t √(g/H)` = 8 with shifting it stops at 1.114 s (4.5): a lone
 //! particle (7.7 Δx from any other at 1.10 s, flagged isolated) climbs the wall into the roof's
-//! corner, is not flagged in its last step, and its PPE row, coupled to little but its own
-//! mirrors, gives it 2,057 ρgH. With Marrone's compression veto off the shifted run fails at
-//! the impact instead (0.641 s, at the floor–wall corner).
+//! corner. 2 mm below the roof its Shepard sum, with its own three mirror images, is 1.02, so
+//! Marrone's compression veto takes it for interior, and its PPE row, coupled to little but
+//! those mirrors, gives it 2,057 ρgH. With the veto off the shifted run fails at the impact
+//! instead (0.641 s, at the floor–wall corner), and with the particle's own images left out of
+//! the veto's sum it fails there too (0.593 s, a particle on the floor).
 //!
 //! Surge front: Buchner's column is twice as wide as high (n² = 0.5), for which Martin & Moyce
 //! give no series, so the front is measured on a separate column a = 0.3 m wide and 0.6 m high
