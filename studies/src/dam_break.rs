@@ -35,8 +35,8 @@
 //! corner. 2 mm below the roof its Shepard sum, with its own three mirror images, is 1.02, so
 //! Marrone's compression veto takes it for interior, and its PPE row, coupled to little but
 //! those mirrors, gives it 2,057 ρgH. With the veto off the shifted run fails at the impact
-//! instead (0.641 s, at the floor–wall corner), and with the particle's own images left out of
-//! the veto's sum it fails there too (0.593 s, a particle on the floor).
+//! instead (0.641 s, at the floor–wall corner); with a particle's own images left out of the
+//! veto's sum (tried, not kept) it fails sooner still (0.593 s, on the floor at x = 1.79 m).
 //!
 //! Surge front: Buchner's column is twice as wide as high (n² = 0.5), for which Martin & Moyce
 //! give no series, so the front is measured on a separate column a = 0.3 m wide and 0.6 m high
