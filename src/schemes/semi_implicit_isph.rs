@@ -934,7 +934,7 @@ fn fill_rows<const D: usize>(
     let (col_ptr, row_idx) = (symbolic.col_ptr(), symbolic.row_idx());
     let n = rows.len();
     let surface = surface_of(boundary);
-    let on_surface = |k: usize| grounded[k] || surface.is_some_and(|flags| flags[k].contains(Flags::FREE_SURFACE));
+    let pressure_known = |k: usize| grounded[k] || surface.is_some_and(|flags| flags[k].contains(Flags::FREE_SURFACE));
     let (position, volume) = (sph.position, sph.volume);
     let self_weight = sph.kernel.value(0.0);
     // A row without an equation keeps a diagonal of the Laplacian's scale.
@@ -948,7 +948,7 @@ fn fill_rows<const D: usize>(
             _ => Vector::<D>::zeros(),
         };
         values.fill(0.0);
-        if on_surface(i) {
+        if pressure_known(i) {
             values[diagonal_slots[i] - col_ptr[i]] = scale * isolated;
             *row = Row::default();
             return;
@@ -979,7 +979,7 @@ fn fill_rows<const D: usize>(
                             }
                             if m == i {
                                 diagonal -= aw;
-                            } else if on_surface(m) {
+                            } else if pressure_known(m) {
                                 anchored |= aw > 0.0;
                             } else {
                                 let slot = columns.binary_search(&m).expect("the pattern holds every stencil member");
@@ -1004,9 +1004,9 @@ fn fill_rows<const D: usize>(
             match column {
                 // A particle's own mirror cancels out of its row.
                 Some(k) if k == i => {}
-                // A surface particle's pressure is known (zero; its mirror's is the
+                // A surface or grounded particle's pressure is known (zero; its mirror's is the
                 // hydrostatic offset, already in `known`).
-                Some(k) if on_surface(k) => {
+                Some(k) if pressure_known(k) => {
                     diagonal += a;
                     anchored |= a > 0.0;
                 }
