@@ -10,7 +10,7 @@
 //! Run: `cargo bench --bench explicit_step`. A hand-written driver rather than criterion:
 //! one sample is many steps of a whole simulation, and the per-stage split is the result.
 
-use exisph::scene::{Scene, Scheme, WcsphIntegrator};
+use exisph::config::{Scene, Scheme, WcsphIntegrator};
 use exisph::simulation::Simulation;
 use std::time::Instant;
 

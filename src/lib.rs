@@ -9,12 +9,12 @@
 //! One code path serves 2D and 3D: every type is generic over the dimension `D`
 //! (a const generic, with positions as [`nalgebra::SVector<f64, D>`]).
 
-pub mod bodies;
+pub mod boundary;
 pub mod checkpoint;
+pub mod config;
 pub mod domain;
+pub mod error;
 pub mod free_surface;
-pub mod ghosts;
-pub mod inflow;
 pub mod kernel;
 pub mod lattice;
 pub mod neighbours;
@@ -22,14 +22,16 @@ pub mod operators;
 pub mod output;
 pub mod parallel;
 pub mod particles;
+pub mod ppe;
 pub mod runner;
-pub mod scene;
 pub mod schemes;
+pub mod setup;
 pub mod simulation;
 pub mod stabilisation;
 pub mod stability;
 pub mod stages;
 pub mod verification;
+pub mod world;
 
 pub use domain::{Domain, Vector};
 pub use kernel::{Kernel, KernelKind};

@@ -8,14 +8,15 @@
 //! wrote stays readable.
 
 use crate::checkpoint::Checkpoint;
+use crate::config::Scene;
 use crate::output::probes::ProbeSet;
 use crate::output::summary::{RunStatus, RunSummary, StageTiming};
 use crate::output::vtk::SnapshotWriter;
 use crate::output::OutputError;
 use crate::particles::Kind;
-use crate::scene::Scene;
-use crate::simulation::{Simulation, SimulationError, StepInfo};
+use crate::simulation::{Simulation, StepInfo};
 use crate::stages::Stage;
+use crate::world::SimulationError;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 use thiserror::Error;

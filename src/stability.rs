@@ -2,7 +2,7 @@
 //! stability criteria bound — kinetic energy, mass, pressure range, the free-surface level,
 //! wall put-backs — and the criteria themselves, each with its measured value.
 //!
-//! The health check ([`crate::simulation::World::check_health`]) already stops a run at a
+//! The health check ([`crate::world::World::check_health`]) already stops a run at a
 //! non-finite value, a particle outside the domain or through a wall, a collapsing Δt or an
 //! energy past its guard; a hard case passes when it also meets the bounds of its
 //! [`Criteria`].
@@ -329,7 +329,7 @@ impl HardCase {
     }
 
     /// `scene` resized to `size`, with the case's kernel if it names one.
-    pub fn sized(&self, mut scene: crate::scene::Scene, size: CaseSize) -> crate::scene::Scene {
+    pub fn sized(&self, mut scene: crate::config::Scene, size: CaseSize) -> crate::config::Scene {
         if let Some(kernel) = self.kernel {
             scene.kernel = kernel;
         }

@@ -51,11 +51,11 @@ pub enum Stage {
     Interactions,
     /// The position update (eq 14; the WCSPH integrator's stage updates).
     Integrate,
-    /// Relaxing the velocity to the stream in the damping zone ([`crate::inflow`]).
+    /// Relaxing the velocity to the stream in the damping zone ([`crate::boundary::damping`]).
     DampingZone,
     /// Non-finite values, particles through walls or out of the domain.
     HealthCheck,
-    /// The force on each body from its ghosts ([`crate::bodies::loads`]).
+    /// The force on each body from its ghosts ([`crate::boundary::bodies::loads`]).
     BodyLoads,
     /// Probes and snapshots.
     Output,

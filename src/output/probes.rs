@@ -22,10 +22,10 @@
 //! output interval, not every step), parallel over the probe points.
 
 use super::{create_dir, io_error, OutputError};
+use crate::config::Probe;
 use crate::domain::{Domain, Vector};
 use crate::kernel::Kernel;
 use crate::particles::{Kind, Particles};
-use crate::scene::Probe;
 use rayon::prelude::*;
 use std::fs::File;
 use std::io::{BufWriter, Write};

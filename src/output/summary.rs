@@ -6,7 +6,7 @@
 //! JSON `null`.
 
 use super::{write_file_atomically, OutputError};
-use crate::scene::Scene;
+use crate::config::Scene;
 use serde::{Deserialize, Serialize};
 use std::io::Write;
 use std::path::Path;

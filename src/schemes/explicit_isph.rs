@@ -13,7 +13,7 @@
 //! 3. correction `u^{n+1} = u* − (Δt/ρ0) ∇p^{n+1}` (eq 12) with the symmetric gradient of eq 8
 //!    at `r*`, `Σ_j V_j (p_i + p_j + 2 p_b) ∇W_ij` when a background pressure `p_b` is declared
 //!    (or, as the scene chooses, the difference form or Sun et al.'s tensile control,
-//!    [`crate::scene::PressureGradientForm`]);
+//!    [`crate::config::PressureGradientForm`]);
 //! 4. if XSPH is declared, `Δu_i` of eq 23 from `u^{n+1}` at `r*`, added either to the
 //!    velocity, `u^{n+1} ← u^{n+1} + Δu_i` (the paper's smoothing of the velocities, the
 //!    default), or to the advection velocity only (Monaghan's form);
@@ -30,7 +30,7 @@
 //!
 //! Walls are impermeable: a predicted position `r*` or an end-of-step position past a wall is
 //! put back at its mirror image with its normal velocity zeroed
-//! ([`crate::ghosts::GhostWalls::put_back`]); a predicted position left past a wall would put
+//! ([`crate::boundary::ghosts::GhostWalls::put_back`]); a predicted position left past a wall would put
 //! its ghost on the fluid side (the 2D dam break at Δx = 0.02 with Marrone's detector blew up
 //! that way where the surge hits the far wall).
 //!
@@ -49,10 +49,10 @@ use crate::particles::Flags;
 use crate::schemes::jacobi_lag::{JacobiLag, JacobiLagError, LagMeter};
 use crate::schemes::projection::{self, pin_mean_pressure, Projected, Projection};
 use crate::schemes::{Plan, StepContext, Steps};
-use crate::simulation::{SimulationError, World};
 use crate::stabilisation::Shifting;
 use crate::stabilisation::XsphTarget;
 use crate::stages::Stage;
+use crate::world::{SimulationError, World};
 use nalgebra::{Vector3, Vector4};
 use rayon::prelude::*;
 

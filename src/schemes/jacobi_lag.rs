@@ -10,10 +10,10 @@
 //! the same level. The measurement reads the step's state and changes nothing in it.
 
 use crate::parallel::InOrder;
+use crate::ppe::PpeSolver;
+use crate::ppe::{Consistency, PpeBoundary, PpeSource, PressureSolveError, PressureSystem};
 use crate::schemes::projection::{pin_mean_pressure, Projection};
-use crate::schemes::semi_implicit_isph::PpeSolver;
-use crate::schemes::semi_implicit_isph::{Consistency, PpeBoundary, PpeSource, PressureSolveError, PressureSystem};
-use crate::simulation::World;
+use crate::world::World;
 use rayon::prelude::*;
 use thiserror::Error;
 

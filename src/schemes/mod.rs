@@ -6,7 +6,7 @@
 //! A scheme is a state type implementing [`Steps`]: its plan, from methods of its own or the
 //! shared ones of [`projection`]. One written outside the library runs through
 //! [`crate::simulation::Simulation::with_scheme`]; one a scene file chooses also needs a variant
-//! of [`crate::scene::Scheme`] and its arm where [`crate::simulation`] builds the scheme of a scene.
+//! of [`crate::config::Scheme`] and its arm where [`crate::simulation`] builds the scheme of a scene.
 
 pub mod explicit_isph;
 pub mod jacobi_lag;
@@ -14,10 +14,10 @@ pub mod projection;
 pub mod semi_implicit_isph;
 pub mod wcsph;
 
-use crate::simulation::{SimulationError, World};
+use crate::ppe::SolveInfo;
 use crate::stages::{Stage, StageTimer};
+use crate::world::{SimulationError, World};
 use jacobi_lag::JacobiLag;
-use semi_implicit_isph::SolveInfo;
 use std::any::Any;
 use std::fmt;
 

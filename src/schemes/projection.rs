@@ -15,10 +15,10 @@ use crate::operators::{PressurePairs, Sph};
 use crate::parallel::InOrder;
 use crate::particles::Flags;
 use crate::schemes::{Plan, StepContext};
-use crate::simulation::{SimulationError, World};
 use crate::stabilisation::Shifting;
 use crate::stabilisation::XsphTarget;
 use crate::stages::Stage;
+use crate::world::{SimulationError, World};
 use rayon::prelude::*;
 
 /// Shifts `pressure` so that its volume-weighted mean is `target` (the pressure level of a

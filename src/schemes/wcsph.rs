@@ -50,9 +50,9 @@ use crate::operators::{Matrix, Sph};
 use crate::particles::Kind;
 use crate::schemes::projection::mirror_ghosts;
 use crate::schemes::{Plan, StageFn, StepContext, Steps};
-use crate::simulation::{SimulationError, World};
 use crate::stabilisation::Shifting;
 use crate::stages::Stage;
+use crate::world::{SimulationError, World};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 

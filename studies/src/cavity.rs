@@ -193,7 +193,7 @@ pub struct CavityArgs {
 
 impl CavityArgs {
     /// Applies the command line's overrides to a cavity scene.
-    fn apply_overrides(&self, s: &mut exisph::scene::Scene) -> Result<()> {
+    fn apply_overrides(&self, s: &mut exisph::config::Scene) -> Result<()> {
         if let Some(kernel) = self.kernel {
             s.kernel = kernel;
         }

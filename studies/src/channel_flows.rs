@@ -22,7 +22,7 @@ pub(crate) enum Flow {
 impl Flow {
     /// The flow a channel scene sets up: Poiseuille when it has a body force along x,
     /// Couette when its upper wall moves.
-    pub(crate) fn of_scene(scene: &exisph::scene::Scene) -> Result<Flow> {
+    pub(crate) fn of_scene(scene: &exisph::config::Scene) -> Result<Flow> {
         if let Some(force) = scene.physics.body_force.as_ref().filter(|f| f[0] != 0.0) {
             return Ok(Flow::Poiseuille { force: force[0] });
         }

@@ -20,8 +20,8 @@
 //! A file missing there is an error naming the path tried and how the root was chosen.
 
 use anyhow::{bail, Context, Result};
+use exisph::config::{PressureGradientForm, Scene, ShiftCorrection};
 use exisph::runner::{self, Observer, RunOptions, RunOutcome};
-use exisph::scene::{PressureGradientForm, Scene, ShiftCorrection};
 use exisph::simulation::{Simulation, StepInfo};
 use exisph::KernelKind;
 use indicatif::{ProgressBar, ProgressStyle};
@@ -627,8 +627,8 @@ mod tests {
 
     #[test]
     fn a_run_summary_reads_back_as_its_figures_with_an_infinite_veto_and_no_steps() {
+        use exisph::config::FreeSurfaceDetector;
         use exisph::output::summary::{RunStatus, RunSummary, StageTiming};
-        use exisph::scene::FreeSurfaceDetector;
         let mut scene = scene("dam_break_2d.toml").unwrap();
         scene.free_surface.as_mut().unwrap().detector =
             FreeSurfaceDetector::Marrone { isolated_below: 0.2, interior_above: 0.75, compressed_above: f64::INFINITY };

@@ -8,7 +8,7 @@
 //! `D` the diameter, `U` the stream speed of the damping zone and θ measured from the front
 //! stagnation point:
 //! - `Cd = 2 F_x / (ρ U² D)`, `Cl = 2 F_y / (ρ U² D)` with `F` the force of the ghost
-//!   interaction ([`exisph::bodies::loads`]), every step; the damping zone's momentum input,
+//!   interaction ([`exisph::boundary::bodies::loads`]), every step; the damping zone's momentum input,
 //!   which balances the drag in a steady state, is reported beside it as a check, with the
 //!   rate of change of the fluid's momentum over the window (`Cd_momentum_change`, from `U_b`
 //!   below) and what the balance leaves, `momentum_residual = Cd_damping_zone − Cd −
@@ -34,11 +34,11 @@
 use crate::common::{read_line_samples, read_reference, read_reference_text, run_scene, scene, StabilisationArgs};
 use crate::CommonArgs;
 use anyhow::{bail, Context, Result};
-use exisph::bodies::Shape;
+use exisph::boundary::bodies::Shape;
+use exisph::config::{Block, Probe, Scene, Scheme};
 use exisph::output::probes::ProbeSet;
 use exisph::particles::Kind;
 use exisph::runner::Observer;
-use exisph::scene::{Block, Probe, Scene, Scheme};
 use exisph::simulation::{Simulation, StepInfo};
 use exisph_analysis::plot::{line_plot, scatter_plot, LinePlotOptions, ScatterPlotOptions, XySeries};
 use exisph_analysis::table::{Cell, Table};
@@ -143,7 +143,8 @@ struct Recorder {
 
 impl Recorder {
     fn new(simulation_scene: &Scene) -> Result<Self> {
-        let Some(exisph::bodies::BodySpec::Circle { centre, radius, .. }) = simulation_scene.bodies.first() else {
+        let Some(exisph::boundary::bodies::BodySpec::Circle { centre, radius, .. }) = simulation_scene.bodies.first()
+        else {
             bail!("the cylinder scene has no circle body");
         };
         let zone = simulation_scene.damping_zone.as_ref().context("the cylinder scene has no damping zone")?;

@@ -43,10 +43,10 @@ use crate::common::{interpolate_linear, kernel_named, read_reference, read_refer
 use crate::CommonArgs;
 
 use anyhow::{bail, Context, Result};
+use exisph::config::{FreeSurface, FreeSurfaceDetector, Scene, Scheme, WallGhosts};
 use exisph::output::probes::ProbeSet;
 use exisph::particles::Kind;
 use exisph::runner::Observer;
-use exisph::scene::{FreeSurface, FreeSurfaceDetector, Scene, Scheme, WallGhosts};
 use exisph::simulation::Simulation;
 use exisph::stages::Stage;
 use exisph::KernelKind;
@@ -770,7 +770,7 @@ fn surge_front(dir: &Path, base: &Scene, spacings: &[f64], quick: bool, detector
         s.name = Some("surge-front".into());
         s.resolution.dx = dx;
         s.free_surface = Some(FreeSurface { detector });
-        let exisph::scene::Block::Box { min, max } = &mut s.fluid.blocks[0];
+        let exisph::config::Block::Box { min, max } = &mut s.fluid.blocks[0];
         max[0] = min[0] + FRONT_COLUMN;
         s.time.end = FRONT_END / time_scale;
         s.output.snapshot_interval = None;
@@ -937,7 +937,7 @@ fn tank_at_rest(dir: &Path, args: &DamBreakArgs) -> Result<()> {
     let base = scene("tank_at_rest.toml")?;
     let (g, rho) = (GRAVITY, base.fluid.density);
     let depth = match &base.fluid.blocks[0] {
-        exisph::scene::Block::Box { max, .. } => max[1],
+        exisph::config::Block::Box { max, .. } => max[1],
     };
     let mut table = Table::new([
         "detector",

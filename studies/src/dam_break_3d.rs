@@ -29,7 +29,7 @@ use crate::common::{read_csv, read_reference, run_scene, scene, CsvText, Progres
 use crate::dam_break;
 use crate::CommonArgs;
 use anyhow::{bail, Context, Result};
-use exisph::scene::{FreeSurface, PpeSolver, Scene, Scheme};
+use exisph::config::{FreeSurface, PpeSolver, Scene, Scheme};
 use exisph::stages::Stage;
 use exisph_analysis::plot::{line_plot, LinePlotOptions, XySeries};
 use exisph_analysis::signal::{first_impact, moving_average, peak_in, FirstImpact};

@@ -23,8 +23,8 @@
 use crate::common::{scene, Progress};
 use crate::CommonArgs;
 use anyhow::{Context, Result};
+use exisph::config::Scheme;
 use exisph::runner::Observer;
-use exisph::scene::Scheme;
 use exisph::schemes::jacobi_lag::JacobiLag;
 use exisph::simulation::Simulation;
 use exisph::stages::Stage;

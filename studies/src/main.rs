@@ -221,8 +221,8 @@ fn run_scene_file(args: &RunArgs) -> Result<()> {
         None => None,
     };
     let mut scene = match (&args.scene, &checkpoint) {
-        (Some(path), _) => exisph::scene::Scene::from_file(path)?,
-        (None, Some(checkpoint)) => exisph::scene::Scene::from_toml(&checkpoint.scene)?,
+        (Some(path), _) => exisph::config::Scene::from_file(path)?,
+        (None, Some(checkpoint)) => exisph::config::Scene::from_toml(&checkpoint.scene)?,
         (None, None) => anyhow::bail!("give a scene file or --restart <checkpoint>"),
     };
     if let Some(end) = args.end {

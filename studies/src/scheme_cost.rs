@@ -17,8 +17,8 @@ use crate::common::{run_scene, scene};
 use crate::CommonArgs;
 
 use anyhow::Result;
+use exisph::config::{PpeSolver, PpeVariant, Scene, Scheme, WcsphIntegrator};
 use exisph::runner::Observer;
-use exisph::scene::{PpeSolver, PpeVariant, Scene, Scheme, WcsphIntegrator};
 use exisph::simulation::{Simulation, StepInfo};
 use exisph::stages::Stage;
 use exisph_analysis::convergence::fit_order;

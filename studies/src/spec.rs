@@ -29,7 +29,7 @@
 
 use crate::metrics::Metric;
 use anyhow::Context;
-use exisph::scene::Scene;
+use exisph::config::Scene;
 use serde::Deserialize;
 use std::collections::BTreeSet;
 use std::path::{Path, PathBuf};
@@ -360,7 +360,7 @@ pub fn apply_sets(scene: &Scene, unsets: &[String], sets: &[String]) -> anyhow::
         };
         set_path(&mut table, key, value).map_err(|m| anyhow::anyhow!("--set `{key}`: {m}"))?;
         // A key the scene cannot hold is this set's error; a combination is judged at the end.
-        if let Err(e @ exisph::scene::SceneError::Parse { .. }) = Scene::from_toml(&toml::to_string(&table)?) {
+        if let Err(e @ exisph::config::SceneError::Parse { .. }) = Scene::from_toml(&toml::to_string(&table)?) {
             anyhow::bail!("--set `{key}={text}`: {e}");
         }
     }
@@ -558,7 +558,7 @@ fn structural(sweep: &str, base: &toml::Table, edit: &Edit) -> Option<SpecError>
     }
     match toml::to_string(&table).map(|text| Scene::from_toml(&text)) {
         Err(e) => Some(error(e.to_string())),
-        Ok(Err(e @ exisph::scene::SceneError::Parse { .. })) => Some(error(e.to_string())),
+        Ok(Err(e @ exisph::config::SceneError::Parse { .. })) => Some(error(e.to_string())),
         Ok(_) => None,
     }
 }
@@ -606,8 +606,8 @@ mod tests {
         ];
         let scene = apply_sets(&base, &[], &sets.map(String::from)).unwrap();
         assert_eq!(scene.resolution.dx, 0.02);
-        assert_eq!(scene.walls.ghosts, exisph::scene::WallGhosts::Fixed);
-        assert!(matches!(scene.scheme, exisph::scene::Scheme::ExplicitIsph { jacobi_sweeps: 2, .. }));
+        assert_eq!(scene.walls.ghosts, exisph::config::WallGhosts::Fixed);
+        assert!(matches!(scene.scheme, exisph::config::Scheme::ExplicitIsph { jacobi_sweeps: 2, .. }));
         assert_eq!(scene.time.end, 0.5);
         let unknown = apply_sets(&base, &[], &["resolution.dz=0.02".into()]).unwrap_err().to_string();
         assert!(unknown.contains("resolution.dz"), "{unknown}");
@@ -620,7 +620,7 @@ mod tests {
         assert!(format!("{refused:#}").contains("free_surface"), "{refused:#}");
         // Without the detector it is a δ-SPH-ready scene; a key that is not there is named.
         let delta = apply_sets(&base, &["free_surface".into()], &wcsph).unwrap();
-        assert!(delta.free_surface.is_none() && matches!(delta.scheme, exisph::scene::Scheme::Wcsph { .. }));
+        assert!(delta.free_surface.is_none() && matches!(delta.scheme, exisph::config::Scheme::Wcsph { .. }));
         let absent = apply_sets(&base, &["damping_zone".into()], &[]).unwrap_err().to_string();
         assert!(absent.contains("--unset `damping_zone`"), "{absent}");
     }

@@ -5,9 +5,9 @@
 use crate::common::{run_scene, scene};
 use crate::CommonArgs;
 use anyhow::Result;
+use exisph::config::Scene;
 use exisph::output::probes::ProbeSet;
 use exisph::runner::Observer;
-use exisph::scene::Scene;
 use exisph::simulation::Simulation;
 use exisph_analysis::convergence::fit_order;
 use exisph_analysis::plot::{
@@ -32,7 +32,7 @@ impl Recorder {
         let nu = scene.physics.viscosity.unwrap_or(0.0);
         let length = scene.domain.max[0] - scene.domain.min[0];
         let amplitude = match scene.fluid.initial_velocity {
-            exisph::scene::InitialVelocity::TaylorGreen { amplitude } => amplitude,
+            exisph::config::InitialVelocity::TaylorGreen { amplitude } => amplitude,
             _ => 1.0,
         };
         Recorder { decay_rate: -8.0 * PI * PI * nu / (length * length), amplitude, length, ..Default::default() }

@@ -1,11 +1,14 @@
 //! The shape of the library, checked from its source: no physics module imports the scene
-//! configuration (`crate::scene`). Configuration sits on top and gathers the physics modules'
-//! own serde types (`scene.rs` re-exports them); the physics below knows nothing of scene files.
+//! configuration (`crate::config`), and the top-level modules of `src/` import each other
+//! without a circle. Configuration sits on top and gathers the physics modules' own serde types
+//! (`config/mod.rs` re-exports them); `setup` turns a scene into a world; the physics below
+//! knows nothing of scene files.
 
 use std::path::{Path, PathBuf};
 
 /// The physics modules: files, or directories whose every file is part of the module.
-const PHYSICS: [&str; 13] = [
+const PHYSICS: [&str; 16] = [
+    "boundary",
     "domain.rs",
     "kernel.rs",
     "lattice.rs",
@@ -14,11 +17,13 @@ const PHYSICS: [&str; 13] = [
     "parallel.rs",
     "operators.rs",
     "free_surface",
-    "ghosts.rs",
     "stabilisation.rs",
     "schemes",
     "stages.rs",
     "checkpoint.rs",
+    "ppe",
+    "world.rs",
+    "error.rs",
 ];
 
 fn rust_files(path: &Path) -> Vec<PathBuf> {
@@ -53,7 +58,7 @@ fn no_physics_module_imports_the_scene_configuration() {
             scanned += 1;
             let source = std::fs::read_to_string(&file).unwrap();
             for (line, code) in code_lines(&source) {
-                if code.contains("crate::scene") || code.contains("exisph::scene") {
+                if code.contains("crate::config") || code.contains("exisph::config") {
                     offending.push(format!("{}:{line}: {}", file.display(), code.trim()));
                 }
             }
@@ -61,4 +66,86 @@ fn no_physics_module_imports_the_scene_configuration() {
     }
     assert!(scanned >= PHYSICS.len(), "scanned {scanned} files");
     assert!(offending.is_empty(), "physics modules import the configuration:\n{}", offending.join("\n"));
+}
+
+/// The top-level module a file of `src/` belongs to (`schemes/wcsph.rs` → `schemes`).
+fn module_of(src: &Path, file: &Path) -> String {
+    let relative = file.strip_prefix(src).unwrap();
+    let first = relative.components().next().unwrap().as_os_str().to_string_lossy().to_string();
+    first.trim_end_matches(".rs").to_string()
+}
+
+/// The modules `code` names as `crate::<module>`.
+fn named_modules(code: &str) -> Vec<String> {
+    code.match_indices("crate::")
+        .filter(|(at, _)| !code[..*at].ends_with(|c: char| c.is_alphanumeric() || c == '_'))
+        .map(|(at, _)| code[at + 7..].chars().take_while(|c| c.is_ascii_lowercase() || *c == '_').collect())
+        .filter(|name: &String| !name.is_empty())
+        .collect()
+}
+
+/// A circle in `graph` (module → the modules it imports), if there is one, as the path that
+/// closes it: depth-first search with the modules on the current path marked.
+fn find_circle(graph: &std::collections::BTreeMap<String, std::collections::BTreeSet<String>>) -> Option<Vec<String>> {
+    fn visit(
+        node: &str,
+        graph: &std::collections::BTreeMap<String, std::collections::BTreeSet<String>>,
+        path: &mut Vec<String>,
+        done: &mut std::collections::BTreeSet<String>,
+    ) -> Option<Vec<String>> {
+        if let Some(k) = path.iter().position(|n| n == node) {
+            let mut circle = path[k..].to_vec();
+            circle.push(node.to_string());
+            return Some(circle);
+        }
+        if done.contains(node) {
+            return None;
+        }
+        path.push(node.to_string());
+        for next in graph.get(node).into_iter().flatten() {
+            if let Some(circle) = visit(next, graph, path, done) {
+                return Some(circle);
+            }
+        }
+        path.pop();
+        done.insert(node.to_string());
+        None
+    }
+    let mut done = std::collections::BTreeSet::new();
+    graph.keys().find_map(|node| visit(node, graph, &mut Vec::new(), &mut done))
+}
+
+#[test]
+fn the_modules_of_src_import_each_other_without_a_circle() {
+    let src = Path::new(env!("CARGO_MANIFEST_DIR")).join("src");
+    let mut graph = std::collections::BTreeMap::<String, std::collections::BTreeSet<String>>::new();
+    for file in rust_files(&src) {
+        let module = module_of(&src, &file);
+        if module == "lib" {
+            continue;
+        }
+        let source = std::fs::read_to_string(&file).unwrap();
+        let imports = graph.entry(module.clone()).or_default();
+        for (_, code) in code_lines(&source) {
+            imports.extend(named_modules(&code).into_iter().filter(|m| *m != module));
+        }
+    }
+    assert!(graph.len() > 20, "found only {} modules", graph.len());
+    assert!(graph["schemes"].contains("world"), "the scan misses imports: {:?}", graph["schemes"]);
+    if let Some(circle) = find_circle(&graph) {
+        panic!("an import circle in src/: {}", circle.join(" → "));
+    }
+}
+
+#[test]
+fn the_circle_check_finds_a_circle() {
+    let edges = [("a", "b"), ("b", "c"), ("c", "a"), ("c", "d")];
+    let mut graph = std::collections::BTreeMap::<String, std::collections::BTreeSet<String>>::new();
+    for (from, to) in edges {
+        graph.entry(from.to_string()).or_default().insert(to.to_string());
+    }
+    assert_eq!(find_circle(&graph), Some(vec!["a", "b", "c", "a"].into_iter().map(String::from).collect()));
+    graph.get_mut("c").unwrap().remove("a");
+    assert_eq!(find_circle(&graph), None);
+    assert_eq!(named_modules("use crate::world::{World}; x = crate::ppe::Info;"), ["world", "ppe"]);
 }

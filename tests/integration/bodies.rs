@@ -2,9 +2,8 @@
 //! Archimedes' buoyancy in a hydrostatic field), and the force integration against fields
 //! whose surface integrals are exact.
 
-use exisph::bodies;
+use exisph::config::Scene;
 use exisph::particles::Kind;
-use exisph::scene::Scene;
 use exisph::simulation::Simulation;
 
 /// A periodic 4 × 4 m box of water at Δx = 0.05 m with a no-slip cylinder of radius 0.5 m
@@ -57,7 +56,7 @@ fn force_on_a_body_in_a_fluid_at_rest_is_zero() {
     let mut simulation = Simulation::<2>::new(&scene("[physics]\nviscosity = 0.01\n[time]\ndt = 1e-3")).unwrap();
     let p0 = 1.0e4;
     simulation.world.particles.pressure.iter_mut().for_each(|p| *p = p0);
-    let loads = bodies::measure(&mut simulation.world, None);
+    let loads = simulation.world.body_loads(None);
     assert_eq!(loads.len(), 1);
     // The pressure on one half of the cylinder is p0 D = 1e4 N/m; the net force is a
     // quadrature error of the kernel sums around the closed surface.
@@ -83,7 +82,7 @@ fn a_hydrostatic_field_gives_archimedes_buoyancy() {
         "[true, false]",
     );
     let mut simulation = Simulation::<2>::new(&Scene::from_toml(&text).unwrap()).unwrap();
-    let loads = bodies::measure(&mut simulation.world, None);
+    let loads = simulation.world.body_loads(None);
     let buoyancy = 1000.0 * 9.81 * std::f64::consts::PI * 0.25;
     let force = loads[0].total();
     assert!((force[1] - buoyancy).abs() < 0.015 * buoyancy, "force {force:?}, Archimedes {buoyancy}");
@@ -114,7 +113,7 @@ fn a_pressure_field_even_across_the_surface_gives_its_surface_integral() {
     for i in particles.range(Kind::Fluid) {
         particles.pressure[i] = p0 * polar(&particles.position[i]).1;
     }
-    let force = bodies::measure(&mut simulation.world, None)[0].pressure;
+    let force = simulation.world.body_loads(None)[0].pressure;
     let exact = -std::f64::consts::PI * RADIUS * p0;
     assert!((force[0] / exact - 1.0).abs() < 0.015, "F_x = {} N/m, exact {exact}", force[0]);
     assert!(force[1].abs() < 1e-9 * p0, "F_y = {}", force[1]);
@@ -134,7 +133,7 @@ fn the_viscous_force_of_a_wall_shear_gives_its_surface_integral() {
         let u_theta = -speed * sin * (r - RADIUS) / RADIUS;
         particles.velocity[i] = nalgebra::Vector2::new(-sin * u_theta, cos * u_theta);
     }
-    let load = bodies::measure(&mut simulation.world, None)[0];
+    let load = simulation.world.body_loads(None)[0];
     let exact = std::f64::consts::PI * 1000.0 * 0.01 * speed;
     assert!((load.viscous[0] / exact - 1.0).abs() < 0.015, "F_x = {} N/m, exact {exact}", load.viscous[0]);
     assert!(load.viscous[1].abs() < 1e-9 * exact, "F_y = {}", load.viscous[1]);

@@ -3,11 +3,11 @@
 //! with the box in it staying at rest in 2D and 3D (the case mirror ghosts failed at the
 //! box's convex corners).
 
-use exisph::bodies;
+use exisph::config::Scene;
 use exisph::particles::Kind;
-use exisph::scene::Scene;
-use exisph::schemes::semi_implicit_isph::PressureSolveError;
-use exisph::simulation::{Simulation, SimulationError};
+use exisph::ppe::PressureSolveError;
+use exisph::simulation::Simulation;
+use exisph::world::SimulationError;
 use nalgebra::Vector2;
 
 const G: f64 = 9.81;
@@ -125,7 +125,7 @@ fn the_fixed_ghosts_fill_the_layer_inside_the_box_and_their_images_lie_in_the_fl
     let fixed: Vec<_> = (first + n_mirror..p.len()).collect();
     assert!(!fixed.is_empty());
     // The ghost layer: the kernel support plus the neighbour-list skin.
-    let layer = world.kernel.support() * (1.0 + exisph::simulation::SKIN_FRACTION);
+    let layer = world.kernel.support() * (1.0 + exisph::world::SKIN_FRACTION);
     // Every fixed ghost is in the box's column, at most a ghost layer below the floor, and
     // within the ghost layer of an open face.
     for &g in &fixed {
@@ -184,7 +184,7 @@ fn the_fixed_ghosts_take_the_hydrostatic_pressure_and_the_mirrored_velocity() {
 #[test]
 fn the_load_on_a_box_in_water_at_rest_is_the_weight_of_the_water_above_it() {
     let mut simulation = Simulation::<2>::new(&tank_2d(0.025, "end = 1.0")).unwrap();
-    let loads = bodies::measure(&mut simulation.world, None);
+    let loads = simulation.world.body_loads(None);
     // The top face, 0.4 m wide at 0.7 m depth, carries ρ g 0.7 × 0.4 down; the sides cancel
     // (measured: +1.05 %, as the cylinder's buoyancy at R/Δx = 10; the fixed ghosts below the
     // floor stand for the floor and are not counted).

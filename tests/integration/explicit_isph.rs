@@ -2,10 +2,10 @@
 //! system, the stage list a scene assembles, and short runs that must stay bounded.
 
 use crate::repository_scene;
+use exisph::config::{PressureGradientForm, Scene, ShiftCorrection};
 use exisph::free_surface::SurfaceCondition;
 use exisph::neighbours::brute_force;
 use exisph::operators::Sph;
-use exisph::scene::{PressureGradientForm, Scene, ShiftCorrection};
 use exisph::schemes::explicit_isph::{jacobi_sweep, DensityRelaxation};
 use exisph::simulation::Simulation;
 use exisph::stages::Stage;
@@ -186,7 +186,7 @@ fn couette_start_up_reaches_half_the_plate_speed() {
     let mut couette = repository_scene("couette.toml");
     couette.resolution.dx = 5e-5;
     couette.domain.max[0] = 0.6e-3;
-    couette.fluid.blocks = vec![exisph::scene::Block::Box { min: vec![0.0, 0.0], max: vec![0.6e-3, 1.0e-3] }];
+    couette.fluid.blocks = vec![exisph::config::Block::Box { min: vec![0.0, 0.0], max: vec![0.6e-3, 1.0e-3] }];
     couette.output.probes.clear();
     couette.time.end = 0.6;
     let mut sim = Simulation::<2>::new(&couette).unwrap();

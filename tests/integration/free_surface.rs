@@ -3,9 +3,9 @@
 //! at rest, and a short dam break that stays bounded and keeps its mass.
 
 use crate::repository_scene;
+use exisph::config::{FreeSurface, FreeSurfaceDetector, Scene, Scheme};
 use exisph::operators::Sph;
 use exisph::particles::{Flags, Kind};
-use exisph::scene::{FreeSurface, FreeSurfaceDetector, Scene, Scheme};
 use exisph::simulation::Simulation;
 use exisph::stages::Stage;
 

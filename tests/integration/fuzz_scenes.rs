@@ -3,8 +3,8 @@
 //! scene files give a parse or validation error, never a panic. Each test prints how many
 //! cases ran and how they ended (`cargo test --test integration fuzz_scenes -- --nocapture`).
 
+use exisph::config::Scene;
 use exisph::particles::Kind;
-use exisph::scene::Scene;
 use exisph::simulation::Simulation;
 use proptest::prelude::*;
 use proptest::test_runner::{Config, TestRunner};
@@ -63,8 +63,7 @@ fn random_scene() -> impl Strategy<Value = RandomScene> {
                 (scheme, detector, cfl, initial_speed),
             )| {
                 // A periodic axis needs three search radii (support up to 3 h, plus the 15 % skin).
-                let support_cells =
-                    (3.0 * (1.0 + exisph::simulation::SKIN_FRACTION) * 3.0 * h_over_dx).ceil() as usize + 1;
+                let support_cells = (3.0 * (1.0 + exisph::world::SKIN_FRACTION) * 3.0 * h_over_dx).ceil() as usize + 1;
                 let cells = cells[..dimension]
                     .iter()
                     .zip(&faces)
@@ -249,7 +248,7 @@ fn twenty_steps<const D: usize>(scene: &Scene) -> Result<String, String> {
 }
 
 /// The kind of error that stopped a run (its variant's name).
-fn guard_name(error: &exisph::simulation::SimulationError) -> String {
+fn guard_name(error: &exisph::world::SimulationError) -> String {
     format!("{error:?}").split([' ', '(', '{']).next().unwrap_or("?").to_string()
 }
 

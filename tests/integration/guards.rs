@@ -3,10 +3,11 @@
 //! marked failed, and what it wrote before stays readable.
 
 use crate::repository_scene;
+use exisph::config::{FreeSurface, FreeSurfaceDetector, Probe, Scene};
 use exisph::particles::Kind;
 use exisph::runner::{self, RunOptions, Silent};
-use exisph::scene::{FreeSurface, FreeSurfaceDetector, Probe, Scene};
-use exisph::simulation::{Simulation, SimulationError};
+use exisph::simulation::Simulation;
+use exisph::world::SimulationError;
 
 /// The dam break at Δx = 0.05 and CFL 0.1 with the plain detector of Marrone et al. (no
 /// compression veto): particles pile up in the far corner after the impact and one is shot out

@@ -4,8 +4,8 @@
 //! that must be refused, fail at setup with the stated error. `study hard-cases` runs the same
 //! cases at full size.
 
+use exisph::config::Scene;
 use exisph::runner::Observer;
-use exisph::scene::Scene;
 use exisph::simulation::Simulation;
 use exisph::stability::{HardCase, HardCases, StabilityRecorder};
 use std::path::{Path, PathBuf};

@@ -3,11 +3,11 @@
 //! requests are errors.
 
 use crate::repository_scene;
+use exisph::config::{FreeSurface, FreeSurfaceDetector, Scene, Scheme};
 use exisph::free_surface::SurfaceCondition;
-use exisph::scene::{FreeSurface, FreeSurfaceDetector, Scene, Scheme};
+use exisph::ppe::{PpeBoundary, PpeSource, PressureSystem};
 use exisph::schemes::explicit_isph::{jacobi_sweep, ExplicitIsph};
 use exisph::schemes::jacobi_lag::JacobiLagError;
-use exisph::schemes::semi_implicit_isph::{PpeBoundary, PpeSource, PressureSystem};
 use exisph::simulation::Simulation;
 
 fn small(name: &str, dx: f64, jacobi_sweeps: usize) -> Scene {

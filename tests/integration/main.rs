@@ -25,7 +25,7 @@ mod walls;
 mod wcsph;
 
 /// The repository's scene `studies/scenes/<name>`, loaded and checked.
-fn repository_scene(name: &str) -> exisph::scene::Scene {
+fn repository_scene(name: &str) -> exisph::config::Scene {
     let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("studies/scenes").join(name);
-    exisph::scene::Scene::from_file(&path).unwrap()
+    exisph::config::Scene::from_file(&path).unwrap()
 }

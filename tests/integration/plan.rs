@@ -3,11 +3,12 @@
 //! as the plan lists it; and a scheme written outside the library runs through the same loop.
 
 use crate::repository_scene;
+use exisph::config::{PpeSolver, PpeVariant, PressureGradientForm, Scene, Scheme, ShiftCorrection, WcsphIntegrator};
 use exisph::domain::Vector;
-use exisph::scene::{PpeSolver, PpeVariant, PressureGradientForm, Scene, Scheme, ShiftCorrection, WcsphIntegrator};
 use exisph::schemes::{Plan, StepContext, Steps};
-use exisph::simulation::{Simulation, SimulationError, World};
+use exisph::simulation::Simulation;
 use exisph::stages::Stage;
+use exisph::world::{SimulationError, World};
 
 const STEPS: u64 = 3;
 

@@ -5,8 +5,8 @@
 
 use crate::repository_scene;
 use exisph::checkpoint::Checkpoint;
+use exisph::config::{PpeSolver, PpeVariant, Scene, Scheme, WcsphIntegrator};
 use exisph::runner::{self, RunOptions, Silent};
-use exisph::scene::{PpeSolver, PpeVariant, Scene, Scheme, WcsphIntegrator};
 use exisph::simulation::Simulation;
 
 /// The 2D dam break at Δx = 0.1 (72 particles, Marrone's detector, walls on every face): a

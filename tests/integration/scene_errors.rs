@@ -1,6 +1,6 @@
 //! Every impossible scene is one clear error naming its key, before anything runs.
 
-use exisph::scene::Scene;
+use exisph::config::Scene;
 use exisph::simulation::Simulation;
 
 const CAVITY: &str = r#"

@@ -3,16 +3,17 @@
 //! Jacobi sweeps against it; bad input; and a short run that must stay bounded.
 
 use crate::repository_scene;
+use exisph::config::{PpeSolver, PpeVariant, Scene, Scheme};
 use exisph::free_surface::SurfaceCondition;
 use exisph::neighbours::brute_force;
 use exisph::operators::Sph;
 use exisph::particles::Kind;
-use exisph::scene::{PpeSolver, PpeVariant, Scene, Scheme};
 use exisph::schemes::explicit_isph::jacobi_sweep;
 use exisph::schemes::projection::pin_mean_pressure;
 use exisph::schemes::semi_implicit_isph::SemiImplicitIsph;
 use exisph::schemes::Steps;
-use exisph::simulation::{Simulation, SimulationError};
+use exisph::simulation::Simulation;
+use exisph::world::SimulationError;
 
 fn small(name: &str, variant: PpeVariant, solver: PpeSolver) -> Scene {
     let mut scene = repository_scene(name);

@@ -2,8 +2,8 @@
 //! a column of water falling onto the floor, with mirror and with fixed ghosts, and the dam
 //! break's p1 against a published δ-SPH run.
 
+use exisph::config::{Scene, WallGhosts};
 use exisph::output::probes::interpolate;
-use exisph::scene::{Scene, WallGhosts};
 use exisph::simulation::Simulation;
 use exisph::Vector;
 
@@ -125,7 +125,7 @@ fn a_coarse_delta_sph_dam_break_follows_trixiparticles_delta_sph_at_p1() {
     scene.resolution.dx = 0.03;
     scene.free_surface = None;
     scene.stabilisation.xsph_eps = None;
-    scene.scheme = exisph::scene::Scheme::Wcsph {
+    scene.scheme = exisph::config::Scheme::Wcsph {
         sound_speed: None,
         tait_exponent: 7.0,
         integrator: Default::default(),
@@ -174,17 +174,18 @@ fn fixed_wall_ghosts_refuse_a_moving_wall_and_a_symmetric_ppe_solver_naming_the_
     let error = cavity.validate().unwrap_err().to_string();
     assert!(error.contains("walls.y_max.velocity") && error.contains("at rest"), "{error}");
     let mut tank = tank("fixed", 0.0, 1.0, 0.0, 0.6, 0.1);
-    tank.scheme = exisph::scene::Scheme::SemiImplicitIsph {
+    tank.scheme = exisph::config::Scheme::SemiImplicitIsph {
         variant: Default::default(),
-        solver: exisph::scene::PpeSolver::ConjugateGradient { tolerance: 1e-8, max_iterations: 1000 },
+        solver: exisph::config::PpeSolver::ConjugateGradient { tolerance: 1e-8, max_iterations: 1000 },
     };
-    tank.free_surface =
-        Some(exisph::scene::FreeSurface { detector: exisph::scene::FreeSurfaceDetector::Density { threshold: 0.99 } });
+    tank.free_surface = Some(exisph::config::FreeSurface {
+        detector: exisph::config::FreeSurfaceDetector::Density { threshold: 0.99 },
+    });
     let error = tank.validate().unwrap_err().to_string();
     assert!(error.contains("scheme.solver") && error.contains("bicgstab"), "{error}");
-    tank.scheme = exisph::scene::Scheme::SemiImplicitIsph {
+    tank.scheme = exisph::config::Scheme::SemiImplicitIsph {
         variant: Default::default(),
-        solver: exisph::scene::PpeSolver::bicgstab(),
+        solver: exisph::config::PpeSolver::bicgstab(),
     };
     tank.validate().unwrap();
 }

@@ -1,7 +1,7 @@
 //! The weakly-compressible schemes (WCSPH and δ-SPH) at small sizes: conservation in a
 //! periodic box, a tank at rest, the stages a scene assembles, and scene errors.
 
-use exisph::scene::{Scene, Scheme, WcsphIntegrator};
+use exisph::config::{Scene, Scheme, WcsphIntegrator};
 use exisph::simulation::Simulation;
 use exisph::stages::Stage;
 use exisph::{Kind, Vector};

@@ -16,7 +16,7 @@
 //! pressure gradient. Pressures are mirrored with the hydrostatic correction of the body
 //! force, `p_g = p_s + ρ0 F · (x_g − x_s)`, so that `∂p/∂n = ρ0 F · n` at a wall at rest.
 //!
-//! Bodies inside the fluid ([`crate::bodies`], a cylinder) have ghosts in the same set: a
+//! Bodies inside the fluid ([`crate::boundary::bodies`], a cylinder) have ghosts in the same set: a
 //! fluid particle within the layer of a body is mirrored across its curved surface, with the
 //! same velocity rules about the local normal and the same pressure mirror, and the ghost's
 //! volume scaled by the mirror's Jacobian. A body ghost is not combined with wall mirrors: a
@@ -31,14 +31,15 @@
 //! run-up climbed the wall as particles lying on it, put back 10,357 times, against 1,715 with
 //! fixed ghosts. Fixed wall ghosts hold walls at rest only.
 //!
-//! A box ([`crate::bodies::Shape::Cuboid`]) has fixed ghosts instead, after the mirror ghosts
+//! A box ([`crate::boundary::bodies::Shape::Cuboid`]) has fixed ghosts instead, after the mirror ghosts
 //! in the ghost range: particles at fixed places inside it whose velocity and pressure are
 //! interpolated from the fluid at their mirror images and mirrored by the same rules (see
-//! [`crate::bodies`]). Their stencils, the fluid particles near each image, are gathered
+//! [`crate::boundary::bodies`]). Their stencils, the fluid particles near each image, are gathered
 //! whenever the neighbour list is built ([`GhostWalls::gather_stencils`]) and weighted
 //! whenever the ghost positions are refreshed.
 
-use crate::bodies::{mirror_velocity, reflect, Body, FixedGhost};
+use super::coupling::Coupling;
+use crate::boundary::bodies::{mirror_velocity, reflect, Body, FixedGhost};
 use crate::domain::Vector;
 use crate::kernel::Kernel;
 use crate::neighbours::NeighbourSearch;
@@ -204,7 +205,7 @@ impl<const D: usize> GhostWalls<D> {
     }
 
     /// The same ghost set with the fixed ghosts of its boxes: lattices of spacing about `dx`
-    /// [m] within `layer` [m] of the fluid ([`crate::bodies::Shape::fixed_ghosts`]), each of
+    /// [m] within `layer` [m] of the fluid ([`crate::boundary::bodies::Shape::fixed_ghosts`]), each of
     /// mass `density` times its cell's volume, their states interpolated with `kernel`.
     pub fn with_fixed_ghosts(mut self, kernel: Kernel<D>, dx: f64, layer: f64, density: f64) -> Self {
         for (b, body) in self.bodies.iter().enumerate() {
@@ -303,6 +304,12 @@ impl<const D: usize> GhostWalls<D> {
     /// The boxes' fixed ghosts' stencils and Shepard weights (empty without a box).
     pub fn fixed_stencils(&self) -> FixedStencils<'_> {
         FixedStencils { offsets: &self.stencil_offsets, members: &self.stencil, weights: &self.weights }
+    }
+
+    /// How each ghost's pressure follows from the fluid's ([`Coupling`]): what the PPE
+    /// assembly and [`GhostWalls::update_pressures`] read.
+    pub fn coupling(&self) -> Coupling<'_, D> {
+        Coupling { mirror_sources: &self.sources, fixed: self.fixed_stencils(), hydrostatic: self.pressure_gradient }
     }
 
     /// `ρ0 F` [Pa/m] when a body force acts: a ghost's pressure is its source's plus
@@ -666,20 +673,7 @@ impl<const D: usize> GhostWalls<D> {
     /// Sets the ghost pressures `pressure[first..]` from the sources, with the hydrostatic
     /// correction `ρ0 F · (x_g − x_s)` when a body force acts (positions must be current).
     pub fn update_pressures(&self, pressure: &mut [f64], position: &[Vector<D>], first: usize) {
-        for (g, &s) in self.sources.iter().enumerate() {
-            let s = s as usize;
-            let correction = match &self.pressure_gradient {
-                Some(gradient) => gradient.dot(&(position[first + g] - position[s])),
-                None => 0.0,
-            };
-            pressure[first + g] = pressure[s] + correction;
-        }
-        let base = first + self.sources.len();
-        let gradient = self.pressure_gradient.unwrap_or_else(Vector::<D>::zeros);
-        for (k, ghost) in self.fixed.iter().enumerate() {
-            pressure[base + k] =
-                self.interpolate(k, 0.0, |j| pressure[j] + gradient.dot(&(ghost.position - position[j])));
-        }
+        self.coupling().apply(pressure, position, first);
     }
 }
 
@@ -849,7 +843,7 @@ mod tests {
 
     #[test]
     fn body_ghosts_mirror_across_the_circle_with_slip_and_no_slip_velocities() {
-        use crate::bodies::{Body, Shape};
+        use crate::boundary::bodies::{Body, Shape};
         let shape = Shape::Ball { centre: Vector::<2>::new(0.0, 0.0), radius: 0.5 };
         let body = Body { shape, condition: WallCondition::NoSlip };
         let mut ghosts = GhostWalls::new(Vec::new(), NoSlipTreatment::ViscousOnly, None).with_bodies(vec![body]);

@@ -10,7 +10,7 @@
 //! `x_g = x − 2 φ(x) n(x)`,
 //!
 //! the point as far inside the body as `x` is outside, on the same normal line. For a plane
-//! this is the planar ghost of [`crate::ghosts`]. For a convex curved surface the mirror
+//! this is the planar ghost of [`crate::boundary::ghosts`]. For a convex curved surface the mirror
 //! map is not an isometry: the layer `0 < φ < δ` maps onto the thinner (in 2D, shorter) layer
 //! `−δ < φ < 0`, and each ghost carries the volume of the image of its source's cell,
 //! `V_g = J V_s` with `J = |det ∂x_g/∂x|`; for a ball of radius `R`, distance `r = R + φ`
@@ -42,13 +42,8 @@
 //! New convex shapes are new variants of [`Shape`]: each needs `φ`, `n`, and either the mirror
 //! Jacobian `J` or a lattice of fixed ghosts.
 
+use super::ghosts::WallCondition;
 use crate::domain::Vector;
-use crate::ghosts::GhostWalls;
-use crate::operators::Sph;
-use crate::parallel::InOrder;
-use crate::scene::{invalid, Scene, SceneError, WallCondition};
-use crate::simulation::World;
-use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 /// A body as a scene declares it (`bodies = [{ shape = "circle", … }]`): fixed, with mirror
@@ -67,161 +62,6 @@ pub enum BodySpec {
 }
 
 impl BodySpec {
-    /// Checks body `k` against the scene: shape and dimension; a ball's positive radius larger
-    /// than the ghost layer `layer` [m], and the ball with its layer inside the domain, off
-    /// every wall; a box's extent; each body off the other bodies. Errors name
-    /// `bodies[k].<key>`.
-    pub fn validate(&self, scene: &Scene, k: usize, layer: f64) -> Result<(), SceneError> {
-        let key = format!("bodies[{k}]");
-        match self {
-            BodySpec::Circle { centre, radius, .. } | BodySpec::Sphere { centre, radius, .. } => {
-                self.validate_ball(scene, &key, centre, *radius, layer)?
-            }
-            BodySpec::Box { min, max, .. } => self.validate_box(scene, &key, min, max, layer)?,
-        }
-        let (centre, radius) = self.bounding_ball();
-        for (other, body) in scene.bodies.iter().enumerate().take(k) {
-            let (c, r) = body.bounding_ball();
-            let distance = centre.iter().zip(&c).map(|(a, b)| (a - b) * (a - b)).sum::<f64>().sqrt();
-            if distance < radius + r + 2.0 * layer {
-                return Err(invalid(
-                    key,
-                    format!("body {k} and body {other} come closer than 2 ghost layers: ghosts of two bodies do not combine"),
-                ));
-            }
-        }
-        Ok(())
-    }
-
-    fn validate_ball(
-        &self,
-        scene: &Scene,
-        key: &str,
-        centre: &[f64],
-        radius: f64,
-        layer: f64,
-    ) -> Result<(), SceneError> {
-        let needs = match self {
-            BodySpec::Sphere { .. } => 3,
-            _ => 2,
-        };
-        if scene.dimension != needs {
-            return Err(invalid(
-                format!("{key}.shape"),
-                format!("a {} is a {needs}D body, the scene is {}D", self.name(), scene.dimension),
-            ));
-        }
-        scene.check_vector(&format!("{key}.centre"), centre)?;
-        if !(radius.is_finite() && radius > layer) {
-            return Err(invalid(
-                format!("{key}.radius"),
-                format!(
-                    "must be larger than the ghost layer (kernel support + skin, {layer:.4e} m): the mirror across \
-                     the surface would pass the centre; got {radius}"
-                ),
-            ));
-        }
-        let periodic = scene.periodic();
-        for a in 0..scene.dimension {
-            for (end, face) in [("min", scene.domain.min[a]), ("max", scene.domain.max[a])] {
-                // On a periodic axis the body must keep its layer off the seam too (ghosts
-                // are not wrapped across it); on a walled or open one off the face.
-                if (centre[a] - face).abs() < radius + 2.0 * layer {
-                    let what = if periodic[a] { "periodic seam" } else { "face" };
-                    return Err(invalid(
-                        format!("{key}.centre[{a}]"),
-                        format!(
-                            "the body and its ghost layers come closer than 2 layers ({:.4e} m) to the domain's {end} \
-                             {what} on axis {a}",
-                            2.0 * layer
-                        ),
-                    ));
-                }
-            }
-        }
-        Ok(())
-    }
-
-    /// A box: inside the domain; each face either on a walled domain face (closed) or two
-    /// layers off the domain's faces; at least one open face; along an axis with both faces
-    /// open, two layers thick, so that the fixed ghosts of the two faces do not overlap; and
-    /// with the semi-implicit scheme, the BiCGStab solver (the fixed ghosts' interpolation makes
-    /// the PPE matrix non-symmetric).
-    fn validate_box(&self, scene: &Scene, key: &str, min: &[f64], max: &[f64], layer: f64) -> Result<(), SceneError> {
-        scene.check_vector(&format!("{key}.min"), min)?;
-        scene.check_vector(&format!("{key}.max"), max)?;
-        if let crate::scene::Scheme::SemiImplicitIsph { solver, .. } = &scene.scheme {
-            if !matches!(solver, crate::scene::PpeSolver::BiCgStab { .. }) {
-                return Err(invalid(
-                    "scheme.solver",
-                    format!(
-                        "{key} is a box, whose fixed ghosts interpolate their pressure from the fluid: the PPE \
-                         matrix is then not symmetric, so conjugate gradient and Cholesky do not apply; use \
-                         solver = {{ kind = \"bicgstab\" }}"
-                    ),
-                ));
-            }
-        }
-        let walled =
-            |a: usize, is_max: bool| scene.walls.faces().iter().any(|&(axis, m, _, _)| axis == a && m == is_max);
-        let mut open_faces = 0;
-        for a in 0..scene.dimension {
-            if min[a] >= max[a] {
-                return Err(invalid(
-                    format!("{key}.max[{a}]"),
-                    format!("must exceed min[{a}] = {}; got {}", min[a], max[a]),
-                ));
-            }
-            let (lo, hi) = (scene.domain.min[a], scene.domain.max[a]);
-            let tolerance = 1e-9 * (hi - lo);
-            let mut open = [false; 2];
-            for (end, is_max, value, face) in [("min", false, min[a], lo), ("max", true, max[a], hi)] {
-                let at = format!("{key}.{end}[{a}]");
-                if (is_max && value > face + tolerance) || (!is_max && value < face - tolerance) {
-                    return Err(invalid(
-                        at,
-                        format!("the box leaves the domain ({lo} to {hi} on axis {a}); got {value}"),
-                    ));
-                }
-                if (value - face).abs() <= tolerance {
-                    if !walled(a, is_max) {
-                        return Err(invalid(
-                            at,
-                            format!("the box reaches the domain's {end} face on axis {a}, which has no wall"),
-                        ));
-                    }
-                } else if (value - face).abs() < 2.0 * layer {
-                    return Err(invalid(
-                        at,
-                        format!(
-                            "the box's face comes closer than 2 ghost layers ({:.4e} m) to the domain's {end} face on \
-                             axis {a}: stand it on the face or move it off",
-                            2.0 * layer
-                        ),
-                    ));
-                } else {
-                    open[is_max as usize] = true;
-                    open_faces += 1;
-                }
-            }
-            if open == [true, true] && max[a] - min[a] < 2.0 * layer {
-                return Err(invalid(
-                    format!("{key}.max[{a}]"),
-                    format!(
-                        "the box is thinner than 2 ghost layers ({:.4e} m) on axis {a}: the fixed ghosts of its two faces \
-                         would overlap; got {}",
-                        2.0 * layer,
-                        max[a] - min[a]
-                    ),
-                ));
-            }
-        }
-        if open_faces == 0 {
-            return Err(invalid(key.to_string(), "every face of the box is on a wall: it holds no fluid boundary"));
-        }
-        Ok(())
-    }
-
     /// The centre of the body [m] (a box's midpoint).
     pub fn centre(&self) -> Vec<f64> {
         self.bounding_ball().0
@@ -239,7 +79,7 @@ impl BodySpec {
     }
 
     /// A ball around the body: (centre, radius) [m].
-    fn bounding_ball(&self) -> (Vec<f64>, f64) {
+    pub fn bounding_ball(&self) -> (Vec<f64>, f64) {
         match self {
             BodySpec::Circle { centre, radius, .. } | BodySpec::Sphere { centre, radius, .. } => {
                 (centre.clone(), *radius)
@@ -252,36 +92,11 @@ impl BodySpec {
         }
     }
 
-    fn name(&self) -> &'static str {
+    pub fn name(&self) -> &'static str {
         match self {
             BodySpec::Circle { .. } => "circle",
             BodySpec::Sphere { .. } => "sphere",
             BodySpec::Box { .. } => "box",
-        }
-    }
-
-    /// The body in `D` dimensions, in `scene` (a box's faces on its walls closed).
-    pub fn body<const D: usize>(&self, scene: &Scene) -> Body<D> {
-        let to_vector = |v: &[f64]| Vector::<D>::from_iterator(v.iter().copied());
-        match self {
-            BodySpec::Circle { centre, radius, condition } | BodySpec::Sphere { centre, radius, condition } => {
-                Body { shape: Shape::Ball { centre: to_vector(centre), radius: *radius }, condition: *condition }
-            }
-            BodySpec::Box { min, max, condition } => {
-                let faces = scene.walls.faces();
-                let closed = std::array::from_fn(|a| {
-                    let tolerance = 1e-9 * (scene.domain.max[a] - scene.domain.min[a]);
-                    let on = |is_max: bool, value: f64, face: f64| {
-                        (value - face).abs() <= tolerance
-                            && faces.iter().any(|&(axis, m, _, _)| axis == a && m == is_max)
-                    };
-                    [on(false, min[a], scene.domain.min[a]), on(true, max[a], scene.domain.max[a])]
-                });
-                Body {
-                    shape: Shape::Cuboid { min: to_vector(min), max: to_vector(max), closed },
-                    condition: *condition,
-                }
-            }
         }
     }
 }
@@ -309,7 +124,7 @@ pub enum Shape<const D: usize> {
 
 /// A fixed ghost of a box, or of a wall with fixed ghosts: a particle at a fixed place inside
 /// the solid whose state is the fluid's at its interpolation point, mirrored (see the module
-/// documentation and [`crate::ghosts::GhostWalls::with_fixed_walls`]).
+/// documentation and [`crate::boundary::ghosts::GhostWalls::with_fixed_walls`]).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct FixedGhost<const D: usize> {
     /// Where it is [m].
@@ -555,120 +370,6 @@ pub fn mirror_velocity<const D: usize>(u: &Vector<D>, n: &Vector<D>, condition: 
 #[inline]
 pub fn reflect<const D: usize>(v: &Vector<D>, n: &Vector<D>) -> Vector<D> {
     v - n * (2.0 * v.dot(n))
-}
-
-/// The force the fluid exerts on one body [N, per unit depth in 2D], split as the paper's
-/// momentum equation is.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Load<const D: usize> {
-    /// From the pressure gradient (eq 8).
-    pub pressure: Vector<D>,
-    /// From the viscous term (eq 7).
-    pub viscous: Vector<D>,
-}
-
-impl<const D: usize> Load<D> {
-    pub fn total(&self) -> Vector<D> {
-        self.pressure + self.viscous
-    }
-}
-
-/// What [`loads`] needs of the fluid and its ghosts.
-pub struct LoadInput<'a, const D: usize> {
-    /// The operators at the positions the pressures and velocities belong to.
-    pub sph: Sph<'a, D>,
-    /// Mass of every particle [kg].
-    pub mass: &'a [f64],
-    pub pressure: &'a [f64],
-    /// Fluid velocities (the first `n_fluid` entries are read) [m/s].
-    pub velocity: &'a [Vector<D>],
-    /// The ghosts, refreshed at the same positions (their viscous velocities and which body
-    /// each is an image across).
-    pub ghosts: &'a GhostWalls<D>,
-    pub n_fluid: usize,
-    pub rho0: f64,
-    /// Kinematic viscosity ν [m²/s], if any.
-    pub viscosity: Option<f64>,
-    /// The background pressure `p_b` of eq 12, if declared [Pa].
-    pub background_pressure: f64,
-}
-
-/// The force on each of `bodies` bodies: minus the rate of momentum the body's ghosts give the
-/// fluid, pair by pair, with the scheme's own operators:
-///
-/// `F_p = Σ_i Σ_g (m_i/ρ0) V_g (p_i + p_g + 2 p_b) ∇W_ig` (eq 8),
-/// `F_v = −Σ_i Σ_g m_i 2 ν V_g (u_i − u_g) F_ig` (eq 7, `u_g` the viscous ghost velocity),
-///
-/// summed over fluid particles `i` and the ghosts `g` of the body within the support. The
-/// symmetric pair sum is a quadrature of `−∮ p n dS` (`tests/integration/bodies.rs`)
-/// whichever pair form moves the fluid: with the difference form or the tensile control
-/// ([`crate::scene::PressureGradientForm`]) the fluid's pair forces are not antisymmetric, so
-/// the rate of momentum the ghosts give it is not the body's load. A
-/// fluid particle within the support of a mirror ghost of a body is within the ghost layer of
-/// the body, so it is a body ghost's source: only those are visited (with a box, the fluid
-/// within the kernel support of a body).
-pub fn loads<const D: usize>(input: &LoadInput<'_, D>) -> Vec<Load<D>> {
-    let LoadInput { sph, mass, pressure, velocity, ghosts, n_fluid, rho0, .. } = *input;
-    let zero = || vec![Load { pressure: Vector::<D>::zeros(), viscous: Vector::<D>::zeros() }; ghosts.bodies().len()];
-    let viscous_ghost_velocity = ghosts.viscous_velocity();
-    // A box's fixed ghosts have no source: a fluid particle with one in its support lies
-    // within the support of the box.
-    let support = sph.kernel.support();
-    let mut near: Vec<usize> = if ghosts.has_fixed() {
-        (0..n_fluid)
-            .into_par_iter()
-            .filter(|&i| ghosts.bodies().iter().any(|b| b.shape.signed_distance(&sph.position[i]) < support))
-            .collect()
-    } else {
-        let sources = ghosts.sources();
-        (0..sources.len()).filter(|&g| ghosts.body_of(g).is_some()).map(|g| sources[g] as usize).collect()
-    };
-    near.sort_unstable();
-    near.dedup();
-    let nu = input.viscosity.unwrap_or(0.0);
-    let background = 2.0 * input.background_pressure;
-    near.into_par_iter().fold_in_order(
-        zero,
-        |mut acc, i| {
-            let (p_i, u_i) = (pressure[i] + background, velocity[i]);
-            sph.for_each_neighbour(i, |j, r_ij, _, f| {
-                let Some(g) = j.checked_sub(n_fluid) else { return };
-                let Some(b) = ghosts.body_of(g) else { return };
-                let v_j = sph.volume[j];
-                let load = &mut acc[b];
-                load.pressure += r_ij * (mass[i] / rho0 * v_j * (p_i + pressure[j]) * f);
-                load.viscous -= (u_i - viscous_ghost_velocity[g]) * (mass[i] * 2.0 * nu * v_j * f);
-            });
-            acc
-        },
-        |mut a, b| {
-            for (x, y) in a.iter_mut().zip(b) {
-                x.pressure += y.pressure;
-                x.viscous += y.viscous;
-            }
-            a
-        },
-    )
-}
-
-/// The force on each body of `world` at its current state: the ghosts are refreshed from
-/// the fluid (positions, velocities, pressures) and [`loads`] summed over the neighbour list.
-pub fn measure<const D: usize>(world: &mut World<D>, background_pressure: Option<f64>) -> Vec<Load<D>> {
-    world.update_ghosts();
-    let Some(ghosts) = &world.ghosts else { return Vec::new() };
-    let particles = &world.particles;
-    let sph = world.sph();
-    loads(&LoadInput {
-        sph,
-        mass: &particles.mass,
-        pressure: &particles.pressure,
-        velocity: &particles.velocity,
-        ghosts,
-        n_fluid: world.fluid_count(),
-        rho0: world.rho0,
-        viscosity: world.viscosity,
-        background_pressure: background_pressure.unwrap_or(0.0),
-    })
 }
 
 #[cfg(test)]

@@ -19,7 +19,6 @@
 
 use crate::domain::Vector;
 use crate::parallel::InOrder;
-use crate::scene::{invalid, Scene, SceneError};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::f64::consts::FRAC_PI_2;
@@ -42,43 +41,6 @@ pub struct DampingZoneSpec {
 }
 
 impl DampingZoneSpec {
-    /// Checks the zone against the scene; errors name `damping_zone.<key>`.
-    pub fn validate(&self, scene: &Scene) -> Result<(), SceneError> {
-        scene.check_vector("damping_zone.velocity", &self.velocity)?;
-        let axis = self.axis;
-        if axis >= scene.dimension {
-            return Err(invalid("damping_zone.axis", format!("must be below the dimension {}", scene.dimension)));
-        }
-        if !scene.periodic()[axis] {
-            return Err(invalid(
-                "damping_zone.axis",
-                format!("the zone restores the stream of a domain periodic along it: domain.periodic[{axis}] is false"),
-            ));
-        }
-        let (lo, hi) = (scene.domain.min[axis], scene.domain.max[axis]);
-        for (key, value) in [("from", self.from), ("to", self.to)] {
-            if !(value.is_finite() && value >= lo && value <= hi) {
-                return Err(invalid(
-                    format!("damping_zone.{key}"),
-                    format!("{value} is outside the domain [{lo}, {hi}]"),
-                ));
-            }
-        }
-        if self.to <= self.from {
-            return Err(invalid(
-                "damping_zone.to",
-                format!("must be greater than from = {}, got {}", self.from, self.to),
-            ));
-        }
-        if !(self.relaxation_time.is_finite() && self.relaxation_time > 0.0) {
-            return Err(invalid(
-                "damping_zone.relaxation_time",
-                format!("must be positive, got {}", self.relaxation_time),
-            ));
-        }
-        Ok(())
-    }
-
     /// The zone in `D` dimensions.
     pub fn zone<const D: usize>(&self) -> DampingZone<D> {
         DampingZone {
@@ -140,6 +102,7 @@ impl<const D: usize> DampingZone<D> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::config::Scene;
 
     #[test]
     fn the_zone_relaxes_to_the_stream_inside_only() {
@@ -212,6 +175,6 @@ mod tests {
         let particle = simulation.world.particles.range(crate::particles::Kind::Fluid).start + 45;
         simulation.world.particles.velocity[particle] = Vector::<2>::new(0.0, 20.0);
         let error = simulation.advance().unwrap_err();
-        assert!(matches!(error, crate::simulation::SimulationError::SpeedBound { .. }), "{error}");
+        assert!(matches!(error, crate::world::SimulationError::SpeedBound { .. }), "{error}");
     }
 }

@@ -1,0 +1,662 @@
+//! The configuration: scene files, a TOML description of one simulation — dimension, domain, resolution,
+//! kernel, the fluid it starts with and the physics (effects) it calls for.
+//!
+//! Parsing is strict (`deny_unknown_fields`, tagged enums) and every value is validated
+//! before anything runs; an error names the key (`resolution.dx`, `fluid.blocks[1].max[0]`)
+//! and says what is allowed. An effect the scene does not declare is absent: it is not a
+//! coefficient set to zero, and the solver builds no stage for it.
+//!
+//! ```toml
+//! name = "periodic box"
+//! dimension = 2
+//! kernel = "cubic_spline"
+//!
+//! [domain]
+//! min = [0.0, 0.0]
+//! max = [1.0, 1.0]
+//! periodic = [true, true]
+//!
+//! [resolution]
+//! dx = 0.02
+//! h_over_dx = 1.3
+//!
+//! [fluid]
+//! density = 1000.0
+//! blocks = [{ shape = "box", min = [0.0, 0.0], max = [1.0, 1.0] }]
+//!
+//! [physics]
+//! viscosity = 0.01          # kinematic [m²/s]; omit for an inviscid scene
+//! body_force = [0.0, -9.81] # [m/s²]; omit for none
+//! ```
+
+//!
+//! Each physics module owns the serde type of its own section (a body, a wall condition, a
+//! solver); this module gathers them into a [`Scene`] and validates the whole
+//! ([`validate`]). [`crate::setup`] turns a validated scene into a [`crate::world::World`].
+//! No physics module imports this one.
+
+mod validate;
+
+use crate::boundary::bodies::BodySpec;
+use crate::boundary::damping::DampingZoneSpec;
+pub use crate::boundary::ghosts::{NoSlipTreatment, WallCondition};
+pub use crate::free_surface::FreeSurfaceDetector;
+use crate::kernel::KernelKind;
+pub use crate::operators::PressureGradientForm;
+use crate::operators::PressurePairs;
+pub use crate::ppe::{PpeSolver, PpeVariant};
+pub use crate::schemes::wcsph::WcsphIntegrator;
+pub use crate::stabilisation::XsphTarget;
+use serde::{Deserialize, Serialize};
+use std::path::Path;
+
+pub(crate) use crate::error::invalid;
+pub use crate::error::SceneError;
+
+/// A whole scene, as read from TOML.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Scene {
+    /// A human-readable name.
+    #[serde(default)]
+    pub name: Option<String>,
+    /// 2 or 3.
+    pub dimension: usize,
+    /// The smoothing kernel (default: the paper's cubic spline).
+    #[serde(default = "default_kernel")]
+    pub kernel: KernelKind,
+    pub domain: DomainSpec,
+    pub resolution: Resolution,
+    pub fluid: FluidSpec,
+    /// The effects the scene calls for; absent ones are not simulated.
+    #[serde(default)]
+    pub physics: Physics,
+    /// Walls on the faces of the domain; a face that is neither periodic nor a wall is open.
+    #[serde(default)]
+    pub walls: Walls,
+    /// Stabilisation terms (XSPH, background pressure); each absent unless declared.
+    #[serde(default)]
+    pub stabilisation: Stabilisation,
+    /// The free surface and its treatment; absent for a closed (walled or periodic) domain.
+    /// An ISPH scene with an open face must declare it.
+    #[serde(default)]
+    pub free_surface: Option<FreeSurface>,
+    /// The time-stepping scheme and its parameters.
+    #[serde(default)]
+    pub scheme: Scheme,
+    /// Time-step control and end time.
+    #[serde(default)]
+    pub time: Time,
+    /// Snapshots, probes and checkpoints.
+    #[serde(default)]
+    pub output: Output,
+    /// The health guards that stop a failing run (always on; their bounds can be set).
+    #[serde(default)]
+    pub guards: Guards,
+    /// Fixed bodies in the fluid (a cylinder); the fluid blocks are cut around them.
+    #[serde(default)]
+    pub bodies: Vec<BodySpec>,
+    /// A zone restoring a uniform stream along a periodic axis (flow past a body); absent for none.
+    #[serde(default)]
+    pub damping_zone: Option<DampingZoneSpec>,
+}
+
+fn default_kernel() -> KernelKind {
+    KernelKind::CubicSpline
+}
+
+/// The computational box [m].
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DomainSpec {
+    pub min: Vec<f64>,
+    pub max: Vec<f64>,
+    /// One flag per axis (default: none periodic).
+    #[serde(default)]
+    pub periodic: Option<Vec<bool>>,
+}
+
+/// Particle spacing and smoothing length.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Resolution {
+    /// Initial particle spacing Δx [m].
+    pub dx: f64,
+    /// Smoothing length over spacing, `h/Δx` (default 1.3).
+    #[serde(default = "default_h_over_dx")]
+    pub h_over_dx: f64,
+}
+
+fn default_h_over_dx() -> f64 {
+    1.3
+}
+
+/// The fluid: rest density and the regions it fills at t = 0.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FluidSpec {
+    /// Rest density ρ0 [kg/m³].
+    pub density: f64,
+    pub blocks: Vec<Block>,
+    /// The velocity at t = 0 (default: at rest).
+    #[serde(default)]
+    pub initial_velocity: InitialVelocity,
+    /// The pressure at t = 0 (default: zero).
+    #[serde(default)]
+    pub initial_pressure: InitialPressure,
+}
+
+/// The velocity field at t = 0.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
+pub enum InitialVelocity {
+    /// At rest.
+    #[default]
+    Rest,
+    /// A uniform velocity [m/s].
+    Uniform { velocity: Vec<f64> },
+    /// The 2D Taylor–Green vortex `u = −U cos(2πx/L) sin(2πy/L)`, `v = U sin(2πx/L) cos(2πy/L)`,
+    /// with `L` the domain's x length and `U` the amplitude [m/s].
+    TaylorGreen { amplitude: f64 },
+}
+
+/// The pressure field at t = 0.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
+pub enum InitialPressure {
+    /// p = 0.
+    #[default]
+    Zero,
+    /// `p = ρ0 F · (x − x_ref)` (the hydrostatic field of the body force), zero at `reference`.
+    Hydrostatic { reference: Vec<f64> },
+    /// The Taylor–Green pressure `p = −ρ0 U²/4 [cos(4πx/L) + cos(4πy/L)]`
+    /// (needs the Taylor–Green initial velocity).
+    TaylorGreen,
+}
+
+/// One wall on a face of the domain.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Wall {
+    pub condition: WallCondition,
+    /// Tangential velocity of a moving wall (the cavity lid) [m/s]; absent for a fixed wall.
+    #[serde(default)]
+    pub velocity: Option<Vec<f64>>,
+}
+
+/// Walls on the faces of the domain box, by face.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Walls {
+    #[serde(default)]
+    pub x_min: Option<Wall>,
+    #[serde(default)]
+    pub x_max: Option<Wall>,
+    #[serde(default)]
+    pub y_min: Option<Wall>,
+    #[serde(default)]
+    pub y_max: Option<Wall>,
+    #[serde(default)]
+    pub z_min: Option<Wall>,
+    #[serde(default)]
+    pub z_max: Option<Wall>,
+    /// How no-slip walls enter the scheme (default: De Leffe's split).
+    #[serde(default)]
+    pub no_slip: NoSlipTreatment,
+    /// How the walls are discretised (default: mirror ghosts).
+    #[serde(default)]
+    pub ghosts: WallGhosts,
+}
+
+/// The ghost particles that stand for the walls on the faces of the domain.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum WallGhosts {
+    /// Each fluid particle within the layer mirrored across the wall (paper, section 6.1). A
+    /// particle's repulsion by its own image vanishes as it reaches the wall.
+    #[default]
+    Mirror,
+    /// Marrone et al.'s (2011) fixed ghosts: a lattice of particles at fixed places outside the
+    /// wall, each taking the fluid's state interpolated at its mirror image (velocity mirrored,
+    /// pressure continued hydrostatically). The wall holds a particle that touches it.
+    Fixed,
+}
+
+/// The `walls.` key of each face, axis by axis, min face first.
+const FACE_KEYS: [&str; 6] = ["walls.x_min", "walls.x_max", "walls.y_min", "walls.y_max", "walls.z_min", "walls.z_max"];
+
+impl Walls {
+    /// The walls as `(axis, is_max_face, wall, key)`.
+    pub fn faces(&self) -> Vec<(usize, bool, &Wall, &'static str)> {
+        let walls = [&self.x_min, &self.x_max, &self.y_min, &self.y_max, &self.z_min, &self.z_max];
+        walls
+            .into_iter()
+            .zip(FACE_KEYS)
+            .enumerate()
+            .filter_map(|(f, (wall, key))| wall.as_ref().map(|w| (f / 2, f % 2 == 1, w, key)))
+            .collect()
+    }
+}
+
+/// Optional stabilisation terms.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Stabilisation {
+    /// XSPH ε (eq 23); absent for no XSPH.
+    #[serde(default)]
+    pub xsph_eps: Option<f64>,
+    /// What the XSPH correction is added to (default: the velocity, as the paper describes it).
+    #[serde(default)]
+    pub xsph_applies_to: XsphTarget,
+    /// Background pressure added in the pressure gradient (eq 12) [Pa]; absent for none.
+    #[serde(default)]
+    pub background_pressure: Option<f64>,
+    /// Particle shifting (Lind et al. 2012): `δr_i = −A h |u_i| Δt ∇C_i` with the coefficient
+    /// `A` given here (Lind uses 1–6, typically 2); absent for no shifting. Not in the paper:
+    /// plain ISPH_DF loses its particle order on the Taylor–Green vortex without it.
+    #[serde(default)]
+    pub shifting: Option<f64>,
+    /// How a shifted particle's state follows it (needs `shifting`; ISPH schemes only);
+    /// absent: it keeps its velocity and pressure, as δ⁺-SPH does (Sun et al. 2017).
+    #[serde(default)]
+    pub shift_correction: Option<ShiftCorrection>,
+    /// The pair form of the pressure gradient in the correction (eq 12; ISPH schemes only);
+    /// default the paper's symmetric form of eq 8.
+    #[serde(default)]
+    pub pressure_gradient: PressureGradientForm,
+}
+
+impl Stabilisation {
+    /// The correction's pair pressure term: the declared form and background pressure.
+    pub fn pressure_pairs(&self) -> PressurePairs {
+        PressurePairs { form: self.pressure_gradient, background: self.background_pressure.unwrap_or(0.0) }
+    }
+}
+
+/// The correction of a shifted particle's state (`stabilisation.shift_correction`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ShiftCorrection {
+    /// Lind et al.'s (2012) first-order Taylor values of the velocity and the pressure at
+    /// the particle's new place, bounded by their range over its support; one more pass over
+    /// the neighbour list. Without it a shift moves a particle's momentum across the velocity
+    /// gradient unchanged. At D/Δx = 20, A = 6, it moves the cylinder's Cd from 2.44 to 2.38
+    /// (Re 20) and from 1.59 to 1.76 (Re 40).
+    TaylorSeries,
+}
+
+/// The free surface of a scene with open faces (paper, section 6 and 6.1).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FreeSurface {
+    /// How surface particles are found; the dynamic condition `p = 0` is imposed on them in
+    /// the PPE.
+    pub detector: FreeSurfaceDetector,
+}
+
+/// The time-stepping scheme.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
+pub enum Scheme {
+    /// The fully-explicit ISPH_DF of section 5: `jacobi_sweeps` Jacobi sweeps of the PPE per
+    /// step (1 is the paper's).
+    ExplicitIsph {
+        #[serde(default = "one")]
+        jacobi_sweeps: usize,
+        /// The relaxation factor γ of a density-invariance term added to the divergence-free
+        /// source, `(ρ0/Δt) ∇·u* + γ (ρ0 − ρ*)/Δt²` (eq 13 plus γ times eq 16's source, the
+        /// relaxed ISPH_DFDI of Asai et al. 2012; not in the paper), in (0, 1]; absent for the
+        /// paper's ISPH_DF. The DF source does not see an accumulated density error, so a
+        /// column at rest can slowly compact; this term pushes it back. With a free surface only
+        /// compression (`ρ* > ρ0`) drives it: the kernel sums near the surface are truncated.
+        #[serde(default)]
+        density_relaxation: Option<f64>,
+    },
+    /// The semi-implicit ISPH of section 4, the reference the explicit scheme is measured
+    /// against: the same step with the PPE solved to a tolerance (or exactly) every step.
+    SemiImplicitIsph {
+        /// Which PPE (default: divergence-free, eq 13).
+        #[serde(default)]
+        variant: PpeVariant,
+        /// How the PPE is solved (default: Jacobi-preconditioned conjugate gradient).
+        #[serde(default)]
+        solver: PpeSolver,
+    },
+    /// Weakly-compressible SPH, the paper's other reference: density by the continuity
+    /// equation, pressure from Tait's equation of state. With `density_diffusion` it is the
+    /// δ-SPH of Marrone et al. (2011) (Antuono et al.'s diffusive term), the enhanced WCSPH of
+    /// the paper's Table 1.
+    Wcsph {
+        /// Speed of sound c0 [m/s] (default: 10 times the reference speed, the largest of
+        /// the initial speed, the wall speeds and `√(|F| L)`, so the Mach number is ≤ 0.1).
+        #[serde(default)]
+        sound_speed: Option<f64>,
+        /// Tait exponent γ (default 7, water).
+        #[serde(default = "default_tait_exponent")]
+        tait_exponent: f64,
+        /// Time integrator (default: symplectic).
+        #[serde(default)]
+        integrator: WcsphIntegrator,
+        /// Artificial viscosity α of Monaghan's term in Marrone et al.'s form,
+        /// `α h c0 (ρ0/ρ_i) Σ_j V_j π_ij ∇W_ij`; absent for none.
+        #[serde(default)]
+        artificial_viscosity: Option<f64>,
+        /// δ of Antuono et al.'s density-diffusion term (δ-SPH; 0.1 is the usual value);
+        /// absent for plain WCSPH.
+        #[serde(default)]
+        density_diffusion: Option<f64>,
+    },
+}
+
+fn default_tait_exponent() -> f64 {
+    7.0
+}
+
+fn one() -> usize {
+    1
+}
+
+impl Default for Scheme {
+    fn default() -> Self {
+        Scheme::ExplicitIsph { jacobi_sweeps: 1, density_relaxation: None }
+    }
+}
+
+/// Time-step control (eq 24–25 and a body-force limit).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Time {
+    /// Simulated end time [s].
+    #[serde(default = "default_end")]
+    pub end: f64,
+    /// Convective CFL number of eq 24, `Δt ≤ CFL h / u_max`.
+    #[serde(default = "default_cfl")]
+    pub cfl: f64,
+    /// Viscous number of eq 25, `Δt ≤ CFL_ν h² / ν`.
+    #[serde(default = "default_cfl_viscous")]
+    pub cfl_viscous: f64,
+    /// Body-force number, `Δt ≤ CFL_F √(h / |F|)`.
+    #[serde(default = "default_cfl_force")]
+    pub cfl_force: f64,
+    /// A fixed time step [s], overriding the limits above (to compare schemes at equal Δt).
+    #[serde(default)]
+    pub dt: Option<f64>,
+    /// The smallest `u_max` used in eq 24 [m/s] (flows that start at rest); default: the
+    /// largest of the initial speed, the wall speeds, the damping zone's stream speed and
+    /// `√(|F| L)` with `L` the longest edge.
+    #[serde(default)]
+    pub velocity_floor: Option<f64>,
+}
+
+fn default_end() -> f64 {
+    1.0
+}
+fn default_cfl() -> f64 {
+    0.1
+}
+fn default_cfl_viscous() -> f64 {
+    0.125
+}
+fn default_cfl_force() -> f64 {
+    0.25
+}
+
+impl Default for Time {
+    fn default() -> Self {
+        Time {
+            end: default_end(),
+            cfl: default_cfl(),
+            cfl_viscous: default_cfl_viscous(),
+            cfl_force: default_cfl_force(),
+            dt: None,
+            velocity_floor: None,
+        }
+    }
+}
+
+/// Snapshots and probes.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Output {
+    /// Interval between VTK snapshots [s]; absent for none.
+    #[serde(default)]
+    pub snapshot_interval: Option<f64>,
+    /// Interval between probe samples [s] (default: every 1/100 of the run).
+    #[serde(default)]
+    pub probe_interval: Option<f64>,
+    #[serde(default)]
+    pub probes: Vec<Probe>,
+    /// Interval between restart checkpoints [s]; absent for none.
+    #[serde(default)]
+    pub checkpoint_interval: Option<f64>,
+}
+
+/// The bounds of the health check run after every step (see
+/// [`crate::world::World::check_health`]). Non-finite values, a density that is not
+/// positive, particles out of the domain or through a wall always stop a run; these two
+/// bounds say when a run that is still finite has failed.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Guards {
+    /// The run stops when the fluid's kinetic energy exceeds this multiple of `½ M u_ref²`,
+    /// with `M` the fluid mass and `u_ref` the reference speed of the time step (the
+    /// `time.velocity_floor`, or its default); no bound when the scene has no reference
+    /// speed. The default 100 allows speeds about ten times `u_ref` everywhere.
+    #[serde(default = "default_kinetic_energy_factor")]
+    pub kinetic_energy_factor: f64,
+    /// The run stops when a fluid particle moves faster than this multiple of `u_ref` (a
+    /// local blow-up — a few particles shot out of a clump — long before it shows in the
+    /// total energy); no bound when the scene has no reference speed.
+    #[serde(default = "default_speed_factor")]
+    pub speed_factor: f64,
+    /// The run stops when the time step falls below this fraction of the first step's
+    /// (the last step, cut to end at `time.end`, is exempt).
+    #[serde(default = "default_dt_floor_fraction")]
+    pub dt_floor_fraction: f64,
+}
+
+fn default_kinetic_energy_factor() -> f64 {
+    100.0
+}
+fn default_speed_factor() -> f64 {
+    10.0
+}
+fn default_dt_floor_fraction() -> f64 {
+    1e-3
+}
+
+impl Default for Guards {
+    fn default() -> Self {
+        Guards {
+            kinetic_energy_factor: default_kinetic_energy_factor(),
+            speed_factor: default_speed_factor(),
+            dt_floor_fraction: default_dt_floor_fraction(),
+        }
+    }
+}
+
+/// A point probe or a line profile, sampled by SPH interpolation.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
+pub enum Probe {
+    Point { name: String, position: Vec<f64> },
+    Line { name: String, from: Vec<f64>, to: Vec<f64>, points: usize },
+}
+
+impl Probe {
+    pub fn name(&self) -> &str {
+        match self {
+            Probe::Point { name, .. } | Probe::Line { name, .. } => name,
+        }
+    }
+}
+
+/// A region filled with particles on a cell-centred lattice of spacing Δx.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "shape", rename_all = "snake_case", deny_unknown_fields)]
+pub enum Block {
+    /// An axis-aligned box `[min, max)` [m].
+    Box { min: Vec<f64>, max: Vec<f64> },
+}
+
+/// The effects a scene declares.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Physics {
+    /// Kinematic viscosity ν [m²/s]; absent for an inviscid fluid.
+    #[serde(default)]
+    pub viscosity: Option<f64>,
+    /// A uniform body force per unit mass F [m/s²]; absent for none.
+    #[serde(default)]
+    pub body_force: Option<Vec<f64>>,
+}
+
+impl Scene {
+    /// Parses and validates a scene from TOML text.
+    pub fn from_toml(text: &str) -> Result<Self, SceneError> {
+        Self::parse(text, None)
+    }
+
+    /// Reads, parses and validates a scene file.
+    pub fn from_file(path: &Path) -> Result<Self, SceneError> {
+        let text = std::fs::read_to_string(path)
+            .map_err(|source| SceneError::Io { path: path.display().to_string(), source })?;
+        Self::parse(&text, Some(path.display().to_string()))
+    }
+
+    fn parse(text: &str, path: Option<String>) -> Result<Self, SceneError> {
+        let scene: Scene = toml::from_str(text).map_err(|e| SceneError::Parse { path, message: e.to_string() })?;
+        scene.validate()?;
+        Ok(scene)
+    }
+
+    /// Checks that `values` has one finite component per dimension.
+    pub(crate) fn check_vector(&self, key: &str, values: &[f64]) -> Result<(), SceneError> {
+        let dim = self.dimension;
+        if values.len() != dim {
+            return Err(invalid(key, format!("needs {dim} components (dimension = {dim}), got {}", values.len())));
+        }
+        if let Some(a) = values.iter().position(|v| !v.is_finite()) {
+            return Err(invalid(format!("{key}[{a}]"), format!("must be finite, got {}", values[a])));
+        }
+        Ok(())
+    }
+
+    /// The periodic flags, one per axis.
+    pub fn periodic(&self) -> Vec<bool> {
+        self.domain.periodic.clone().unwrap_or_else(|| vec![false; self.dimension])
+    }
+
+    /// Smoothing length h [m].
+    pub fn h(&self) -> f64 {
+        self.resolution.h_over_dx * self.resolution.dx
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const GOOD: &str = r#"
+        dimension = 2
+        [domain]
+        min = [0.0, 0.0]
+        max = [1.0, 1.0]
+        periodic = [true, true]
+        [resolution]
+        dx = 0.05
+        [fluid]
+        density = 1000.0
+        blocks = [{ shape = "box", min = [0.0, 0.0], max = [1.0, 1.0] }]
+    "#;
+
+    fn error_of(text: &str) -> String {
+        Scene::from_toml(text).unwrap_err().to_string()
+    }
+
+    #[test]
+    fn good_scene_builds_its_particles() {
+        let scene = Scene::from_toml(GOOD).unwrap();
+        assert_eq!(scene.kernel, KernelKind::CubicSpline);
+        assert_eq!(scene.resolution.h_over_dx, 1.3);
+        assert!(scene.physics.viscosity.is_none());
+        let setup = crate::setup::fluid::<2>(&scene).unwrap();
+        assert_eq!(setup.particles.count(crate::particles::Kind::Fluid), 400);
+        assert!((setup.particles.mass[0] - 1000.0 * 0.05 * 0.05).abs() < 1e-12);
+        assert!(crate::setup::fluid::<3>(&scene).is_err());
+    }
+
+    #[test]
+    fn unknown_key_is_named() {
+        let e = error_of(&GOOD.replace("dx = 0.05", "dx = 0.05\nspacing = 2"));
+        assert!(e.contains("unknown field `spacing`"), "{e}");
+    }
+
+    #[test]
+    fn impossible_values_name_their_key() {
+        let cases = [
+            (GOOD.replace("dx = 0.05", "dx = -0.05"), "resolution.dx"),
+            (GOOD.replace("dx = 0.05", "dx = 0.05\nh_over_dx = 0.5"), "resolution.h_over_dx"),
+            (GOOD.replace("max = [1.0, 1.0]\n", "max = [1.0, 1.0, 1.0]\n"), "domain.max"),
+            (GOOD.replace("max = [1.0, 1.0] }", "max = [1.0, 1.5] }"), "fluid.blocks[0].max[1]"),
+            (GOOD.replace("density = 1000.0", "density = 0.0"), "fluid.density"),
+            (GOOD.replace("dimension = 2", "dimension = 4"), "dimension"),
+            (GOOD.replace("dx = 0.05", "dx = 0.2"), "domain.periodic[0]"),
+            (format!("{GOOD}\n[physics]\nviscosity = 0.0"), "physics.viscosity"),
+            (format!("{GOOD}\n[physics]\nbody_force = [0.0]"), "physics.body_force"),
+        ];
+        for (text, key) in cases {
+            let e = error_of(&text);
+            assert!(e.contains(&format!("`{key}`")), "expected key {key} in: {e}");
+        }
+    }
+
+    #[test]
+    fn a_free_surface_is_declared_exactly_when_there_is_one() {
+        let walled = GOOD.replace("periodic = [true, true]", "").replace("max = [1.0, 1.0] }", "max = [1.0, 0.5] }")
+            + "\n[physics]\nbody_force = [0.0, -9.81]\n[walls]\nx_min = { condition = \"free_slip\" }\n\
+               x_max = { condition = \"free_slip\" }\ny_min = { condition = \"free_slip\" }\n";
+        // Half-filled tank with an open top, then with a roof: both have a free surface.
+        let e = error_of(&walled);
+        assert!(e.contains("`free_surface`") && e.contains("y_max"), "{e}");
+        let roofed = walled.clone() + "y_max = { condition = \"free_slip\" }\n";
+        let e = error_of(&roofed);
+        assert!(e.contains("`free_surface`") && e.contains("leave part of the domain empty"), "{e}");
+        let declared = "\n[free_surface]\ndetector = { kind = \"marrone\" }\n";
+        assert!(Scene::from_toml(&(roofed.clone() + declared)).unwrap().has_free_surface());
+        // A full closed box has none.
+        let full = roofed.replace("max = [1.0, 0.5] }", "max = [1.0, 1.0] }");
+        let e = error_of(&(full + declared));
+        assert!(e.contains("`free_surface`") && e.contains("no free surface"), "{e}");
+        // Impossible thresholds and combinations name their key.
+        let cases = [
+            ("{ kind = \"density\", threshold = 1.2 }", "free_surface.detector.threshold"),
+            ("{ kind = \"position_divergence\", threshold = 2.5 }", "free_surface.detector.threshold"),
+            ("{ kind = \"marrone\", isolated_below = 0.8 }", "free_surface.detector.interior_above"),
+            ("{ kind = \"marrone\", compressed_above = 0.0 }", "free_surface.detector.compressed_above"),
+        ];
+        for (detector, key) in cases {
+            let e = error_of(&format!("{roofed}\n[free_surface]\ndetector = {detector}\n"));
+            assert!(e.contains(&format!("`{key}`")), "{detector}: {e}");
+        }
+        let wcsph = format!("{roofed}{declared}\n[scheme]\nkind = \"wcsph\"\n");
+        assert!(error_of(&wcsph).contains("wcsph treats the free surface intrinsically"));
+        let semi = format!("{roofed}\n[free_surface]\ndetector = {{ kind = \"intrinsic\" }}\n[scheme]\nkind = \"semi_implicit_isph\"\n");
+        assert!(error_of(&semi).contains("`free_surface.detector`"));
+        // WCSPH shifts only where there is no free surface to shift across.
+        let shifted = "\n[stabilisation]\nshifting = 2.0\n[scheme]\nkind = \"wcsph\"\n";
+        let e = error_of(&(roofed.clone() + shifted));
+        assert!(e.contains("`stabilisation.shifting`") && e.contains("across the free surface"), "{e}");
+        let full = roofed.replace("max = [1.0, 0.5] }", "max = [1.0, 1.0] }");
+        assert!(Scene::from_toml(&(full + shifted)).is_ok());
+    }
+
+    #[test]
+    fn malformed_toml_and_unknown_enum_are_errors() {
+        assert!(error_of("dimension = ").contains("malformed scene"));
+        let e = error_of(&format!("kernel = \"spline9\"\n{GOOD}"));
+        assert!(e.contains("unknown variant `spline9`"), "{e}");
+        let e = error_of(&GOOD.replace("shape = \"box\"", "shape = \"cone\""));
+        assert!(e.contains("cone"), "{e}");
+    }
+}

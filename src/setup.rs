@@ -1,0 +1,264 @@
+//! Setup: a validated scene turned into a [`World`] — the box, the kernel, the fluid on its
+//! lattice (cut around bodies, fitted to their surfaces), the walls and their ghosts, the
+//! neighbour list — and into the scheme its `[scheme]` declares.
+
+use crate::boundary::{Body, BodySpec, GhostWalls, PlanarWall, Shape};
+use crate::config::{Block, InitialPressure, InitialVelocity, Scene, SceneError, Scheme, ShiftCorrection, WallGhosts};
+use crate::domain::{Domain, Vector};
+use crate::error::invalid;
+use crate::free_surface::Treatment;
+use crate::kernel::Kernel;
+use crate::lattice;
+use crate::neighbours::{NeighbourList, NeighbourSearch};
+use crate::particles::{Kind, ParticleInit, Particles};
+use crate::schemes::explicit_isph::ExplicitIsph;
+use crate::schemes::semi_implicit_isph::SemiImplicitIsph;
+use crate::schemes::wcsph::{Tait, Wcsph, WcsphOptions};
+use crate::schemes::Planned;
+use crate::stabilisation::Shifting;
+use crate::world::{SimulationError, World, SKIN_FRACTION};
+
+/// Layers of fluid particles fitted to a body's surface at t = 0 (they cover the ghost layer,
+/// kernel support plus skin, about 3 Δx at h = 1.3 Δx); see [`crate::boundary::bodies::Shape::fitted_layers`].
+pub const BODY_FITTED_LAYERS: usize = 4;
+
+/// What a scene builds: the box, the kernel and the initial particles.
+#[derive(Debug, Clone)]
+pub struct Setup<const D: usize> {
+    pub domain: Domain<D>,
+    pub kernel: Kernel<D>,
+    pub particles: Particles<D>,
+}
+
+/// Builds the box, kernel and initial fluid particles in `D` dimensions
+/// (`D` must equal `dimension`).
+pub fn fluid<const D: usize>(scene: &Scene) -> Result<Setup<D>, SceneError> {
+    if D != scene.dimension {
+        return Err(invalid("dimension", format!("scene is {}D but was built as {D}D", scene.dimension)));
+    }
+    let to_vector = |v: &[f64]| Vector::<D>::from_iterator(v.iter().copied());
+    let periodic = scene.periodic();
+    let domain =
+        Domain::new(to_vector(&scene.domain.min), to_vector(&scene.domain.max), std::array::from_fn(|a| periodic[a]))
+            .map_err(|e| invalid("domain", e.to_string()))?;
+    let kernel = Kernel::new(scene.kernel, scene.h()).map_err(|e| invalid("resolution", e.to_string()))?;
+    let dx = scene.resolution.dx;
+    let rho0 = scene.fluid.density;
+    let mass = rho0 * dx.powi(D as i32);
+    let mut particles = Particles::new();
+    // Next to a body the fluid starts on layers fitted to its surface, the lattice beyond.
+    let bodies: Vec<_> = scene.bodies.iter().map(|b| body::<D>(b, scene).shape).collect();
+    // A box has no fitted layers: the lattice is kept to its points half a spacing or more
+    // off the faces, as next to a planar wall.
+    let lattice_from = |body: &Shape<D>| {
+        if body.has_mirror_ghosts() {
+            (BODY_FITTED_LAYERS as f64 + 0.25) * dx
+        } else {
+            (0.5 - 1e-9) * dx
+        }
+    };
+    let in_block = |x: &Vector<D>, Block::Box { min, max }: &Block| (0..D).all(|a| x[a] >= min[a] && x[a] < max[a]);
+    for (b, block) in scene.fluid.blocks.iter().enumerate() {
+        let Block::Box { min, max } = block;
+        let mut points = lattice::regular(&to_vector(min), &to_vector(max), dx);
+        points.retain(|x| bodies.iter().all(|body| body.signed_distance(x) > lattice_from(body)));
+        for body in &bodies {
+            let fitted = body.fitted_layers(dx, BODY_FITTED_LAYERS);
+            points.extend(fitted.into_iter().filter(|x| in_block(x, block)));
+        }
+        if points.is_empty() {
+            return Err(invalid(format!("fluid.blocks[{b}]"), format!("holds no particle at dx = {dx}")));
+        }
+        for position in points {
+            let (velocity, pressure) = initial_state(scene, &position, &to_vector);
+            let init = ParticleInit { position, velocity, mass, density: rho0, pressure };
+            particles.push(Kind::Fluid, init).map_err(|e| invalid(format!("fluid.blocks[{b}]"), e.to_string()))?;
+        }
+    }
+    Ok(Setup { domain, kernel, particles })
+}
+
+/// Velocity [m/s] and pressure [Pa] at `x` at t = 0.
+fn initial_state<const D: usize>(
+    scene: &Scene,
+    x: &Vector<D>,
+    to_vector: &dyn Fn(&[f64]) -> Vector<D>,
+) -> (Vector<D>, f64) {
+    let rho0 = scene.fluid.density;
+    let length = scene.domain.max[0] - scene.domain.min[0];
+    let k = 2.0 * std::f64::consts::PI / length;
+    let (xs, ys) = (x[0] - scene.domain.min[0], x[1] - scene.domain.min[1]);
+    let velocity = match &scene.fluid.initial_velocity {
+        InitialVelocity::Rest => Vector::<D>::zeros(),
+        InitialVelocity::Uniform { velocity } => to_vector(velocity),
+        InitialVelocity::TaylorGreen { amplitude } => {
+            let mut u = Vector::<D>::zeros();
+            u[0] = -amplitude * (k * xs).cos() * (k * ys).sin();
+            u[1] = amplitude * (k * xs).sin() * (k * ys).cos();
+            u
+        }
+    };
+    let pressure = match &scene.fluid.initial_pressure {
+        InitialPressure::Zero => 0.0,
+        InitialPressure::Hydrostatic { reference } => {
+            let force = to_vector(scene.physics.body_force.as_deref().unwrap_or(&[]));
+            rho0 * force.dot(&(x - to_vector(reference)))
+        }
+        InitialPressure::TaylorGreen => {
+            let amplitude = match scene.fluid.initial_velocity {
+                InitialVelocity::TaylorGreen { amplitude } => amplitude,
+                _ => 0.0,
+            };
+            -rho0 * amplitude * amplitude / 4.0 * ((2.0 * k * xs).cos() + (2.0 * k * ys).cos())
+        }
+    };
+    (velocity, pressure)
+}
+
+/// Body `spec` in `D` dimensions, in `scene` (a box's faces on its walls closed).
+pub fn body<const D: usize>(spec: &BodySpec, scene: &Scene) -> Body<D> {
+    let to_vector = |v: &[f64]| Vector::<D>::from_iterator(v.iter().copied());
+    match spec {
+        BodySpec::Circle { centre, radius, condition } | BodySpec::Sphere { centre, radius, condition } => {
+            Body { shape: Shape::Ball { centre: to_vector(centre), radius: *radius }, condition: *condition }
+        }
+        BodySpec::Box { min, max, condition } => {
+            let faces = scene.walls.faces();
+            let closed = std::array::from_fn(|a| {
+                let tolerance = 1e-9 * (scene.domain.max[a] - scene.domain.min[a]);
+                let on = |is_max: bool, value: f64, face: f64| {
+                    (value - face).abs() <= tolerance && faces.iter().any(|&(axis, m, _, _)| axis == a && m == is_max)
+                };
+                [on(false, min[a], scene.domain.min[a]), on(true, max[a], scene.domain.max[a])]
+            });
+            Body { shape: Shape::Cuboid { min: to_vector(min), max: to_vector(max), closed }, condition: *condition }
+        }
+    }
+}
+/// The world of a validated scene: its fluid, walls, ghosts and first neighbour list.
+pub fn world<const D: usize>(scene: &Scene) -> Result<World<D>, SimulationError> {
+    let setup = fluid::<D>(scene)?;
+    let to_vector = |v: &[f64]| Vector::<D>::from_iterator(v.iter().copied());
+    let support = setup.kernel.support();
+    let skin = SKIN_FRACTION * support;
+    let layer = support + skin;
+    let mut walls = Vec::new();
+    let mut wall_names = Vec::new();
+    let (mut lo, mut hi) = (*setup.domain.min(), *setup.domain.max());
+    for (axis, is_max_face, wall, key) in scene.walls.faces() {
+        let position = if is_max_face { setup.domain.max()[axis] } else { setup.domain.min()[axis] };
+        let velocity = wall.velocity.as_deref().map(to_vector).unwrap_or_else(Vector::<D>::zeros);
+        walls.push(PlanarWall { axis, position, is_max_face, condition: wall.condition, velocity });
+        wall_names.push(key.to_string());
+        if is_max_face {
+            hi[axis] += 1.01 * layer;
+        } else {
+            lo[axis] -= 1.01 * layer;
+        }
+    }
+    let rho0 = scene.fluid.density;
+    let body_force = scene.physics.body_force.as_deref().map(to_vector);
+    let bodies: Vec<_> = scene.bodies.iter().map(|b| body::<D>(b, scene)).collect();
+    wall_names.extend((0..bodies.len()).map(|k| format!("bodies[{k}]")));
+    let ghosts = (!walls.is_empty() || !bodies.is_empty()).then(|| {
+        let ghosts = GhostWalls::new(walls, scene.walls.no_slip, body_force.map(|f| f * rho0)).with_bodies(bodies);
+        let ghosts = match scene.walls.ghosts {
+            WallGhosts::Mirror => ghosts,
+            WallGhosts::Fixed => {
+                ghosts.with_fixed_walls(setup.domain.min(), setup.domain.max(), scene.resolution.dx, layer)
+            }
+        };
+        ghosts.with_fixed_ghosts(setup.kernel, scene.resolution.dx, layer, rho0)
+    });
+    let search_domain = Domain::new(lo, hi, *setup.domain.periodic())
+        .map_err(|e| SimulationError::Setup { key: "domain", message: e.to_string() })?;
+    let search = NeighbourSearch::new(&search_domain, support + skin)
+        .map_err(|source| SimulationError::Neighbours { step: 0, time: 0.0, source })?;
+    let mut world = World {
+        domain: setup.domain,
+        search_domain,
+        kernel: setup.kernel,
+        particles: setup.particles,
+        ghosts,
+        neighbours: NeighbourList::new(),
+        search,
+        skin,
+        position_at_build: Vec::new(),
+        wall_names,
+        rho0,
+        viscosity: scene.physics.viscosity,
+        body_force,
+        free_surface: None,
+        rebuilds: 0,
+        wall_put_backs: 0,
+        ppe_grounded_groups: 0,
+    };
+    if let Some(free_surface) = &scene.free_surface {
+        world.free_surface = Some(Treatment::new(free_surface.detector, &world.kernel, scene.resolution.dx));
+    }
+    if let Some(ghosts) = &world.ghosts {
+        if let Some((particle, wall)) = ghosts.penetration(&world.particles.position) {
+            return Err(SimulationError::Setup {
+                key: "fluid.blocks",
+                message: format!("particle {particle} starts outside wall {}", world.wall_names[wall]),
+            });
+        }
+    }
+    world.rebuild(0, 0.0)?;
+    if let Some((i, j)) = world.coincident_pair(scene.resolution.dx) {
+        let x: Vec<f64> = world.particles.position[i].iter().copied().collect();
+        return Err(SimulationError::Setup {
+            key: "fluid.blocks",
+            message: format!("fluid particles {i} and {j} start at the same position {x:?} (do two blocks overlap?)"),
+        });
+    }
+    Ok(world)
+}
+
+/// The scheme a scene's `[scheme]` and `[stabilisation]` declare, with its plan for `world`.
+pub fn scheme<const D: usize>(
+    scene: &Scene,
+    world: &mut World<D>,
+    velocity_floor: Option<f64>,
+) -> Result<Box<dyn crate::schemes::Scheme<D>>, SimulationError> {
+    let mean_pressure = (world.closed() && world.free_surface.is_none()).then(|| world.mean_fluid_pressure());
+    let xsph = scene.stabilisation.xsph_eps.map(|eps| (eps, scene.stabilisation.xsph_applies_to));
+    let taylor_correction = scene.stabilisation.shift_correction == Some(ShiftCorrection::TaylorSeries);
+    let shifting = scene.stabilisation.shifting.map(|coefficient| Shifting {
+        coefficient,
+        dx: scene.resolution.dx,
+        taylor_correction,
+    });
+    let pressure_pairs = scene.stabilisation.pressure_pairs();
+    Ok(match scene.scheme {
+        Scheme::ExplicitIsph { jacobi_sweeps, density_relaxation } => {
+            let state =
+                ExplicitIsph::new(jacobi_sweeps, density_relaxation, xsph, pressure_pairs, shifting, mean_pressure);
+            Box::new(Planned::new(state, world))
+        }
+        Scheme::SemiImplicitIsph { variant, solver } => {
+            let state = SemiImplicitIsph::new(variant, solver, xsph, pressure_pairs, shifting, mean_pressure);
+            Box::new(Planned::new(state, world))
+        }
+        Scheme::Wcsph { sound_speed, tait_exponent, integrator, artificial_viscosity, density_diffusion } => {
+            let Some(sound_speed) = sound_speed.or(velocity_floor.map(|speed| 10.0 * speed)) else {
+                return Err(SimulationError::Setup {
+                    key: "scheme.sound_speed",
+                    message: "the fluid starts at rest with no wall speed or body force to scale c0 = 10 u_ref \
+                              by: give scheme.sound_speed"
+                        .into(),
+                });
+            };
+            let options = WcsphOptions {
+                equation_of_state: Tait { rest_density: world.rho0, sound_speed, exponent: tait_exponent },
+                integrator,
+                artificial_viscosity,
+                density_diffusion,
+                background_pressure: scene.stabilisation.background_pressure,
+                shifting,
+            };
+            let state = Wcsph::new(options, world);
+            Box::new(Planned::new(state, world))
+        }
+    })
+}
