@@ -10,7 +10,7 @@
 //! Run: `cargo bench --bench explicit_step`. A hand-written driver rather than criterion:
 //! one sample is many steps of a whole simulation, and the per-stage split is the result.
 
-use exisph::config::{Scene, Scheme, WcsphIntegrator};
+use exisph::config::{Scene, SchemeSpec, WcsphConfig, WcsphIntegrator};
 use exisph::simulation::Simulation;
 use std::time::Instant;
 
@@ -25,13 +25,13 @@ fn cavity(dx: f64) -> Scene {
 }
 
 fn delta_sph(mut scene: Scene) -> Scene {
-    scene.scheme = Scheme::Wcsph {
+    scene.scheme = SchemeSpec::Wcsph(WcsphConfig {
         sound_speed: None,
         tait_exponent: 7.0,
         integrator: WcsphIntegrator::Symplectic,
         artificial_viscosity: None,
         density_diffusion: Some(0.1),
-    };
+    });
     scene.time.cfl = 0.2;
     scene
 }

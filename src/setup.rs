@@ -3,7 +3,7 @@
 //! neighbour list — and into the scheme its `[scheme]` declares.
 
 use crate::boundary::{Body, BodySpec, GhostWalls, PlanarWall, Shape};
-use crate::config::{Block, InitialPressure, InitialVelocity, Scene, SceneError, Scheme, ShiftCorrection, WallGhosts};
+use crate::config::{Block, InitialPressure, InitialVelocity, Scene, SceneError, ShiftCorrection, WallGhosts};
 use crate::domain::{Domain, Vector};
 use crate::error::invalid;
 use crate::free_surface::Treatment;
@@ -11,10 +11,7 @@ use crate::kernel::Kernel;
 use crate::lattice;
 use crate::neighbours::{NeighbourList, NeighbourSearch};
 use crate::particles::{Kind, ParticleInit, Particles};
-use crate::schemes::explicit_isph::ExplicitIsph;
-use crate::schemes::semi_implicit_isph::SemiImplicitIsph;
-use crate::schemes::wcsph::{Tait, Wcsph, WcsphOptions};
-use crate::schemes::Planned;
+use crate::schemes::Shared;
 use crate::stabilisation::Shifting;
 use crate::world::{SimulationError, World, SKIN_FRACTION};
 
@@ -229,36 +226,13 @@ pub fn scheme<const D: usize>(
         dx: scene.resolution.dx,
         taylor_correction,
     });
-    let pressure_pairs = scene.stabilisation.pressure_pairs();
-    Ok(match scene.scheme {
-        Scheme::ExplicitIsph { jacobi_sweeps, density_relaxation } => {
-            let state =
-                ExplicitIsph::new(jacobi_sweeps, density_relaxation, xsph, pressure_pairs, shifting, mean_pressure);
-            Box::new(Planned::new(state, world))
-        }
-        Scheme::SemiImplicitIsph { variant, solver } => {
-            let state = SemiImplicitIsph::new(variant, solver, xsph, pressure_pairs, shifting, mean_pressure);
-            Box::new(Planned::new(state, world))
-        }
-        Scheme::Wcsph { sound_speed, tait_exponent, integrator, artificial_viscosity, density_diffusion } => {
-            let Some(sound_speed) = sound_speed.or(velocity_floor.map(|speed| 10.0 * speed)) else {
-                return Err(SimulationError::Setup {
-                    key: "scheme.sound_speed",
-                    message: "the fluid starts at rest with no wall speed or body force to scale c0 = 10 u_ref \
-                              by: give scheme.sound_speed"
-                        .into(),
-                });
-            };
-            let options = WcsphOptions {
-                equation_of_state: Tait { rest_density: world.rho0, sound_speed, exponent: tait_exponent },
-                integrator,
-                artificial_viscosity,
-                density_diffusion,
-                background_pressure: scene.stabilisation.background_pressure,
-                shifting,
-            };
-            let state = Wcsph::new(options, world);
-            Box::new(Planned::new(state, world))
-        }
-    })
+    let shared = Shared {
+        xsph,
+        pressure_pairs: scene.stabilisation.pressure_pairs(),
+        shifting,
+        mean_pressure,
+        background_pressure: scene.stabilisation.background_pressure,
+        velocity_floor,
+    };
+    scene.scheme.build(world, &shared)
 }

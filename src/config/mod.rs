@@ -45,7 +45,10 @@ use crate::kernel::KernelKind;
 pub use crate::operators::PressureGradientForm;
 use crate::operators::PressurePairs;
 pub use crate::ppe::{PpeSolver, PpeVariant};
-pub use crate::schemes::wcsph::WcsphIntegrator;
+pub use crate::schemes::explicit_isph::ExplicitIsphConfig;
+pub use crate::schemes::semi_implicit_isph::SemiImplicitIsphConfig;
+pub use crate::schemes::wcsph::{WcsphConfig, WcsphIntegrator};
+pub use crate::schemes::SchemeSpec;
 pub use crate::stabilisation::XsphTarget;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
@@ -83,7 +86,7 @@ pub struct Scene {
     pub free_surface: Option<FreeSurface>,
     /// The time-stepping scheme and its parameters.
     #[serde(default)]
-    pub scheme: Scheme,
+    pub scheme: SchemeSpec,
     /// Time-step control and end time.
     #[serde(default)]
     pub time: Time,
@@ -292,74 +295,6 @@ pub struct FreeSurface {
     /// How surface particles are found; the dynamic condition `p = 0` is imposed on them in
     /// the PPE.
     pub detector: FreeSurfaceDetector,
-}
-
-/// The time-stepping scheme.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
-pub enum Scheme {
-    /// The fully-explicit ISPH_DF of section 5: `jacobi_sweeps` Jacobi sweeps of the PPE per
-    /// step (1 is the paper's).
-    ExplicitIsph {
-        #[serde(default = "one")]
-        jacobi_sweeps: usize,
-        /// The relaxation factor γ of a density-invariance term added to the divergence-free
-        /// source, `(ρ0/Δt) ∇·u* + γ (ρ0 − ρ*)/Δt²` (eq 13 plus γ times eq 16's source, the
-        /// relaxed ISPH_DFDI of Asai et al. 2012; not in the paper), in (0, 1]; absent for the
-        /// paper's ISPH_DF. The DF source does not see an accumulated density error, so a
-        /// column at rest can slowly compact; this term pushes it back. With a free surface only
-        /// compression (`ρ* > ρ0`) drives it: the kernel sums near the surface are truncated.
-        #[serde(default)]
-        density_relaxation: Option<f64>,
-    },
-    /// The semi-implicit ISPH of section 4, the reference the explicit scheme is measured
-    /// against: the same step with the PPE solved to a tolerance (or exactly) every step.
-    SemiImplicitIsph {
-        /// Which PPE (default: divergence-free, eq 13).
-        #[serde(default)]
-        variant: PpeVariant,
-        /// How the PPE is solved (default: Jacobi-preconditioned conjugate gradient).
-        #[serde(default)]
-        solver: PpeSolver,
-    },
-    /// Weakly-compressible SPH, the paper's other reference: density by the continuity
-    /// equation, pressure from Tait's equation of state. With `density_diffusion` it is the
-    /// δ-SPH of Marrone et al. (2011) (Antuono et al.'s diffusive term), the enhanced WCSPH of
-    /// the paper's Table 1.
-    Wcsph {
-        /// Speed of sound c0 [m/s] (default: 10 times the reference speed, the largest of
-        /// the initial speed, the wall speeds and `√(|F| L)`, so the Mach number is ≤ 0.1).
-        #[serde(default)]
-        sound_speed: Option<f64>,
-        /// Tait exponent γ (default 7, water).
-        #[serde(default = "default_tait_exponent")]
-        tait_exponent: f64,
-        /// Time integrator (default: symplectic).
-        #[serde(default)]
-        integrator: WcsphIntegrator,
-        /// Artificial viscosity α of Monaghan's term in Marrone et al.'s form,
-        /// `α h c0 (ρ0/ρ_i) Σ_j V_j π_ij ∇W_ij`; absent for none.
-        #[serde(default)]
-        artificial_viscosity: Option<f64>,
-        /// δ of Antuono et al.'s density-diffusion term (δ-SPH; 0.1 is the usual value);
-        /// absent for plain WCSPH.
-        #[serde(default)]
-        density_diffusion: Option<f64>,
-    },
-}
-
-fn default_tait_exponent() -> f64 {
-    7.0
-}
-
-fn one() -> usize {
-    1
-}
-
-impl Default for Scheme {
-    fn default() -> Self {
-        Scheme::ExplicitIsph { jacobi_sweeps: 1, density_relaxation: None }
-    }
 }
 
 /// Time-step control (eq 24–25 and a body-force limit).
@@ -658,5 +593,12 @@ mod tests {
         assert!(e.contains("unknown variant `spline9`"), "{e}");
         let e = error_of(&GOOD.replace("shape = \"box\"", "shape = \"cone\""));
         assert!(e.contains("cone"), "{e}");
+        // A scheme's own section is strict too, and its kind must be registered.
+        let e = error_of(&format!("{GOOD}\n[scheme]\nkind = \"wcsph\"\nsound_sped = 10.0\n"));
+        assert!(e.contains("unknown field `sound_sped`"), "{e}");
+        let e = error_of(&format!("{GOOD}\n[scheme]\nkind = \"riemann_sph\"\n"));
+        assert!(e.contains("unknown variant `riemann_sph`"), "{e}");
+        let explicit = Scene::from_toml(&format!("{GOOD}\n[scheme]\nkind = \"explicit_isph\"\n")).unwrap();
+        assert_eq!(explicit.scheme, SchemeSpec::default());
     }
 }

@@ -188,7 +188,7 @@ impl Scene {
             }
         }
         if self.walls.ghosts == WallGhosts::Fixed {
-            if let Scheme::SemiImplicitIsph { solver, .. } = &self.scheme {
+            if let SchemeSpec::SemiImplicitIsph(SemiImplicitIsphConfig { solver, .. }) = &self.scheme {
                 if !matches!(solver, PpeSolver::BiCgStab { .. }) {
                     return Err(invalid(
                         "scheme.solver",
@@ -229,7 +229,7 @@ impl Scene {
 
     fn validate_free_surface(&self) -> Result<(), SceneError> {
         let open = self.open_faces();
-        let isph = !matches!(self.scheme, Scheme::Wcsph { .. });
+        let isph = !matches!(self.scheme, SchemeSpec::Wcsph(_));
         match (&self.free_surface, self.has_free_surface()) {
             (Some(_), false) => {
                 return Err(invalid(
@@ -303,7 +303,7 @@ impl Scene {
             }
             FreeSurfaceDetector::PositionDivergence { threshold: None } | FreeSurfaceDetector::Intrinsic => {}
         }
-        if matches!(self.scheme, Scheme::SemiImplicitIsph { .. })
+        if matches!(self.scheme, SchemeSpec::SemiImplicitIsph(_))
             && free_surface.detector == FreeSurfaceDetector::Intrinsic
         {
             return Err(invalid(
@@ -336,7 +336,7 @@ impl Scene {
         }
         if let Some(a) = self.stabilisation.shifting {
             positive("stabilisation.shifting", a)?;
-            if matches!(self.scheme, Scheme::Wcsph { .. }) && self.has_free_surface() {
+            if matches!(self.scheme, SchemeSpec::Wcsph(_)) && self.has_free_surface() {
                 return Err(invalid(
                     "stabilisation.shifting",
                     "with scheme.kind = \"wcsph\" shifts across the free surface: wcsph has no surface detection to \
@@ -349,7 +349,7 @@ impl Scene {
             if self.stabilisation.shifting.is_none() {
                 return Err(invalid("stabilisation.shift_correction", "needs stabilisation.shifting"));
             }
-            if matches!(self.scheme, Scheme::Wcsph { .. }) {
+            if matches!(self.scheme, SchemeSpec::Wcsph(_)) {
                 return Err(invalid(
                     "stabilisation.shift_correction",
                     "is implemented for the ISPH schemes only (scheme.kind = \"wcsph\" shifts positions only)",
@@ -357,7 +357,7 @@ impl Scene {
             }
         }
         if self.stabilisation.pressure_gradient != PressureGradientForm::Symmetric {
-            if matches!(self.scheme, Scheme::Wcsph { .. }) {
+            if matches!(self.scheme, SchemeSpec::Wcsph(_)) {
                 return Err(invalid(
                     "stabilisation.pressure_gradient",
                     "is implemented for the ISPH schemes only (scheme.kind = \"wcsph\" uses the symmetric form)",
@@ -373,7 +373,7 @@ impl Scene {
             }
         }
         match &self.scheme {
-            Scheme::ExplicitIsph { jacobi_sweeps, density_relaxation } => {
+            SchemeSpec::ExplicitIsph(ExplicitIsphConfig { jacobi_sweeps, density_relaxation }) => {
                 if *jacobi_sweeps == 0 {
                     return Err(invalid("scheme.jacobi_sweeps", "must be at least 1"));
                 }
@@ -394,7 +394,7 @@ impl Scene {
                     }
                 }
             }
-            Scheme::SemiImplicitIsph { solver, .. } => match *solver {
+            SchemeSpec::SemiImplicitIsph(SemiImplicitIsphConfig { solver, .. }) => match *solver {
                 PpeSolver::ConjugateGradient { tolerance, max_iterations }
                 | PpeSolver::BiCgStab { tolerance, max_iterations } => {
                     if !(tolerance > 0.0 && tolerance < 1.0) {
@@ -409,7 +409,13 @@ impl Scene {
                 }
                 PpeSolver::Direct => {}
             },
-            Scheme::Wcsph { sound_speed, tait_exponent, artificial_viscosity, density_diffusion, .. } => {
+            SchemeSpec::Wcsph(WcsphConfig {
+                sound_speed,
+                tait_exponent,
+                artificial_viscosity,
+                density_diffusion,
+                ..
+            }) => {
                 if let Some(c0) = sound_speed {
                     positive("scheme.sound_speed", *c0)?;
                 }
@@ -582,7 +588,7 @@ impl Scene {
     fn validate_box(&self, key: &str, min: &[f64], max: &[f64], layer: f64) -> Result<(), SceneError> {
         self.check_vector(&format!("{key}.min"), min)?;
         self.check_vector(&format!("{key}.max"), max)?;
-        if let Scheme::SemiImplicitIsph { solver, .. } = &self.scheme {
+        if let SchemeSpec::SemiImplicitIsph(SemiImplicitIsphConfig { solver, .. }) = &self.scheme {
             if !matches!(solver, PpeSolver::BiCgStab { .. }) {
                 return Err(invalid(
                     "scheme.solver",

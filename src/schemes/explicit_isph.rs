@@ -48,13 +48,60 @@ use crate::operators::{PressurePairs, Sph};
 use crate::particles::Flags;
 use crate::schemes::jacobi_lag::{JacobiLag, JacobiLagError, LagMeter};
 use crate::schemes::projection::{self, pin_mean_pressure, Projected, Projection};
-use crate::schemes::{Plan, StepContext, Steps};
+use crate::schemes::{Plan, Planned, Scheme, SchemeConfig, Shared, StepContext, Steps};
 use crate::stabilisation::Shifting;
 use crate::stabilisation::XsphTarget;
 use crate::stages::Stage;
 use crate::world::{SimulationError, World};
 use nalgebra::{Vector3, Vector4};
 use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+/// The explicit scheme's `[scheme]` section (`kind = "explicit_isph"`).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ExplicitIsphConfig {
+    /// Jacobi sweeps of the PPE per step (eq 22; 1 is the paper's).
+    #[serde(default = "one")]
+    pub jacobi_sweeps: usize,
+    /// The relaxation factor γ of a density-invariance term added to the divergence-free
+    /// source, `(ρ0/Δt) ∇·u* + γ (ρ0 − ρ*)/Δt²` (eq 13 plus γ times eq 16's source, the
+    /// relaxed ISPH_DFDI of Asai et al. 2012; not in the paper), in (0, 1]; absent for the
+    /// paper's ISPH_DF. The DF source does not see an accumulated density error, so a
+    /// column at rest can slowly compact; this term pushes it back. With a free surface only
+    /// compression (`ρ* > ρ0`) drives it: the kernel sums near the surface are truncated.
+    #[serde(default)]
+    pub density_relaxation: Option<f64>,
+}
+
+fn one() -> usize {
+    1
+}
+
+impl Default for ExplicitIsphConfig {
+    fn default() -> Self {
+        Self { jacobi_sweeps: 1, density_relaxation: None }
+    }
+}
+
+impl SchemeConfig for ExplicitIsphConfig {
+    fn build<const D: usize>(
+        &self,
+        world: &mut World<D>,
+        shared: &Shared,
+    ) -> Result<Box<dyn Scheme<D>>, SimulationError> {
+        let Shared { xsph, pressure_pairs, shifting, mean_pressure, .. } = *shared;
+        let state = ExplicitIsph::new(
+            self.jacobi_sweeps,
+            self.density_relaxation,
+            xsph,
+            pressure_pairs,
+            shifting,
+            mean_pressure,
+        );
+        Ok(Box::new(Planned::new(state, world)))
+    }
+}
 
 /// The density-invariance term of the explicit PPE's source (`scheme.density_relaxation`):
 /// `γ (ρ0 − ρ*_i)/Δt²`, with `ρ*_i = Σ_j m_j W_ij + m_i W(0)` the summation density at `r*`

@@ -5,8 +5,9 @@
 //!
 //! A scheme is a state type implementing [`Steps`]: its plan, from methods of its own or the
 //! shared ones of [`projection`]. One written outside the library runs through
-//! [`crate::simulation::Simulation::with_scheme`]; one a scene file chooses also needs a variant
-//! of [`crate::config::Scheme`] and its arm where [`crate::simulation`] builds the scheme of a scene.
+//! [`crate::simulation::Simulation::with_scheme`]. One a scene file chooses also has a
+//! configuration type, its `[scheme]` section, implementing [`SchemeConfig`] (it builds the
+//! state), and one line in the [`SchemeSpec`] registry at the foot of this file.
 
 pub mod explicit_isph;
 pub mod jacobi_lag;
@@ -14,10 +15,13 @@ pub mod projection;
 pub mod semi_implicit_isph;
 pub mod wcsph;
 
+use crate::operators::PressurePairs;
 use crate::ppe::SolveInfo;
+use crate::stabilisation::{Shifting, XsphTarget};
 use crate::stages::{Stage, StageTimer};
 use crate::world::{SimulationError, World};
 use jacobi_lag::JacobiLag;
+use serde::{Deserialize, Serialize};
 use std::any::Any;
 use std::fmt;
 
@@ -242,5 +246,77 @@ impl<const D: usize> dyn Scheme<D> + '_ {
     /// [`Scheme::replan`]).
     pub fn state_mut<S: Steps<D>>(&mut self) -> Option<&mut S> {
         self.state_any_mut().downcast_mut::<S>()
+    }
+}
+
+/// What a scheme takes from the scene beyond its own `[scheme]` section.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Shared {
+    /// XSPH's ε and what it moves (eq 23), if declared.
+    pub xsph: Option<(f64, XsphTarget)>,
+    /// The pressure-gradient pair form and its background pressure (eq 8, 12).
+    pub pressure_pairs: PressurePairs,
+    /// Lind et al.'s particle shifting, if declared.
+    pub shifting: Option<Shifting>,
+    /// The mean fluid pressure to hold in a closed or periodic domain [Pa] (`None` with a free
+    /// surface, whose dynamic condition fixes the level).
+    pub mean_pressure: Option<f64>,
+    /// The background pressure `p_b` [Pa], if declared.
+    pub background_pressure: Option<f64>,
+    /// The reference speed `u_ref` [m/s] (largest of the initial, wall and stream speeds and
+    /// `√(|F| L)`), if the scene has one.
+    pub velocity_floor: Option<f64>,
+}
+
+/// A scheme's configuration, its scene section `[scheme] kind = "…"`: it builds the scheme.
+pub trait SchemeConfig {
+    /// The scheme of this configuration on `world`, with its plan.
+    fn build<const D: usize>(
+        &self,
+        world: &mut World<D>,
+        shared: &Shared,
+    ) -> Result<Box<dyn Scheme<D>>, SimulationError>;
+}
+
+/// The registry of schemes a scene chooses from: `Variant(Config)`, one line each. It makes
+/// [`SchemeSpec`], the scene's `[scheme]` section (tagged by `kind`, the variant's name in
+/// snake case), and its dispatch to each configuration's [`SchemeConfig::build`].
+macro_rules! registry {
+    ($($(#[$doc:meta])* $variant:ident($config:ty)),* $(,)?) => {
+        /// The time-stepping scheme a scene declares (`[scheme] kind = "…"`; default: the
+        /// explicit ISPH with one Jacobi sweep, the paper's).
+        #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+        #[serde(tag = "kind", rename_all = "snake_case")]
+        pub enum SchemeSpec {
+            $($(#[$doc])* $variant($config)),*
+        }
+
+        impl SchemeSpec {
+            /// The scheme on `world`.
+            pub fn build<const D: usize>(
+                &self,
+                world: &mut World<D>,
+                shared: &Shared,
+            ) -> Result<Box<dyn Scheme<D>>, SimulationError> {
+                match self {
+                    $(SchemeSpec::$variant(config) => config.build(world, shared)),*
+                }
+            }
+        }
+    };
+}
+
+registry! {
+    /// The fully-explicit ISPH_DF of section 5.
+    ExplicitIsph(explicit_isph::ExplicitIsphConfig),
+    /// The semi-implicit ISPH of section 4.
+    SemiImplicitIsph(semi_implicit_isph::SemiImplicitIsphConfig),
+    /// Weakly-compressible SPH and δ-SPH.
+    Wcsph(wcsph::WcsphConfig),
+}
+
+impl Default for SchemeSpec {
+    fn default() -> Self {
+        SchemeSpec::ExplicitIsph(explicit_isph::ExplicitIsphConfig::default())
     }
 }

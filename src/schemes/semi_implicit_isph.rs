@@ -31,11 +31,37 @@ use crate::ppe::{
     SolveInfo,
 };
 use crate::schemes::projection::{self, pin_mean_pressure, Projected, Projection};
-use crate::schemes::{Plan, StepContext, Steps};
+use crate::schemes::{Plan, Planned, Scheme, SchemeConfig, Shared, StepContext, Steps};
 use crate::stabilisation::Shifting;
 use crate::stabilisation::XsphTarget;
 use crate::stages::Stage;
 use crate::world::{SimulationError, World};
+use serde::{Deserialize, Serialize};
+
+/// The semi-implicit scheme's `[scheme]` section (`kind = "semi_implicit_isph"`): the
+/// explicit scheme's step with the PPE solved to a tolerance (or exactly) every step.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SemiImplicitIsphConfig {
+    /// Which PPE (default: divergence-free, eq 13).
+    #[serde(default)]
+    pub variant: PpeVariant,
+    /// How the PPE is solved (default: Jacobi-preconditioned conjugate gradient).
+    #[serde(default)]
+    pub solver: PpeSolver,
+}
+
+impl SchemeConfig for SemiImplicitIsphConfig {
+    fn build<const D: usize>(
+        &self,
+        world: &mut World<D>,
+        shared: &Shared,
+    ) -> Result<Box<dyn Scheme<D>>, SimulationError> {
+        let Shared { xsph, pressure_pairs, shifting, mean_pressure, .. } = *shared;
+        let state = SemiImplicitIsph::new(self.variant, self.solver, xsph, pressure_pairs, shifting, mean_pressure);
+        Ok(Box::new(Planned::new(state, world)))
+    }
+}
 
 /// State and work arrays of the semi-implicit scheme (no allocation once warmed up, until the
 /// neighbour list is rebuilt).

@@ -49,12 +49,82 @@ use crate::operators::{renormalisation_inverse, RENORMALISABLE_ABOVE};
 use crate::operators::{Matrix, Sph};
 use crate::particles::Kind;
 use crate::schemes::projection::mirror_ghosts;
-use crate::schemes::{Plan, StageFn, StepContext, Steps};
+use crate::schemes::{Plan, Planned, Scheme, SchemeConfig, Shared, StageFn, StepContext, Steps};
 use crate::stabilisation::Shifting;
 use crate::stages::Stage;
 use crate::world::{SimulationError, World};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
+
+/// Weakly-compressible SPH's `[scheme]` section (`kind = "wcsph"`): density by the continuity
+/// equation, pressure from Tait's equation of state. With `density_diffusion` it is the δ-SPH
+/// of Marrone et al. (2011) (Antuono et al.'s diffusive term), the enhanced WCSPH of the
+/// paper's Table 1.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct WcsphConfig {
+    /// Speed of sound c0 [m/s] (default: 10 times the reference speed, the largest of the
+    /// initial speed, the wall speeds and `√(|F| L)`, so the Mach number is ≤ 0.1).
+    #[serde(default)]
+    pub sound_speed: Option<f64>,
+    /// Tait exponent γ (default 7, water).
+    #[serde(default = "default_tait_exponent")]
+    pub tait_exponent: f64,
+    /// Time integrator (default: symplectic).
+    #[serde(default)]
+    pub integrator: WcsphIntegrator,
+    /// Artificial viscosity α of Monaghan's term in Marrone et al.'s form,
+    /// `α h c0 (ρ0/ρ_i) Σ_j V_j π_ij ∇W_ij`; absent for none.
+    #[serde(default)]
+    pub artificial_viscosity: Option<f64>,
+    /// δ of Antuono et al.'s density-diffusion term (δ-SPH; 0.1 is the usual value); absent
+    /// for plain WCSPH.
+    #[serde(default)]
+    pub density_diffusion: Option<f64>,
+}
+
+fn default_tait_exponent() -> f64 {
+    7.0
+}
+
+impl Default for WcsphConfig {
+    fn default() -> Self {
+        Self {
+            sound_speed: None,
+            tait_exponent: default_tait_exponent(),
+            integrator: WcsphIntegrator::default(),
+            artificial_viscosity: None,
+            density_diffusion: None,
+        }
+    }
+}
+
+impl SchemeConfig for WcsphConfig {
+    fn build<const D: usize>(
+        &self,
+        world: &mut World<D>,
+        shared: &Shared,
+    ) -> Result<Box<dyn Scheme<D>>, SimulationError> {
+        let Some(sound_speed) = self.sound_speed.or(shared.velocity_floor.map(|speed| 10.0 * speed)) else {
+            return Err(SimulationError::Setup {
+                key: "scheme.sound_speed",
+                message: "the fluid starts at rest with no wall speed or body force to scale c0 = 10 u_ref by: give \
+                          scheme.sound_speed"
+                    .into(),
+            });
+        };
+        let options = WcsphOptions {
+            equation_of_state: Tait { rest_density: world.rho0, sound_speed, exponent: self.tait_exponent },
+            integrator: self.integrator,
+            artificial_viscosity: self.artificial_viscosity,
+            density_diffusion: self.density_diffusion,
+            background_pressure: shared.background_pressure,
+            shifting: shared.shifting,
+        };
+        let state = Wcsph::new(options, world);
+        Ok(Box::new(Planned::new(state, world)))
+    }
+}
 
 /// Tait's equation of state `p = B ((ρ/ρ0)^γ − 1)`, `B = ρ0 c0²/γ`.
 #[derive(Debug, Clone, Copy, PartialEq)]

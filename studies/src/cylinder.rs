@@ -35,7 +35,7 @@ use crate::common::{read_line_samples, read_reference, read_reference_text, run_
 use crate::CommonArgs;
 use anyhow::{bail, Context, Result};
 use exisph::boundary::bodies::Shape;
-use exisph::config::{Block, Probe, Scene, Scheme};
+use exisph::config::{Block, ExplicitIsphConfig, Probe, Scene, SchemeSpec};
 use exisph::output::probes::ProbeSet;
 use exisph::particles::Kind;
 use exisph::runner::Observer;
@@ -451,7 +451,7 @@ fn case_scene(args: &CylinderArgs, reynolds: u32) -> Result<Scene> {
         }
     }
     if let Some(k) = args.jacobi_sweeps {
-        let Scheme::ExplicitIsph { jacobi_sweeps, .. } = &mut s.scheme else {
+        let SchemeSpec::ExplicitIsph(ExplicitIsphConfig { jacobi_sweeps, .. }) = &mut s.scheme else {
             bail!("--jacobi-sweeps needs the explicit scheme");
         };
         *jacobi_sweeps = k;

@@ -43,7 +43,10 @@ use crate::common::{interpolate_linear, kernel_named, read_reference, read_refer
 use crate::CommonArgs;
 
 use anyhow::{bail, Context, Result};
-use exisph::config::{FreeSurface, FreeSurfaceDetector, Scene, Scheme, WallGhosts};
+use exisph::config::{
+    ExplicitIsphConfig, FreeSurface, FreeSurfaceDetector, Scene, SchemeSpec, SemiImplicitIsphConfig, WallGhosts,
+    WcsphConfig,
+};
 use exisph::output::probes::ProbeSet;
 use exisph::particles::Kind;
 use exisph::runner::Observer;
@@ -293,14 +296,17 @@ impl Case {
         match self.scheme {
             SchemeCase::Explicit(detector) => {
                 s.free_surface = Some(FreeSurface { detector });
-                s.scheme = Scheme::ExplicitIsph {
+                s.scheme = SchemeSpec::ExplicitIsph(ExplicitIsphConfig {
                     jacobi_sweeps: self.jacobi_sweeps,
                     density_relaxation: self.density_relaxation,
-                };
+                });
             }
             SchemeCase::SemiImplicit(detector) => {
                 s.free_surface = Some(FreeSurface { detector });
-                s.scheme = Scheme::SemiImplicitIsph { variant: Default::default(), solver: Default::default() };
+                s.scheme = SchemeSpec::SemiImplicitIsph(SemiImplicitIsphConfig {
+                    variant: Default::default(),
+                    solver: Default::default(),
+                });
             }
             SchemeCase::DeltaSph => delta_sph(&mut s),
         }
@@ -317,13 +323,13 @@ pub(crate) fn delta_sph(s: &mut Scene) {
     s.free_surface = None;
     s.walls.ghosts = WallGhosts::Fixed;
     s.stabilisation.xsph_eps = None;
-    s.scheme = Scheme::Wcsph {
+    s.scheme = SchemeSpec::Wcsph(WcsphConfig {
         sound_speed: None,
         tait_exponent: 7.0,
         integrator: Default::default(),
         artificial_viscosity: Some(0.02),
         density_diffusion: Some(0.1),
-    };
+    });
     s.time.cfl = 0.2;
 }
 
@@ -964,7 +970,7 @@ fn tank_at_rest(dir: &Path, args: &DamBreakArgs) -> Result<()> {
     for (detector, relaxation) in runs {
         let mut s = base.clone();
         s.free_surface = Some(FreeSurface { detector });
-        if let Scheme::ExplicitIsph { density_relaxation, .. } = &mut s.scheme {
+        if let SchemeSpec::ExplicitIsph(ExplicitIsphConfig { density_relaxation, .. }) = &mut s.scheme {
             *density_relaxation = relaxation;
         }
         if quick {

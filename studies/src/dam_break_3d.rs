@@ -29,7 +29,9 @@ use crate::common::{read_csv, read_reference, run_scene, scene, CsvText, Progres
 use crate::dam_break;
 use crate::CommonArgs;
 use anyhow::{bail, Context, Result};
-use exisph::config::{FreeSurface, PpeSolver, Scene, Scheme};
+use exisph::config::{
+    ExplicitIsphConfig, FreeSurface, PpeSolver, Scene, SchemeSpec, SemiImplicitIsphConfig, WcsphConfig,
+};
 use exisph::stages::Stage;
 use exisph_analysis::plot::{line_plot, LinePlotOptions, XySeries};
 use exisph_analysis::signal::{first_impact, moving_average, peak_in, FirstImpact};
@@ -152,7 +154,10 @@ fn case_scene(args: &DamBreak3dArgs) -> Result<Scene> {
         if args.density_relaxation.is_some() {
             bail!("--density-relaxation is the explicit scheme's");
         }
-        s.scheme = Scheme::SemiImplicitIsph { variant: Default::default(), solver: PpeSolver::bicgstab() };
+        s.scheme = SchemeSpec::SemiImplicitIsph(SemiImplicitIsphConfig {
+            variant: Default::default(),
+            solver: PpeSolver::bicgstab(),
+        });
     }
     if let Some(choice) = args.detector {
         let Some(&detector) = dam_break::selected(&[choice], 1.0).first() else {
@@ -161,7 +166,7 @@ fn case_scene(args: &DamBreak3dArgs) -> Result<Scene> {
         s.free_surface = Some(FreeSurface { detector });
     }
     if let Some(gamma) = args.density_relaxation {
-        let Scheme::ExplicitIsph { density_relaxation, .. } = &mut s.scheme else {
+        let SchemeSpec::ExplicitIsph(ExplicitIsphConfig { density_relaxation, .. }) = &mut s.scheme else {
             bail!("--density-relaxation needs the explicit scheme");
         };
         *density_relaxation = Some(gamma);
@@ -269,12 +274,12 @@ fn plot_against(
 }
 
 /// The name a plot gives `scheme`'s series.
-fn scheme_name(scheme: &Scheme) -> &'static str {
+fn scheme_name(scheme: &SchemeSpec) -> &'static str {
     match scheme {
-        Scheme::ExplicitIsph { .. } => "explicit ISPH",
-        Scheme::SemiImplicitIsph { .. } => "semi-implicit ISPH",
-        Scheme::Wcsph { density_diffusion: Some(_), .. } => "δ-SPH",
-        Scheme::Wcsph { density_diffusion: None, .. } => "WCSPH",
+        SchemeSpec::ExplicitIsph(_) => "explicit ISPH",
+        SchemeSpec::SemiImplicitIsph(_) => "semi-implicit ISPH",
+        SchemeSpec::Wcsph(WcsphConfig { density_diffusion: Some(_), .. }) => "δ-SPH",
+        SchemeSpec::Wcsph(WcsphConfig { density_diffusion: None, .. }) => "WCSPH",
     }
 }
 
@@ -478,12 +483,16 @@ mod tests {
     #[test]
     fn delta_sph_replaces_the_explicit_scheme_and_its_surface_treatment() {
         let s = case_scene(&args(SchemeChoice::DeltaSph, None)).unwrap();
-        assert!(matches!(s.scheme, Scheme::Wcsph { density_diffusion: Some(_), .. }), "{:?}", s.scheme);
+        assert!(
+            matches!(s.scheme, SchemeSpec::Wcsph(WcsphConfig { density_diffusion: Some(_), .. })),
+            "{:?}",
+            s.scheme
+        );
         assert_eq!(scheme_name(&s.scheme), "δ-SPH");
         assert!(s.free_surface.is_none() && s.stabilisation.xsph_eps.is_none());
         assert_eq!(s.bodies.len(), 1, "the box stays");
         let explicit = case_scene(&args(SchemeChoice::Explicit, None)).unwrap();
-        assert!(matches!(explicit.scheme, Scheme::ExplicitIsph { .. }) && explicit.free_surface.is_some());
+        assert!(matches!(explicit.scheme, SchemeSpec::ExplicitIsph(_)) && explicit.free_surface.is_some());
         assert_eq!(scheme_name(&explicit.scheme), "explicit ISPH");
         let refused = case_scene(&args(SchemeChoice::DeltaSph, Some(Detector::Density))).unwrap_err();
         assert!(format!("{refused:#}").contains("--detector"), "{refused:#}");
@@ -492,7 +501,10 @@ mod tests {
     #[test]
     fn the_semi_implicit_case_solves_by_bicgstab_with_the_scenes_detector_and_box() {
         let s = case_scene(&args(SchemeChoice::SemiImplicit, None)).unwrap();
-        assert!(matches!(s.scheme, Scheme::SemiImplicitIsph { solver: PpeSolver::BiCgStab { .. }, .. }));
+        assert!(matches!(
+            s.scheme,
+            SchemeSpec::SemiImplicitIsph(SemiImplicitIsphConfig { solver: PpeSolver::BiCgStab { .. }, .. })
+        ));
         assert_eq!(scheme_name(&s.scheme), "semi-implicit ISPH");
         assert!(s.free_surface.is_some() && s.bodies.len() == 1);
         // The scene check refuses the intrinsic treatment for it.

@@ -23,7 +23,7 @@
 use crate::common::{scene, Progress};
 use crate::CommonArgs;
 use anyhow::{Context, Result};
-use exisph::config::Scheme;
+use exisph::config::{ExplicitIsphConfig, SchemeSpec};
 use exisph::runner::Observer;
 use exisph::schemes::jacobi_lag::JacobiLag;
 use exisph::simulation::Simulation;
@@ -145,7 +145,7 @@ fn run_case(case: Case) -> Result<Run> {
     s.time.end = case.end;
     s.time.cfl = case.cfl;
     s.time.cfl_viscous = VISCOUS_OVER_CONVECTIVE * case.cfl;
-    s.scheme = Scheme::ExplicitIsph { jacobi_sweeps: case.sweeps, density_relaxation: None };
+    s.scheme = SchemeSpec::ExplicitIsph(ExplicitIsphConfig { jacobi_sweeps: case.sweeps, density_relaxation: None });
     let label = case.label();
     let mut sim = Simulation::<2>::new(&s).with_context(|| format!("setting up {label}"))?;
     let every = (case.end / sim.time_step() / MEASUREMENTS).ceil().max(1.0) as u64;

@@ -17,7 +17,9 @@ use crate::common::{run_scene, scene};
 use crate::CommonArgs;
 
 use anyhow::Result;
-use exisph::config::{PpeSolver, PpeVariant, Scene, Scheme, WcsphIntegrator};
+use exisph::config::{
+    ExplicitIsphConfig, PpeSolver, PpeVariant, Scene, SchemeSpec, SemiImplicitIsphConfig, WcsphConfig, WcsphIntegrator,
+};
 use exisph::runner::Observer;
 use exisph::simulation::{Simulation, StepInfo};
 use exisph::stages::Stage;
@@ -59,24 +61,24 @@ impl Compared {
         let mut s = base.clone();
         match self {
             Compared::Explicit => {
-                s.scheme = Scheme::ExplicitIsph { jacobi_sweeps: 1, density_relaxation: None };
+                s.scheme = SchemeSpec::ExplicitIsph(ExplicitIsphConfig { jacobi_sweeps: 1, density_relaxation: None });
                 s.time.dt = isph_dt;
             }
             Compared::SemiImplicit => {
-                s.scheme = Scheme::SemiImplicitIsph {
+                s.scheme = SchemeSpec::SemiImplicitIsph(SemiImplicitIsphConfig {
                     variant: PpeVariant::DivergenceFree,
                     solver: PpeSolver::ConjugateGradient { tolerance: 1e-8, max_iterations: 5000 },
-                };
+                });
                 s.time.dt = isph_dt;
             }
             Compared::DeltaSph => {
-                s.scheme = Scheme::Wcsph {
+                s.scheme = SchemeSpec::Wcsph(WcsphConfig {
                     sound_speed: None,
                     tait_exponent: 7.0,
                     integrator: WcsphIntegrator::Symplectic,
                     artificial_viscosity: None,
                     density_diffusion: Some(0.1),
-                };
+                });
                 s.time.cfl = DELTA_SPH_CFL;
                 s.time.dt = None;
             }

@@ -607,7 +607,10 @@ mod tests {
         let scene = apply_sets(&base, &[], &sets.map(String::from)).unwrap();
         assert_eq!(scene.resolution.dx, 0.02);
         assert_eq!(scene.walls.ghosts, exisph::config::WallGhosts::Fixed);
-        assert!(matches!(scene.scheme, exisph::config::Scheme::ExplicitIsph { jacobi_sweeps: 2, .. }));
+        assert!(matches!(
+            scene.scheme,
+            exisph::config::SchemeSpec::ExplicitIsph(exisph::config::ExplicitIsphConfig { jacobi_sweeps: 2, .. })
+        ));
         assert_eq!(scene.time.end, 0.5);
         let unknown = apply_sets(&base, &[], &["resolution.dz=0.02".into()]).unwrap_err().to_string();
         assert!(unknown.contains("resolution.dz"), "{unknown}");
@@ -620,7 +623,7 @@ mod tests {
         assert!(format!("{refused:#}").contains("free_surface"), "{refused:#}");
         // Without the detector it is a δ-SPH-ready scene; a key that is not there is named.
         let delta = apply_sets(&base, &["free_surface".into()], &wcsph).unwrap();
-        assert!(delta.free_surface.is_none() && matches!(delta.scheme, exisph::config::Scheme::Wcsph { .. }));
+        assert!(delta.free_surface.is_none() && matches!(delta.scheme, exisph::config::SchemeSpec::Wcsph(_)));
         let absent = apply_sets(&base, &["damping_zone".into()], &[]).unwrap_err().to_string();
         assert!(absent.contains("--unset `damping_zone`"), "{absent}");
     }

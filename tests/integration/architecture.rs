@@ -149,3 +149,33 @@ fn the_circle_check_finds_a_circle() {
     assert_eq!(find_circle(&graph), None);
     assert_eq!(named_modules("use crate::world::{World}; x = crate::ppe::Info;"), ["world", "ppe"]);
 }
+
+/// A scheme a scene file can choose is its own file under `src/schemes/` (state, plan and a
+/// configuration implementing `SchemeConfig`) plus one line of the registry in
+/// `src/schemes/mod.rs`: every configuration has its line, and the registry names no other.
+#[test]
+fn every_scheme_configuration_has_one_registry_line() {
+    let schemes = Path::new(env!("CARGO_MANIFEST_DIR")).join("src/schemes");
+    let registry_source = std::fs::read_to_string(schemes.join("mod.rs")).unwrap();
+    let start = registry_source.find("registry! {").expect("src/schemes/mod.rs invokes registry!");
+    let end = start + registry_source[start..].find('}').unwrap();
+    let registry: Vec<String> = registry_source[start..end]
+        .lines()
+        .filter_map(|line| line.trim().split_once('(').map(|(_, rest)| rest.trim_end_matches("),").to_string()))
+        .collect();
+    let mut configurations = Vec::new();
+    for file in rust_files(&schemes) {
+        let source = std::fs::read_to_string(&file).unwrap();
+        let module = file.file_stem().unwrap().to_string_lossy().to_string();
+        for (_, code) in code_lines(&source) {
+            if let Some(rest) = code.trim().strip_prefix("impl SchemeConfig for ") {
+                configurations.push(format!("{module}::{}", rest.trim_end_matches(" {")));
+            }
+        }
+    }
+    configurations.sort();
+    let mut listed = registry.clone();
+    listed.sort();
+    assert!(configurations.len() >= 3, "found only {configurations:?}");
+    assert_eq!(configurations, listed, "the registry is {registry:?}");
+}

@@ -3,7 +3,7 @@
 //! at rest, and a short dam break that stays bounded and keeps its mass.
 
 use crate::repository_scene;
-use exisph::config::{FreeSurface, FreeSurfaceDetector, Scene, Scheme};
+use exisph::config::{ExplicitIsphConfig, FreeSurface, FreeSurfaceDetector, Scene, SchemeSpec, SemiImplicitIsphConfig};
 use exisph::operators::Sph;
 use exisph::particles::{Flags, Kind};
 use exisph::simulation::Simulation;
@@ -31,7 +31,10 @@ fn detected_surface_particles_get_zero_pressure_in_both_isph_schemes() {
     for semi_implicit in [false, true] {
         let mut scene = tank(0.05, 1.0, DIVERGENCE);
         if semi_implicit {
-            scene.scheme = Scheme::SemiImplicitIsph { variant: Default::default(), solver: Default::default() };
+            scene.scheme = SchemeSpec::SemiImplicitIsph(SemiImplicitIsphConfig {
+                variant: Default::default(),
+                solver: Default::default(),
+            });
         }
         let mut sim = Simulation::<2>::new(&scene).unwrap();
         assert!(sim.stages().contains(&Stage::FreeSurface), "{:?}", sim.stages());
@@ -112,7 +115,7 @@ fn a_tank_at_rest_stays_at_rest_with_the_position_divergence_detector() {
 fn interior_kernel_sum(density_relaxation: Option<f64>, end: f64) -> f64 {
     let marrone = FreeSurfaceDetector::Marrone { isolated_below: 0.2, interior_above: 0.75, compressed_above: 1.0 };
     let mut scene = tank(0.025, end, marrone);
-    scene.scheme = Scheme::ExplicitIsph { jacobi_sweeps: 1, density_relaxation };
+    scene.scheme = SchemeSpec::ExplicitIsph(ExplicitIsphConfig { jacobi_sweeps: 1, density_relaxation });
     let mut sim = Simulation::<2>::new(&scene).unwrap();
     while !sim.finished() {
         sim.advance().unwrap();

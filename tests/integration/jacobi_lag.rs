@@ -3,7 +3,7 @@
 //! requests are errors.
 
 use crate::repository_scene;
-use exisph::config::{FreeSurface, FreeSurfaceDetector, Scene, Scheme};
+use exisph::config::{ExplicitIsphConfig, FreeSurface, FreeSurfaceDetector, Scene, SchemeSpec};
 use exisph::free_surface::SurfaceCondition;
 use exisph::ppe::{PpeBoundary, PpeSource, PressureSystem};
 use exisph::schemes::explicit_isph::{jacobi_sweep, ExplicitIsph};
@@ -13,7 +13,7 @@ use exisph::simulation::Simulation;
 fn small(name: &str, dx: f64, jacobi_sweeps: usize) -> Scene {
     let mut scene = repository_scene(name);
     scene.resolution.dx = dx;
-    scene.scheme = Scheme::ExplicitIsph { jacobi_sweeps, density_relaxation: None };
+    scene.scheme = SchemeSpec::ExplicitIsph(ExplicitIsphConfig { jacobi_sweeps, density_relaxation: None });
     scene
 }
 

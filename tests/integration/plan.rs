@@ -3,7 +3,10 @@
 //! as the plan lists it; and a scheme written outside the library runs through the same loop.
 
 use crate::repository_scene;
-use exisph::config::{PpeSolver, PpeVariant, PressureGradientForm, Scene, Scheme, ShiftCorrection, WcsphIntegrator};
+use exisph::config::{
+    ExplicitIsphConfig, PpeSolver, PpeVariant, PressureGradientForm, Scene, SchemeSpec, SemiImplicitIsphConfig,
+    ShiftCorrection, WcsphConfig, WcsphIntegrator,
+};
 use exisph::domain::Vector;
 use exisph::schemes::{Plan, StepContext, Steps};
 use exisph::simulation::Simulation;
@@ -33,23 +36,28 @@ fn scenes() -> Vec<(&'static str, Scene)> {
     ]
 }
 
-fn schemes() -> Vec<(&'static str, Option<Scheme>)> {
-    let wcsph = |integrator, density_diffusion| Scheme::Wcsph {
-        sound_speed: None,
-        tait_exponent: 7.0,
-        integrator,
-        artificial_viscosity: Some(0.02),
-        density_diffusion,
+fn schemes() -> Vec<(&'static str, Option<SchemeSpec>)> {
+    let wcsph = |integrator, density_diffusion| {
+        SchemeSpec::Wcsph(WcsphConfig {
+            sound_speed: None,
+            tait_exponent: 7.0,
+            integrator,
+            artificial_viscosity: Some(0.02),
+            density_diffusion,
+        })
     };
     vec![
         ("scene's own", None),
-        ("explicit, two sweeps", Some(Scheme::ExplicitIsph { jacobi_sweeps: 2, density_relaxation: None })),
+        (
+            "explicit, two sweeps",
+            Some(SchemeSpec::ExplicitIsph(ExplicitIsphConfig { jacobi_sweeps: 2, density_relaxation: None })),
+        ),
         (
             "semi-implicit",
-            Some(Scheme::SemiImplicitIsph {
+            Some(SchemeSpec::SemiImplicitIsph(SemiImplicitIsphConfig {
                 variant: PpeVariant::DivergenceFree,
                 solver: PpeSolver::ConjugateGradient { tolerance: 1e-8, max_iterations: 2000 },
-            }),
+            })),
         ),
         ("wcsph, symplectic", Some(wcsph(WcsphIntegrator::Symplectic, None))),
         ("δ-SPH, Runge–Kutta", Some(wcsph(WcsphIntegrator::RungeKutta4, Some(0.1)))),
@@ -79,7 +87,7 @@ fn every_scheme_runs_exactly_its_plan_on_scenes_with_and_without_each_effect() {
             }
             let mut scene = scene.clone();
             if let Some(scheme) = scheme {
-                if matches!(scheme, Scheme::Wcsph { .. }) {
+                if matches!(scheme, SchemeSpec::Wcsph(_)) {
                     // What WCSPH refuses: XSPH, the ISPH pressure-gradient forms, the Taylor
                     // correction of the shift and a free-surface detector (its free surface
                     // needs no condition).
@@ -129,13 +137,13 @@ fn switching_the_jacobi_lag_on_adds_its_stage_and_it_runs() {
     }
     assert_plan_ran("cavity with the Jacobi lag", &sim);
     let mut delta = coarse("cavity_re100.toml", 0.05);
-    delta.scheme = Scheme::Wcsph {
+    delta.scheme = SchemeSpec::Wcsph(WcsphConfig {
         sound_speed: None,
         tait_exponent: 7.0,
         integrator: WcsphIntegrator::Symplectic,
         artificial_viscosity: None,
         density_diffusion: None,
-    };
+    });
     let error = Simulation::<2>::new(&delta).unwrap().measure_lag(Some(1)).unwrap_err();
     assert!(error.to_string().contains("wcsph"), "{error}");
 }

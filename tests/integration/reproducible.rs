@@ -3,7 +3,7 @@
 //! when the code or the scene does.
 
 use crate::repository_scene;
-use exisph::config::Scene;
+use exisph::config::{Scene, SemiImplicitIsphConfig};
 use exisph::simulation::Simulation;
 
 /// Positions, velocities and pressures of the fluid after `steps` steps on `threads` threads,
@@ -31,7 +31,10 @@ fn the_cavity_and_the_semi_implicit_tank_give_the_same_bits_on_one_two_and_three
     cavity.resolution.dx = 0.01;
     let mut tank = repository_scene("box_at_rest.toml");
     tank.resolution.dx = 0.01;
-    tank.scheme = exisph::config::Scheme::SemiImplicitIsph { variant: Default::default(), solver: Default::default() };
+    tank.scheme = exisph::config::SchemeSpec::SemiImplicitIsph(SemiImplicitIsphConfig {
+        variant: Default::default(),
+        solver: Default::default(),
+    });
     for (name, scene) in [("cavity", &cavity), ("semi-implicit box", &tank)] {
         let one = state_after(scene, 10, 1);
         for threads in [2, 3] {

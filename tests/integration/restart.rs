@@ -5,16 +5,18 @@
 
 use crate::repository_scene;
 use exisph::checkpoint::Checkpoint;
-use exisph::config::{PpeSolver, PpeVariant, Scene, Scheme, WcsphIntegrator};
+use exisph::config::{
+    ExplicitIsphConfig, PpeSolver, PpeVariant, Scene, SchemeSpec, SemiImplicitIsphConfig, WcsphConfig, WcsphIntegrator,
+};
 use exisph::runner::{self, RunOptions, Silent};
 use exisph::simulation::Simulation;
 
 /// The 2D dam break at Δx = 0.1 (72 particles, Marrone's detector, walls on every face): a
 /// flow that moves, with ghosts, a free surface, list rebuilds and wall put-backs.
-fn dam_break(scheme: Scheme) -> Scene {
+fn dam_break(scheme: SchemeSpec) -> Scene {
     let mut scene = repository_scene("dam_break_2d.toml");
     scene.resolution.dx = 0.1;
-    if matches!(scheme, Scheme::Wcsph { .. }) {
+    if matches!(scheme, SchemeSpec::Wcsph(_)) {
         scene.free_surface = None;
     }
     scene.scheme = scheme;
@@ -23,16 +25,19 @@ fn dam_break(scheme: Scheme) -> Scene {
     scene
 }
 
-const EXPLICIT: Scheme = Scheme::ExplicitIsph { jacobi_sweeps: 1, density_relaxation: None };
-const SEMI_IMPLICIT: Scheme =
-    Scheme::SemiImplicitIsph { variant: PpeVariant::DivergenceFree, solver: PpeSolver::Direct };
-const DELTA_SPH: Scheme = Scheme::Wcsph {
+const EXPLICIT: SchemeSpec =
+    SchemeSpec::ExplicitIsph(ExplicitIsphConfig { jacobi_sweeps: 1, density_relaxation: None });
+const SEMI_IMPLICIT: SchemeSpec = SchemeSpec::SemiImplicitIsph(SemiImplicitIsphConfig {
+    variant: PpeVariant::DivergenceFree,
+    solver: PpeSolver::Direct,
+});
+const DELTA_SPH: SchemeSpec = SchemeSpec::Wcsph(WcsphConfig {
     sound_speed: None,
     tait_exponent: 7.0,
     integrator: WcsphIntegrator::Symplectic,
     artificial_viscosity: Some(0.01),
     density_diffusion: Some(0.1),
-};
+});
 
 /// The fluid state as bits: positions, velocities, pressures, densities (in storage order).
 fn state_bits(simulation: &Simulation<2>) -> Vec<u64> {

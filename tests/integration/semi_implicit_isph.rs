@@ -3,7 +3,7 @@
 //! Jacobi sweeps against it; bad input; and a short run that must stay bounded.
 
 use crate::repository_scene;
-use exisph::config::{PpeSolver, PpeVariant, Scene, Scheme};
+use exisph::config::{PpeSolver, PpeVariant, Scene, SchemeSpec, SemiImplicitIsphConfig};
 use exisph::free_surface::SurfaceCondition;
 use exisph::neighbours::brute_force;
 use exisph::operators::Sph;
@@ -18,7 +18,7 @@ use exisph::world::SimulationError;
 fn small(name: &str, variant: PpeVariant, solver: PpeSolver) -> Scene {
     let mut scene = repository_scene(name);
     scene.resolution.dx = 0.05;
-    scene.scheme = Scheme::SemiImplicitIsph { variant, solver };
+    scene.scheme = SchemeSpec::SemiImplicitIsph(SemiImplicitIsphConfig { variant, solver });
     scene
 }
 
@@ -162,7 +162,10 @@ fn jacobi_sweeps_converge_to_the_direct_solution() {
     scene.physics.viscosity = None;
     scene.stabilisation.shifting = None;
     scene.time.dt = Some(0.01);
-    scene.scheme = Scheme::SemiImplicitIsph { variant: PpeVariant::DivergenceFree, solver: PpeSolver::Direct };
+    scene.scheme = SchemeSpec::SemiImplicitIsph(SemiImplicitIsphConfig {
+        variant: PpeVariant::DivergenceFree,
+        solver: PpeSolver::Direct,
+    });
     let start = Simulation::<2>::new(&scene).unwrap();
     let n = start.world.fluid_count();
     assert_eq!(n, 100);
@@ -214,24 +217,27 @@ fn scene_keys_parse_with_defaults_and_bad_values_name_their_key() {
     let parse = |scheme: &str| Scene::from_toml(&format!("{base}\n[scheme]\n{scheme}\n")).unwrap().scheme;
     assert_eq!(
         parse("kind = \"semi_implicit_isph\""),
-        Scheme::SemiImplicitIsph {
+        SchemeSpec::SemiImplicitIsph(SemiImplicitIsphConfig {
             variant: PpeVariant::DivergenceFree,
             solver: PpeSolver::ConjugateGradient { tolerance: 1e-8, max_iterations: 5000 }
-        }
+        })
     );
     assert_eq!(
         parse(
             "kind = \"semi_implicit_isph\"\nvariant = \"density_invariant\"\n\
              solver = { kind = \"bicgstab\", tolerance = 1e-6 }"
         ),
-        Scheme::SemiImplicitIsph {
+        SchemeSpec::SemiImplicitIsph(SemiImplicitIsphConfig {
             variant: PpeVariant::DensityInvariant,
             solver: PpeSolver::BiCgStab { tolerance: 1e-6, max_iterations: 5000 }
-        }
+        })
     );
     assert_eq!(
         parse("kind = \"semi_implicit_isph\"\nsolver = { kind = \"direct\" }"),
-        Scheme::SemiImplicitIsph { variant: PpeVariant::DivergenceFree, solver: PpeSolver::Direct }
+        SchemeSpec::SemiImplicitIsph(SemiImplicitIsphConfig {
+            variant: PpeVariant::DivergenceFree,
+            solver: PpeSolver::Direct
+        })
     );
 
     let kind = "kind = \"semi_implicit_isph\"\n";

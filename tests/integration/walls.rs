@@ -2,7 +2,7 @@
 //! a column of water falling onto the floor, with mirror and with fixed ghosts, and the dam
 //! break's p1 against a published δ-SPH run.
 
-use exisph::config::{Scene, WallGhosts};
+use exisph::config::{Scene, SemiImplicitIsphConfig, WallGhosts, WcsphConfig};
 use exisph::output::probes::interpolate;
 use exisph::simulation::Simulation;
 use exisph::Vector;
@@ -125,13 +125,13 @@ fn a_coarse_delta_sph_dam_break_follows_trixiparticles_delta_sph_at_p1() {
     scene.resolution.dx = 0.03;
     scene.free_surface = None;
     scene.stabilisation.xsph_eps = None;
-    scene.scheme = exisph::config::Scheme::Wcsph {
+    scene.scheme = exisph::config::SchemeSpec::Wcsph(WcsphConfig {
         sound_speed: None,
         tait_exponent: 7.0,
         integrator: Default::default(),
         artificial_viscosity: Some(0.02),
         density_diffusion: Some(0.1),
-    };
+    });
     scene.walls.ghosts = WallGhosts::Fixed;
     scene.time.cfl = 0.2;
     scene.time.end = 3.6 * (height / g).sqrt();
@@ -174,18 +174,18 @@ fn fixed_wall_ghosts_refuse_a_moving_wall_and_a_symmetric_ppe_solver_naming_the_
     let error = cavity.validate().unwrap_err().to_string();
     assert!(error.contains("walls.y_max.velocity") && error.contains("at rest"), "{error}");
     let mut tank = tank("fixed", 0.0, 1.0, 0.0, 0.6, 0.1);
-    tank.scheme = exisph::config::Scheme::SemiImplicitIsph {
+    tank.scheme = exisph::config::SchemeSpec::SemiImplicitIsph(SemiImplicitIsphConfig {
         variant: Default::default(),
         solver: exisph::config::PpeSolver::ConjugateGradient { tolerance: 1e-8, max_iterations: 1000 },
-    };
+    });
     tank.free_surface = Some(exisph::config::FreeSurface {
         detector: exisph::config::FreeSurfaceDetector::Density { threshold: 0.99 },
     });
     let error = tank.validate().unwrap_err().to_string();
     assert!(error.contains("scheme.solver") && error.contains("bicgstab"), "{error}");
-    tank.scheme = exisph::config::Scheme::SemiImplicitIsph {
+    tank.scheme = exisph::config::SchemeSpec::SemiImplicitIsph(SemiImplicitIsphConfig {
         variant: Default::default(),
         solver: exisph::config::PpeSolver::bicgstab(),
-    };
+    });
     tank.validate().unwrap();
 }

@@ -1,7 +1,7 @@
 //! The weakly-compressible schemes (WCSPH and δ-SPH) at small sizes: conservation in a
 //! periodic box, a tank at rest, the stages a scene assembles, and scene errors.
 
-use exisph::config::{Scene, Scheme, WcsphIntegrator};
+use exisph::config::{Scene, SchemeSpec, WcsphConfig, WcsphIntegrator};
 use exisph::simulation::Simulation;
 use exisph::stages::Stage;
 use exisph::{Kind, Vector};
@@ -163,7 +163,10 @@ fn the_wcsph_step_holds_only_the_terms_the_scene_calls_for() {
     assert!(delta.stages().contains(&Stage::DensityGradient));
     let tank = Simulation::<2>::new(&tank_at_rest("rk4")).unwrap();
     assert!(tank.stages().contains(&Stage::Ghosts));
-    assert!(matches!(tank.scene.scheme, Scheme::Wcsph { integrator: WcsphIntegrator::RungeKutta4, .. }));
+    assert!(matches!(
+        tank.scene.scheme,
+        SchemeSpec::Wcsph(WcsphConfig { integrator: WcsphIntegrator::RungeKutta4, .. })
+    ));
 }
 
 #[test]
