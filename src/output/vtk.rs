@@ -20,6 +20,8 @@
 
 use super::{create_dir, write_file_atomically, OutputError};
 use crate::particles::{Kind, Particles};
+use base64::engine::general_purpose::STANDARD;
+use base64::Engine as _;
 use std::io::{self, Write};
 use std::path::{Path, PathBuf};
 
@@ -105,28 +107,10 @@ fn data_array(
         write!(w, r#" NumberOfTuples="{t}""#)?;
     }
     write!(w, r#" format="binary">"#)?;
-    let mut encoded = base64(&(bytes.len() as u64).to_le_bytes());
-    encoded.push_str(&base64(bytes));
+    let mut encoded = STANDARD.encode((bytes.len() as u64).to_le_bytes());
+    encoded.push_str(&STANDARD.encode(bytes));
     w.write_all(encoded.as_bytes())?;
     writeln!(w, "</DataArray>")
-}
-
-/// Standard base64 (RFC 4648, with `=` padding).
-fn base64(bytes: &[u8]) -> String {
-    const ALPHABET: &[u8; 64] = b"ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
-    let mut out = String::with_capacity(bytes.len().div_ceil(3) * 4);
-    for chunk in bytes.chunks(3) {
-        let b = [chunk[0], chunk.get(1).copied().unwrap_or(0), chunk.get(2).copied().unwrap_or(0)];
-        let triple = u32::from(b[0]) << 16 | u32::from(b[1]) << 8 | u32::from(b[2]);
-        for k in 0..4 {
-            if k <= chunk.len() {
-                out.push(ALPHABET[(triple >> (18 - 6 * k) & 0x3f) as usize] as char);
-            } else {
-                out.push('=');
-            }
-        }
-    }
-    out
 }
 
 /// Escapes text for an XML attribute value in double quotes.
@@ -249,24 +233,7 @@ mod tests {
 
     /// Decodes standard padded base64 (test helper).
     fn decode(text: &str) -> Vec<u8> {
-        let value = |c: u8| match c {
-            b'A'..=b'Z' => c - b'A',
-            b'a'..=b'z' => c - b'a' + 26,
-            b'0'..=b'9' => c - b'0' + 52,
-            b'+' => 62,
-            b'/' => 63,
-            _ => panic!("bad base64 character {c}"),
-        };
-        let mut out = Vec::new();
-        for chunk in text.as_bytes().chunks(4) {
-            let pad = chunk.iter().filter(|&&c| c == b'=').count();
-            let mut triple = 0u32;
-            for &c in chunk {
-                triple = triple << 6 | if c == b'=' { 0 } else { u32::from(value(c)) };
-            }
-            out.extend_from_slice(&triple.to_be_bytes()[1..4 - pad]);
-        }
-        out
+        STANDARD.decode(text).expect("valid base64")
     }
 
     /// The decoded data bytes of the `DataArray` named `name` in a file we wrote.
@@ -296,18 +263,6 @@ mod tests {
         p.push(Kind::Ghost, init(0.4, 4.0)).unwrap();
         p.flags[1].insert(Flags::FREE_SURFACE);
         p
-    }
-
-    #[test]
-    fn base64_matches_rfc_4648_vectors() {
-        for (plain, encoded) in
-            [("", ""), ("f", "Zg=="), ("fo", "Zm8="), ("foo", "Zm9v"), ("foob", "Zm9vYg=="), ("foobar", "Zm9vYmFy")]
-        {
-            assert_eq!(base64(plain.as_bytes()), encoded);
-            assert_eq!(decode(encoded), plain.as_bytes());
-        }
-        let all: Vec<u8> = (0..=255).collect();
-        assert_eq!(decode(&base64(&all)), all);
     }
 
     #[test]
