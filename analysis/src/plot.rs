@@ -250,7 +250,15 @@ pub struct LinePlotOptions {
     pub legend: LegendPosition,
     /// Image size in pixels (the SVG has the same nominal size).
     pub size: (u32, u32),
+    /// A line with at most this many points also marks each point (filled, the line's
+    /// colour, a shape per line), so that a sweep of a few values shows where it was measured;
+    /// 0 marks none.
+    pub marker_limit: usize,
 }
+
+/// The default [`LinePlotOptions::marker_limit`]: a sweep's few points are marked, a time
+/// series or a profile of many is a bare line.
+pub const MARKED_LINE_POINTS: usize = 30;
 
 impl Default for LinePlotOptions {
     fn default() -> Self {
@@ -264,6 +272,7 @@ impl Default for LinePlotOptions {
             y_range: None,
             legend: LegendPosition::Auto,
             size: (1000, 700),
+            marker_limit: MARKED_LINE_POINTS,
         }
     }
 }
@@ -307,6 +316,12 @@ impl LinePlotOptions {
     /// Sets the image size in pixels.
     pub fn size(mut self, width: u32, height: u32) -> Self {
         self.size = (width, height);
+        self
+    }
+
+    /// Sets how many points a line may have and still mark them ([`Self::marker_limit`]).
+    pub fn marker_limit(mut self, limit: usize) -> Self {
+        self.marker_limit = limit;
         self
     }
 }
@@ -411,7 +426,8 @@ pub fn loglog_convergence(
     write_chart(dir.as_ref(), name, &spec)
 }
 
-/// Line chart: each of `lines` as a solid coloured line, each of `references` as hollow black
+/// Line chart: each of `lines` as a solid coloured line (with filled markers on its points when
+/// it has at most [`LinePlotOptions::marker_limit`]), each of `references` as hollow black
 /// markers (distinct shapes), e.g. simulated velocity profiles against Ghia et al.'s points.
 /// Linear axes, or log axes with [`LinePlotOptions::log_y`] and [`LinePlotOptions::log_x`].
 ///
@@ -734,10 +750,19 @@ fn line_spec(lines: &[XySeries], refs: &[XySeries], opt: &LinePlotOptions) -> Re
             width: 2.5,
             dash: ((i / PALETTE.len()) % 2 == 1).then_some((12.0, 6.0)),
         };
-        let pts = s.x.iter().copied().zip(s.y.iter().copied()).collect();
-        items.push(Item::Line { pts, style });
+        let pts: Vec<(f64, f64)> = s.x.iter().copied().zip(s.y.iter().copied()).collect();
+        let marker = (pts.len() <= opt.marker_limit).then_some(MarkerStyle {
+            kind: MARKERS[i % MARKERS.len()],
+            color: style.color,
+            filled: true,
+            radius: 5.0,
+        });
+        items.push(Item::Line { pts: pts.clone(), style });
+        if let Some(marker) = marker {
+            items.push(Item::Markers { pts, style: marker });
+        }
         if !s.label.is_empty() {
-            legend.push(LegendEntry { text: s.label.clone(), line: Some(style), marker: None });
+            legend.push(LegendEntry { text: s.label.clone(), line: Some(style), marker });
         }
     }
     const REF_COLORS: [RGBColor; 3] = [BLACK, RGBColor(90, 90, 90), RGBColor(150, 0, 0)];
@@ -1700,6 +1725,27 @@ mod tests {
         .unwrap();
         assert_files(&f);
         cleanup(&dir);
+    }
+
+    #[test]
+    fn a_line_of_few_points_marks_them_and_a_long_one_does_not() {
+        let markers = |spec: &Spec| {
+            spec.items
+                .iter()
+                .filter_map(|it| match it {
+                    Item::Markers { pts, style } => Some((pts.len(), style.filled)),
+                    Item::Line { .. } => None,
+                })
+                .collect::<Vec<_>>()
+        };
+        let sweep = XySeries::new("sweep", vec![0.0, 0.3, 3.0], vec![0.02, 0.08, 0.2]);
+        let long = XySeries::new("series", (0..100).map(f64::from).collect::<Vec<_>>(), vec![1.0; 100]);
+        let opts = LinePlotOptions::new("t", "x", "y");
+        let spec = line_spec(&[sweep.clone(), long], &[], &opts).unwrap();
+        assert_eq!(markers(&spec), [(3, true)]);
+        assert!(spec.legend[0].marker.is_some() && spec.legend[1].marker.is_none());
+        let bare = line_spec(&[sweep], &[], &opts.marker_limit(0)).unwrap();
+        assert!(markers(&bare).is_empty());
     }
 
     #[test]

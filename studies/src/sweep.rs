@@ -847,7 +847,8 @@ fn draw(plot: &PlotSpec, rows: &[(&Case, &CaseResult)], plots: &Path, stamp: &st
             } else {
                 Vec::new()
             };
-            let options = LinePlotOptions::new(title, x_label, y_label).log_y(*log_y).log_x(*log_x);
+            // The front's points are the cases' markers already.
+            let options = LinePlotOptions::new(title, x_label, y_label).log_y(*log_y).log_x(*log_x).marker_limit(0);
             line_plot(plots, &a.name, &fronts, &points, &options)?;
         }
     }
