@@ -43,14 +43,59 @@ fn parameters(csv: &CsvText) -> Vec<&str> {
     csv.headers.get(first + 1..last).map(|h| h.iter().map(String::as_str).collect()).unwrap_or_default()
 }
 
-/// `k = v, …` of the named columns of `row`.
-fn describe(csv: &CsvText, row: &[String], columns: &[&str]) -> String {
-    columns.iter().map(|c| format!("{c} = {}", cell(csv, row, c))).collect::<Vec<_>>().join(", ")
+/// `name` as Markdown code (in as many backticks as it needs).
+pub fn code(name: &str) -> String {
+    if name.contains('`') {
+        format!("`` {name} ``")
+    } else {
+        format!("`{name}`")
+    }
 }
 
-/// The reading of a spec study's `table.csv` (and `orders.csv`, when the spec fits orders).
+/// `text` with Markdown's punctuation escaped, so that it reads as it is.
+pub fn plain(text: &str) -> String {
+    let mut out = String::with_capacity(text.len());
+    for c in text.chars() {
+        if "\\`*_[]<>#|!~&".contains(c) {
+            out.push('\\');
+        }
+        out.push(c);
+    }
+    out
+}
+
+/// A table's cell as a reading shows it: a fraction to 4 significant figures (the CSV keeps
+/// every digit), an integer or a text as it is (Markdown).
+fn shown(text: &str) -> String {
+    match text.parse::<f64>() {
+        Ok(v) if v.is_finite() && text.parse::<i64>().is_err() => number(v),
+        _ => plain(text),
+    }
+}
+
+/// `` `k` = v, … `` of the named columns of `row` (Markdown).
+fn describe(csv: &CsvText, row: &[String], columns: &[&str]) -> String {
+    columns.iter().map(|c| format!("{} = {}", code(c), shown(cell(csv, row, c)))).collect::<Vec<_>>().join(", ")
+}
+
+/// `a`, `a and b`, `a, b and c`.
+fn and_list(items: &[String]) -> String {
+    match items {
+        [] => String::new(),
+        [one] => one.clone(),
+        [rest @ .., last] => format!("{} and {last}", rest.join(", ")),
+    }
+}
+
+/// `n row` or `n rows`.
+fn rows(n: usize) -> String {
+    format!("{n} row{}", if n == 1 { "" } else { "s" })
+}
+
+/// The reading of a spec study's `table.csv` (and `orders.csv`, when the spec fits orders),
+/// in Markdown sentences: one a plot, then the failures.
 pub fn spec_reading(spec: &StudySpec, table: &CsvText, orders: Option<&CsvText>) -> String {
-    let mut parts = Vec::new();
+    let mut sentences = Vec::new();
     let completed = |row: &&Vec<String>| cell(table, row, "status") == "completed";
     for plot in &spec.plots {
         let a = plot.axes();
@@ -82,12 +127,14 @@ pub fn spec_reading(spec: &StudySpec, table: &CsvText, orders: Option<&CsvText>)
             // A key another sweep of the table sweeps is empty in this row's cell.
             let set: Vec<&str> = keys.iter().copied().filter(|k| !cell(table, row, k).is_empty()).collect();
             let keys = describe(table, row, &set);
-            if several {
-                format!("`{}` {keys}", cell(table, row, "sweep"))
-            } else {
-                keys
+            match (several, keys.is_empty()) {
+                (true, true) => format!("sweep {}", code(cell(table, row, "sweep"))),
+                (true, false) => format!("sweep {} with {keys}", code(cell(table, row, "sweep"))),
+                (false, _) => keys,
             }
         };
+        let for_group = |label: &str| if label.is_empty() { String::new() } else { format!("for {}, ", code(label)) };
+        let (xs, ys) = (code(&a.x), code(&a.y));
         let y = |row: &&Vec<String>| value(table, row, &a.y).unwrap_or(f64::NAN);
         let x = |row: &&Vec<String>| value(table, row, &a.x).unwrap_or(f64::NAN);
         let text = match plot {
@@ -96,13 +143,11 @@ pub fn spec_reading(spec: &StudySpec, table: &CsvText, orders: Option<&CsvText>)
                 .map(|(label, group)| {
                     let (low, high) = extremes(group, y).expect("a group has a row");
                     format!(
-                        "`{label}`: {} lowest {} at {} = {}, highest {} at {} = {}",
-                        a.y,
+                        "{}{ys} is lowest ({}) at {xs} = {} and highest ({}) at {xs} = {}",
+                        for_group(label),
                         number(y(low)),
-                        a.x,
                         number(x(low)),
                         number(y(high)),
-                        a.x,
                         number(x(high))
                     )
                 })
@@ -117,34 +162,28 @@ pub fn spec_reading(spec: &StudySpec, table: &CsvText, orders: Option<&CsvText>)
                     .iter()
                     .filter_map(|(label, group)| {
                         let n = front.iter().filter(|p| group_of(p) == *label).count();
-                        (n > 0).then(|| format!("{label} ({n} of {})", group.len()))
+                        let of = format!("{n} of {}", group.len());
+                        (n > 0).then(|| if label.is_empty() { of } else { format!("{} ({of})", code(label)) })
                     })
                     .collect();
                 let best = front.iter().min_by(|p, q| y(p).total_cmp(&y(q))).expect("a front has a point");
                 format!(
-                    "on the Pareto front of {} and {}: {}; lowest {} {} ({}, {} = {})",
-                    a.x,
-                    a.y,
+                    "the Pareto front of {xs} and {ys} holds {}; its lowest {ys} is {} ({}, {xs} = {})",
                     on.join(", "),
-                    a.y,
                     number(y(best)),
                     name(best),
-                    a.x,
                     number(x(best))
                 )
             }
             PlotSpec::Scatter { .. } => {
                 let (low, high) = extremes(&rows, y).expect("rows are not empty");
                 format!(
-                    "{} lowest {} ({}, {} = {}), highest {} ({}, {} = {})",
-                    a.y,
+                    "{ys} is lowest ({}) for {}, {xs} = {}, and highest ({}) for {}, {xs} = {}",
                     number(y(low)),
                     name(low),
-                    a.x,
                     number(x(low)),
                     number(y(high)),
                     name(high),
-                    a.x,
                     number(x(high))
                 )
             }
@@ -155,7 +194,9 @@ pub fn spec_reading(spec: &StudySpec, table: &CsvText, orders: Option<&CsvText>)
                     .filter(|r| cell(orders, r, "quantity") == a.y && cell(orders, r, "against") == a.x)
                     .filter_map(|r| {
                         let order = value(orders, r, "order")?;
-                        Some(format!("`{}`: observed order {}", cell(orders, r, "group"), number(order)))
+                        let group = cell(orders, r, "group");
+                        let of = if group.is_empty() { String::new() } else { format!(" for {}", code(group)) };
+                        Some(format!("the observed order of {ys} is {}{of}", number(order)))
                     })
                     .collect::<Vec<_>>()
                     .join("; "),
@@ -163,15 +204,15 @@ pub fn spec_reading(spec: &StudySpec, table: &CsvText, orders: Option<&CsvText>)
             },
         };
         if !text.is_empty() {
-            parts.push(format!("{}: {text}", a.name));
+            sentences.push(format!("In {}, {text}.", code(&a.name)));
         }
     }
-    parts.push(failures(table));
-    parts.join(". ") + "."
+    sentences.push(failures(table));
+    sentences.join(" ")
 }
 
-/// Each sweep's failed and unrun cases: the first failure, and whether every later case of
-/// the sweep failed or was not run too.
+/// Each sweep's failed and unrun cases, as sentences: the first failure, and whether every
+/// later case of the sweep failed or was not run too.
 fn failures(table: &CsvText) -> String {
     let keys = parameters(table);
     let mut sweeps: Vec<&str> = Vec::new();
@@ -192,18 +233,19 @@ fn failures(table: &CsvText) -> String {
             let all_after = rows[first..].iter().all(|r| status(r) != "completed");
             let unrun = if not_run > 0 { format!(", {not_run} not run") } else { String::new() };
             Some(format!(
-                "`{sweep}` {} {} ({failed} of {} failed{unrun}: {})",
+                "Sweep {} {} {} ({failed} of {} failed{unrun}: {}).",
+                code(sweep),
                 if all_after { "fails from" } else { "first fails at" },
                 describe(table, rows[first], &keys),
                 rows.len(),
-                cell(table, rows[first], "failure")
+                plain(cell(table, rows[first], "failure"))
             ))
         })
         .collect();
     if lines.is_empty() {
-        "every case completed".into()
+        "Every case completed.".into()
     } else {
-        lines.join("; ")
+        lines.join(" ")
     }
 }
 
@@ -216,6 +258,18 @@ pub enum Goal {
     NearestZero,
     /// The value farthest from zero.
     FarthestFromZero,
+}
+
+impl Goal {
+    /// The score of `v` that the goal minimises.
+    fn score(self, v: f64) -> f64 {
+        match self {
+            Goal::Lowest => v,
+            Goal::Highest => -v,
+            Goal::NearestZero => v.abs(),
+            Goal::FarthestFromZero => -v.abs(),
+        }
+    }
 }
 
 /// How a hand-written study's table is read.
@@ -243,12 +297,13 @@ impl Rule {
         }
     }
 
-    /// The rule's phrase on `csv` (the rule's file), or why there is none.
+    /// The rule's clause on `csv` (the rule's file) in Markdown, to follow "In `file`, ", or
+    /// why there is none.
     pub fn read(&self, csv: &CsvText) -> String {
         match *self {
             Rule::Extreme { column, goal, by, label, .. } => {
                 if csv.column(column).is_none() {
-                    return format!("no column `{column}`");
+                    return format!("there is no column {}", code(column));
                 }
                 let mut groups: Vec<(String, Vec<&Vec<String>>)> = Vec::new();
                 for row in csv.rows.iter().filter(|r| value(csv, r, column).is_some()) {
@@ -259,17 +314,9 @@ impl Rule {
                     }
                 }
                 if groups.is_empty() {
-                    return format!("no value of `{column}`");
+                    return format!("no row has a value of {}", code(column));
                 }
-                let score = |row: &&Vec<String>| {
-                    let v = value(csv, row, column).unwrap_or(f64::NAN);
-                    match goal {
-                        Goal::Lowest => v,
-                        Goal::Highest => -v,
-                        Goal::NearestZero => v.abs(),
-                        Goal::FarthestFromZero => -v.abs(),
-                    }
-                };
+                let score = |row: &&Vec<String>| goal.score(value(csv, row, column).unwrap_or(f64::NAN));
                 let what = match goal {
                     Goal::Lowest => "lowest",
                     Goal::Highest => "highest",
@@ -278,18 +325,20 @@ impl Rule {
                 };
                 groups
                     .iter()
-                    .map(|(key, rows)| {
-                        let best = rows.iter().min_by(|p, q| score(p).total_cmp(&score(q))).expect("a group has a row");
+                    .map(|(key, rows_of)| {
+                        let best =
+                            rows_of.iter().min_by(|p, q| score(p).total_cmp(&score(q))).expect("a group has a row");
                         let at = describe(csv, best, label);
-                        let prefix = if key.is_empty() { String::new() } else { format!("{key}: ") };
+                        let at = if at.is_empty() { String::new() } else { format!(" at {at}") };
+                        let prefix = if key.is_empty() { String::new() } else { format!("for {key}, ") };
                         let v = value(csv, best, column).unwrap_or(f64::NAN);
-                        format!("{prefix}{column} {what} {} ({at}; {} rows)", number(v), rows.len())
+                        format!("{prefix}{} is {what} ({}){at} (of {})", code(column), number(v), rows(rows_of.len()))
                     })
                     .collect::<Vec<_>>()
                     .join("; ")
             }
             Rule::Count { column, named, label, .. } => {
-                let Some(c) = csv.column(column) else { return format!("no column `{column}`") };
+                let Some(c) = csv.column(column) else { return format!("there is no column {}", code(column)) };
                 let class = |row: &Vec<String>| row[c].split(':').next().unwrap_or("").trim().to_string();
                 let mut counts: Vec<(String, usize)> = Vec::new();
                 for row in &csv.rows {
@@ -301,17 +350,17 @@ impl Rule {
                 }
                 let counted: Vec<String> = counts
                     .iter()
-                    .map(|(v, n)| format!("{n} {}", if v.is_empty() { "(empty)" } else { v.as_str() }))
+                    .map(|(v, n)| format!("{} in {n}", if v.is_empty() { "empty".to_string() } else { plain(v) }))
                     .collect();
                 let flagged: Vec<String> = csv
                     .rows
                     .iter()
                     .filter(|r| named.contains(&class(r).as_str()))
-                    .map(|r| label.iter().map(|l| cell(csv, r, l)).collect::<Vec<_>>().join(" "))
+                    .map(|r| plain(&label.iter().map(|l| cell(csv, r, l)).collect::<Vec<_>>().join(" ")))
                     .collect();
-                let mut text = format!("{column}: {} of {} rows", counted.join(", "), csv.rows.len());
+                let mut text = format!("{} is {} of {}", code(column), and_list(&counted), rows(csv.rows.len()));
                 if !flagged.is_empty() {
-                    text += &format!(" ({}: {})", named.join("/"), flagged.join(", "));
+                    text += &format!(" ({}: {})", plain(&named.join("/")), flagged.join(", "));
                 }
                 text
             }
@@ -424,6 +473,325 @@ pub fn driver_rules(study: &str) -> &'static [Rule] {
     }
 }
 
+/// A study's headline: one figure from one of its CSV tables and, where the study sets one,
+/// the target it is judged against. Every number comes from the table; only which column to
+/// read, and which column holds the target, is written here.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Headline {
+    /// The row at `goal` of `column` in `file`, per group of the `by` columns, named by its
+    /// `label` columns (a spec study's swept keys when `label` is empty). Rows with a
+    /// `status` other than `completed` are left out. With a `target`, the figure of each
+    /// group must be at most that row's cell in the `target` column; a row whose cell is not
+    /// a number has no target.
+    Extreme {
+        what: &'static str,
+        file: &'static str,
+        column: &'static str,
+        goal: Goal,
+        by: &'static [&'static str],
+        label: &'static [&'static str],
+        target: Option<&'static str>,
+    },
+    /// How many of the judged rows of `file` pass: a row is judged unless its `column` (the
+    /// text before any `:`) is one of `ignore`, and passes when it is one of `pass`. The
+    /// target is that every judged row passes; the rows that do not are named by `label`.
+    Passing {
+        what: &'static str,
+        file: &'static str,
+        column: &'static str,
+        pass: &'static [&'static str],
+        ignore: &'static [&'static str],
+        label: &'static [&'static str],
+    },
+}
+
+/// The headline of each study, by study name (`None` for a study without one).
+pub fn headline(study: &str) -> Option<Headline> {
+    use Goal::*;
+    use Headline::*;
+    let swept_lowest = |what, column| Extreme {
+        what,
+        file: "table.csv",
+        column,
+        goal: Lowest,
+        by: &["sweep"],
+        label: &[],
+        target: None,
+    };
+    Some(match study {
+        "operators" => Extreme {
+            what: "lowest observed L2 order",
+            file: "orders.csv",
+            column: "order_L2",
+            goal: Lowest,
+            by: &["dim"],
+            label: &["operator", "field", "lattice", "h_scaling"],
+            target: None,
+        },
+        "taylor-green" => Extreme {
+            what: "lowest relative L2 velocity error at t_end",
+            file: "table.csv",
+            column: "L2 rel error at t_end",
+            goal: Lowest,
+            by: &[],
+            label: &["case"],
+            target: None,
+        },
+        "cavity" => Extreme {
+            what: "RMS of u against Ghia et al. (1982)",
+            file: "table.csv",
+            column: "rms_u_vs_ghia",
+            goal: Lowest,
+            by: &["Re"],
+            label: &["run"],
+            target: Some("target_rms_u"),
+        },
+        "channel-flows" => Extreme {
+            what: "largest profile error, % of the steady centre speed",
+            file: "table.csv",
+            column: "max_profile_error_%_of_steady",
+            goal: Highest,
+            by: &["flow"],
+            label: &["dx", "t"],
+            target: None,
+        },
+        "box-at-rest" => Extreme {
+            what: "largest spurious speed over √(gH)",
+            file: "table.csv",
+            column: "max_speed/sqrt(gH)",
+            goal: Highest,
+            by: &[],
+            label: &["dx", "t_end"],
+            target: None,
+        },
+        "scheme-cost" => Extreme {
+            what: "most accurate scheme against Ghia et al.",
+            file: "accuracy.csv",
+            column: "rms_u_vs_ghia",
+            goal: Lowest,
+            by: &["dx"],
+            label: &["scheme"],
+            target: None,
+        },
+        "jacobi-lag" => Extreme {
+            what: "smallest late lag of the Jacobi pressure behind the exact PPE solution",
+            file: "table.csv",
+            column: "late_lag_l2",
+            goal: Lowest,
+            by: &["flow"],
+            label: &["dx", "cfl", "sweeps"],
+            target: None,
+        },
+        "dam-break" => Passing {
+            what: "judged cases meeting the P1 first-impact target",
+            file: "table.csv",
+            column: "meets_target",
+            pass: &["yes"],
+            ignore: &["-"],
+            label: &["scheme", "detector", "dx"],
+        },
+        "free-surface" => Extreme {
+            what: "worst shape's best detector F1",
+            file: "best.csv",
+            column: "F1",
+            goal: Lowest,
+            by: &["dim"],
+            label: &["shape", "lattice", "best (F1)"],
+            target: None,
+        },
+        "hard-cases" => Passing {
+            what: "hard-case criteria passed",
+            file: "table.csv",
+            column: "result",
+            pass: &["pass"],
+            ignore: &[],
+            label: &["case", "criterion"],
+        },
+        "cylinder" => Extreme {
+            what: "largest deviation from Wu & Shu (2009), %",
+            file: "table.csv",
+            column: "dev_vs_Wu2009_pct",
+            goal: FarthestFromZero,
+            by: &[],
+            label: &["Re", "D_over_dx"],
+            target: None,
+        },
+        "cfl-sweep" => Extreme {
+            what: "highest CFL that completed",
+            file: "table.csv",
+            column: "time.cfl",
+            goal: Highest,
+            by: &["sweep"],
+            label: &[],
+            target: None,
+        },
+        "xsph-sweep" => swept_lowest("lowest Taylor–Green L2 error", "tg_l2_error"),
+        "kernel-sweep" => swept_lowest("lowest Taylor–Green L2 error", "tg_l2_error"),
+        "background-pressure" => swept_lowest("lowest Taylor–Green L2 error", "tg_l2_error"),
+        "cost-accuracy" => swept_lowest("lowest cavity RMS of u against Ghia et al.", "ghia_rms_u"),
+        "free-surface-sweep" => swept_lowest("lowest P1 RMS against Buchner (2002)", "p1_rms"),
+        "convergence" => Extreme {
+            what: "lowest observed order",
+            file: "orders.csv",
+            column: "order",
+            goal: Lowest,
+            by: &["quantity"],
+            label: &["group"],
+            target: None,
+        },
+        _ => return None,
+    })
+}
+
+/// How a headline figure fares against its target.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Verdict {
+    /// Every figure with a target meets it.
+    Met,
+    /// A figure misses its target: by how much, and where.
+    Missed(String),
+    /// The study sets no target, or none at the settings run.
+    NoTarget,
+    /// The figure could not be read: why.
+    NoFigure(String),
+}
+
+impl std::fmt::Display for Verdict {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Verdict::Met => write!(f, "met"),
+            Verdict::Missed(by) => write!(f, "missed by {by}"),
+            Verdict::NoTarget => write!(f, "no target"),
+            Verdict::NoFigure(why) => write!(f, "no figure ({why})"),
+        }
+    }
+}
+
+/// A headline read from its table: the figure and the target in words (Markdown: names of
+/// columns and cases in backticks) and the verdict.
+#[derive(Debug, Clone, PartialEq)]
+pub struct HeadlineReading {
+    pub figure: String,
+    pub target: String,
+    pub verdict: Verdict,
+}
+
+impl Headline {
+    /// What the figure is, in words.
+    pub fn what(&self) -> &'static str {
+        match self {
+            Headline::Extreme { what, .. } | Headline::Passing { what, .. } => what,
+        }
+    }
+
+    /// The table the headline reads.
+    pub fn file(&self) -> &'static str {
+        match self {
+            Headline::Extreme { file, .. } | Headline::Passing { file, .. } => file,
+        }
+    }
+
+    /// The headline of `csv` (the headline's file).
+    pub fn read(&self, csv: &CsvText) -> HeadlineReading {
+        let missing = |column: &str| HeadlineReading {
+            figure: String::new(),
+            target: String::new(),
+            verdict: Verdict::NoFigure(format!("no column `{column}` in `{}`", self.file())),
+        };
+        match *self {
+            Headline::Extreme { column, goal, by, label, target, .. } => {
+                if csv.column(column).is_none() {
+                    return missing(column);
+                }
+                let completed = |row: &&Vec<String>| csv.column("status").is_none_or(|c| row[c] == "completed");
+                let mut groups: Vec<(String, Vec<&Vec<String>>)> = Vec::new();
+                for row in csv.rows.iter().filter(completed).filter(|r| value(csv, r, column).is_some()) {
+                    let key = describe(csv, row, by);
+                    match groups.iter_mut().find(|g| g.0 == key) {
+                        Some(g) => g.1.push(row),
+                        None => groups.push((key, vec![row])),
+                    }
+                }
+                if groups.is_empty() {
+                    return HeadlineReading {
+                        figure: String::new(),
+                        target: String::new(),
+                        verdict: Verdict::NoFigure(format!("no completed row has a value of `{column}`")),
+                    };
+                }
+                let score = |row: &&Vec<String>| goal.score(value(csv, row, column).unwrap_or(f64::NAN));
+                let mut figures = Vec::new();
+                let mut targets = Vec::new();
+                let mut worst: Option<(f64, String)> = None;
+                for (key, rows) in &groups {
+                    let best = rows.iter().min_by(|p, q| score(p).total_cmp(&score(q))).expect("a group has a row");
+                    let v = value(csv, best, column).unwrap_or(f64::NAN);
+                    let named: Vec<&str> = if label.is_empty() {
+                        parameters(csv).into_iter().filter(|k| !cell(csv, best, k).is_empty()).collect()
+                    } else {
+                        label.to_vec()
+                    };
+                    let at = describe(csv, best, &named);
+                    let group = if key.is_empty() { String::new() } else { format!("{key}: ") };
+                    let at_text = if at.is_empty() { String::new() } else { format!(" at {at}") };
+                    figures.push(format!("{group}**{}**{at_text}", number(v)));
+                    if let Some(limit) = target.and_then(|t| value(csv, best, t)) {
+                        targets.push(format!("{group}≤ {}", number(limit)));
+                        let excess = v - limit;
+                        if excess > 0.0 && worst.as_ref().is_none_or(|w| excess > w.0) {
+                            let place = if key.is_empty() { at } else { key.clone() };
+                            worst = Some((
+                                excess,
+                                format!("{} ({place}: {} > {})", number(excess), number(v), number(limit)),
+                            ));
+                        }
+                    }
+                }
+                let verdict = match (targets.is_empty(), worst) {
+                    (true, _) => Verdict::NoTarget,
+                    (false, None) => Verdict::Met,
+                    (false, Some((_, by))) => Verdict::Missed(by),
+                };
+                let target = match target {
+                    Some(t) if targets.is_empty() => format!("none at these settings (`{t}` is empty)"),
+                    Some(_) => targets.join("; "),
+                    None => "none set".into(),
+                };
+                HeadlineReading { figure: figures.join("; "), target, verdict }
+            }
+            Headline::Passing { column, pass, ignore, label, .. } => {
+                let Some(c) = csv.column(column) else { return missing(column) };
+                let class = |row: &Vec<String>| row[c].split(':').next().unwrap_or("").trim().to_string();
+                let judged: Vec<&Vec<String>> =
+                    csv.rows.iter().filter(|r| !ignore.contains(&class(r).as_str())).collect();
+                if judged.is_empty() {
+                    return HeadlineReading {
+                        figure: format!("none of {} rows is judged", csv.rows.len()),
+                        target: "none at these settings".into(),
+                        verdict: Verdict::NoTarget,
+                    };
+                }
+                let failing: Vec<String> = judged
+                    .iter()
+                    .filter(|r| !pass.contains(&class(r).as_str()))
+                    .map(|r| label.iter().map(|l| cell(csv, r, l)).collect::<Vec<_>>().join(" "))
+                    .collect();
+                let n = judged.len();
+                let verdict = if failing.is_empty() {
+                    Verdict::Met
+                } else {
+                    Verdict::Missed(format!("{} of {n} ({})", failing.len(), failing.join(", ")))
+                };
+                HeadlineReading {
+                    figure: format!("**{}** of {n} pass", n - failing.len()),
+                    target: format!("all {n} pass"),
+                    verdict,
+                }
+            }
+        }
+    }
+}
+
 /// The items of `items` with the lowest and the highest `key`; `None` when there is none.
 fn extremes<T>(items: &[T], key: impl Fn(&T) -> f64) -> Option<(&T, &T)> {
     let low = items.iter().min_by(|p, q| key(p).total_cmp(&key(q)))?;
@@ -476,23 +844,30 @@ pareto = true
         let table = parse_csv(TABLE, "table.csv").unwrap();
         let reading = spec_reading(&spec, &table, None);
         assert!(
-            reading.contains("error: `a`: err lowest 0.002 at time.cfl = 0.3, highest 0.05 at time.cfl = 1"),
-            "{reading}"
-        );
-        assert!(reading.contains("`b`: err lowest 0.01 at time.cfl = 0.1"), "{reading}");
-        // Front: (1, 0.2) b, (2, 0.05) a, (3, 0.01) b, (4, 0.002) a.
-        assert!(reading.contains("cost: on the Pareto front of wall_s and err: a (2 of 3), b (2 of 2)"), "{reading}");
-        assert!(reading.contains("lowest err 0.002 (`a` time.cfl = 0.3, wall_s = 4)"), "{reading}");
-        assert!(
-            reading.contains(
-                "`a` fails from time.cfl = 3 (1 of 5 failed, 1 not run: time step collapsed at t = 7.8 s, step 90)"
+            reading.starts_with(
+                "In `error`, for `a`, `err` is lowest (0.002) at `time.cfl` = 0.3 and highest (0.05) at `time.cfl` = 1; \
+                 for `b`, `err` is lowest (0.01) at `time.cfl` = 0.1"
             ),
             "{reading}"
         );
-        assert!(reading.contains("`b` first fails at time.cfl = 1 (1 of 3 failed: nan at step 3)"), "{reading}");
+        // Front: (1, 0.2) b, (2, 0.05) a, (3, 0.01) b, (4, 0.002) a.
+        assert!(
+            reading.contains(
+                "In `cost`, the Pareto front of `wall_s` and `err` holds `a` (2 of 3), `b` (2 of 2); its lowest `err` \
+                 is 0.002 (sweep `a` with `time.cfl` = 0.3, `wall_s` = 4)."
+            ),
+            "{reading}"
+        );
+        assert!(
+            reading.contains(
+                "Sweep `a` fails from `time.cfl` = 3 (1 of 5 failed, 1 not run: time step collapsed at t = 7.8 s, \
+                 step 90). Sweep `b` first fails at `time.cfl` = 1 (1 of 3 failed: nan at step 3)."
+            ),
+            "{reading}"
+        );
         let clean =
             parse_csv("sweep,time.cfl,status,wall_s,err,revision,failure\na,1,completed,1,0.1,x,\n", "t").unwrap();
-        assert!(spec_reading(&spec, &clean, None).ends_with("every case completed."));
+        assert!(spec_reading(&spec, &clean, None).ends_with(". Every case completed."));
     }
 
     #[test]
@@ -515,15 +890,67 @@ pareto = true
             Rule::Extreme { file: "t.csv", column: "dev", goal: Goal::NearestZero, by: &["flow"], label: &["case"] };
         assert_eq!(
             nearest.read(&csv),
-            "flow = cavity: dev nearest zero 1.5 (case = c2; 2 rows); flow = tgv: dev nearest zero -0.5 (case = c3; 1 rows)"
+            "for `flow` = cavity, `dev` is nearest zero (1.5) at `case` = c2 (of 2 rows); for `flow` = tgv, `dev` is \
+             nearest zero (-0.5) at `case` = c3 (of 1 row)"
         );
         let farthest =
             Rule::Extreme { file: "t.csv", column: "dev", goal: Goal::FarthestFromZero, by: &[], label: &["case"] };
-        assert_eq!(farthest.read(&csv), "dev farthest from zero -3 (case = c1; 3 rows)");
+        assert_eq!(farthest.read(&csv), "`dev` is farthest from zero (-3) at `case` = c1 (of 3 rows)");
         let count =
             Rule::Count { file: "t.csv", column: "result", named: &["FAIL", "failed"], label: &["case", "flow"] };
-        assert_eq!(count.read(&csv), "result: 2 pass, 1 FAIL, 1 failed of 4 rows (FAIL/failed: c2 cavity, c4 tgv)");
+        assert_eq!(
+            count.read(&csv),
+            "`result` is pass in 2, FAIL in 1 and failed in 1 of 4 rows (FAIL/failed: c2 cavity, c4 tgv)"
+        );
         let missing = Rule::Count { file: "t.csv", column: "verdict", named: &[], label: &[] };
-        assert_eq!(missing.read(&csv), "no column `verdict`");
+        assert_eq!(missing.read(&csv), "there is no column `verdict`");
+    }
+
+    #[test]
+    fn a_headline_is_judged_against_each_rows_target_or_has_none() {
+        let csv = parse_csv(
+            "run,Re,rms,target,status\na,100,0.008,0.01,completed\nb,100,0.02,0.01,completed\n\
+             c,1000,0.03,0.02,completed\nd,1000,0.001,,failed\n",
+            "t.csv",
+        )
+        .unwrap();
+        let cavity = |target| Headline::Extreme {
+            what: "rms",
+            file: "t.csv",
+            column: "rms",
+            goal: Goal::Lowest,
+            by: &["Re"],
+            label: &["run"],
+            target,
+        };
+        // The failed row d is left out: Re 1000's lowest is c.
+        let judged = cavity(Some("target")).read(&csv);
+        assert_eq!(judged.figure, "`Re` = 100: **0.008** at `run` = a; `Re` = 1000: **0.03** at `run` = c");
+        assert_eq!(judged.target, "`Re` = 100: ≤ 0.01; `Re` = 1000: ≤ 0.02");
+        assert_eq!(judged.verdict, Verdict::Missed("0.01 (`Re` = 1000: 0.03 > 0.02)".into()));
+        assert_eq!(judged.verdict.to_string(), "missed by 0.01 (`Re` = 1000: 0.03 > 0.02)");
+        let met = parse_csv("run,Re,rms,target\na,100,0.008,0.01\n", "t.csv").unwrap();
+        assert_eq!(cavity(Some("target")).read(&met).verdict, Verdict::Met);
+        let unset = parse_csv("run,Re,rms,target\na,100,0.008,\n", "t.csv").unwrap();
+        assert_eq!(cavity(Some("target")).read(&unset).verdict, Verdict::NoTarget);
+        assert_eq!(cavity(None).read(&csv).verdict, Verdict::NoTarget);
+        assert_eq!(cavity(None).read(&csv).target, "none set");
+        let absent = parse_csv("run,Re\na,100\n", "t.csv").unwrap();
+        assert_eq!(cavity(None).read(&absent).verdict, Verdict::NoFigure("no column `rms` in `t.csv`".into()));
+
+        let passing = Headline::Passing {
+            what: "cases",
+            file: "t.csv",
+            column: "ok",
+            pass: &["yes"],
+            ignore: &["-"],
+            label: &["case"],
+        };
+        let cases = parse_csv("case,ok\na,yes\nb,no\nc,-\nd,failed: nan\n", "t.csv").unwrap();
+        let read = passing.read(&cases);
+        assert_eq!((read.figure.as_str(), read.target.as_str()), ("**1** of 3 pass", "all 3 pass"));
+        assert_eq!(read.verdict.to_string(), "missed by 2 of 3 (b, d)");
+        let unjudged = parse_csv("case,ok\nc,-\n", "t.csv").unwrap();
+        assert_eq!(passing.read(&unjudged).verdict, Verdict::NoTarget);
     }
 }

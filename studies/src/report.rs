@@ -1,29 +1,70 @@
 //! `study report`: collects what has been run under the results directory into
-//! `REPORT.md` (each study's `table.md` and links to its plots) and `REPORT.html`, a
-//! self-contained page with the PNG plots embedded as base64 data, both stamped with the git
-//! revision and date they were assembled. A study's full results are used when present, else
-//! its quick ones (`<study>-quick/`).
+//! `REPORT.md` and `REPORT.html`, both stamped with the git revision and date they were
+//! assembled. A study's full results are used when present, else its quick ones
+//! (`<study>-quick/`).
+//!
+//! The page opens with a table of contents and the headline table: one row per study with
+//! its headline figure, its target and the verdict ([`crate::reading::headline`]). Each
+//! study's section follows: a reading in sentences computed from its CSV tables
+//! ([`crate::reading`]), its Markdown tables (rendered as CommonMark, each table scrolling
+//! sideways inside the page) and its plots: the first few, within a byte budget, embedded as
+//! base64 PNG data, the rest linked as files relative to the report.
 //!
 //! A study run from a spec contributes its `table.md`; a hand-written driver the Markdown files
-//! [`driver_files`] lists for it (e.g. `jacobi-lag`: `summary.md`, then `table.md`). Every
-//! section opens with a one-line reading computed from the study's CSV tables
-//! ([`crate::reading`]).
+//! [`driver_files`] lists for it (e.g. `jacobi-lag`: `summary.md`, then `table.md`).
 
 use crate::common::{git_revision, read_csv, repository_root, utc_now};
-use crate::reading::{driver_rules, spec_reading};
+use crate::reading::{code, driver_rules, headline, plain, spec_reading, Verdict};
 use crate::spec::StudySpec;
 use crate::ReportArgs;
 use anyhow::{Context, Result};
+use base64::engine::general_purpose::STANDARD;
+use base64::Engine as _;
+use pulldown_cmark::{Event, HeadingLevel, Options, Parser, Tag, TagEnd};
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
-/// One study's section: its directory, its reading, its Markdown tables and its PNG plots.
+/// One study's section: its directory, its headline, its reading, its Markdown tables and
+/// its PNG plots.
 struct Section {
     name: String,
     dir: PathBuf,
+    headline: HeadlineRow,
     reading: Option<String>,
     markdown: String,
     plots: Vec<PathBuf>,
+}
+
+/// A study's row of the headline table, each cell in Markdown.
+#[derive(Debug, Clone, PartialEq)]
+struct HeadlineRow {
+    what: String,
+    figure: String,
+    target: String,
+    verdict: String,
+}
+
+/// The headline row of the study `name` from its tables in `dir`
+/// ([`crate::reading::headline`]); a study without a headline, or whose table cannot be
+/// read, says so in its row.
+fn headline_row(name: &str, dir: &Path) -> HeadlineRow {
+    let study = name.strip_suffix("-quick").unwrap_or(name);
+    let Some(headline) = headline(study) else {
+        return HeadlineRow {
+            what: "none defined".into(),
+            figure: String::new(),
+            target: String::new(),
+            verdict: Verdict::NoTarget.to_string(),
+        };
+    };
+    let (figure, target, verdict) = match read_csv(&dir.join(headline.file())) {
+        Ok(csv) => {
+            let reading = headline.read(&csv);
+            (reading.figure, reading.target, reading.verdict)
+        }
+        Err(e) => (String::new(), String::new(), Verdict::NoFigure(plain(&format!("{e:#}")))),
+    };
+    HeadlineRow { what: headline.what().into(), figure, target, verdict: verdict.to_string() }
 }
 
 /// The Markdown files of a hand-written study's directory that the report shows, in order
@@ -49,9 +90,9 @@ fn markdown_files(name: &str, dir: &Path) -> Vec<PathBuf> {
     files.iter().map(|f| dir.join(f)).filter(|p| p.is_file()).collect()
 }
 
-/// The reading of the study `name` from the CSV tables in `dir`: through its spec when
-/// `studies/specs/<name>.toml` exists, else by its driver's rules; `None` for a study with
-/// neither. A table that cannot be read is said in the reading.
+/// The reading of the study `name` from the CSV tables in `dir`, in Markdown sentences:
+/// through its spec when `studies/specs/<name>.toml` exists, else by its driver's rules;
+/// `None` for a study with neither. A table that cannot be read is said in the reading.
 fn reading(name: &str, dir: &Path) -> Option<String> {
     let study = name.strip_suffix("-quick").unwrap_or(name);
     let spec_path = repository_root().join("studies/specs").join(format!("{study}.toml"));
@@ -62,7 +103,7 @@ fn reading(name: &str, dir: &Path) -> Option<String> {
             let orders = if orders.is_file() { Some(read_csv(&orders)?) } else { None };
             Ok(spec_reading(&spec, &table, orders.as_ref()))
         });
-        return Some(text.unwrap_or_else(|e| format!("no reading: {e:#}")));
+        return Some(text.unwrap_or_else(|e| format!("There is no reading: {}.", plain(&format!("{e:#}")))));
     }
     let rules = driver_rules(study);
     if rules.is_empty() {
@@ -73,15 +114,16 @@ fn reading(name: &str, dir: &Path) -> Option<String> {
     for rule in rules {
         let phrase = match read_csv(&dir.join(rule.file())) {
             Ok(csv) => rule.read(&csv),
-            Err(e) => format!("no reading ({e:#})"),
+            Err(e) => format!("there is no reading ({})", plain(&format!("{e:#}"))),
         };
         match phrases.last_mut() {
             Some((file, list)) if *file == rule.file() => list.push(phrase),
             _ => phrases.push((rule.file(), vec![phrase])),
         }
     }
-    let text: Vec<String> = phrases.iter().map(|(file, list)| format!("{file}: {}", list.join("; "))).collect();
-    Some(text.join(". ") + ".")
+    let text: Vec<String> =
+        phrases.iter().map(|(file, list)| format!("In {}, {}.", code(file), list.join("; "))).collect();
+    Some(text.join(" "))
 }
 
 /// The `.png` files under `dir` (recursively), sorted.
@@ -134,98 +176,174 @@ fn sections(results: &Path) -> Result<Vec<Section>> {
         }
         // Plots under `plots/`; the per-case directories hold none.
         let plots = pngs(&dir.join("plots"));
-        out.push(Section { name: name.clone(), reading: reading(name, &dir), dir, markdown, plots });
+        out.push(Section {
+            name: name.clone(),
+            headline: headline_row(name, &dir),
+            reading: reading(name, &dir),
+            dir,
+            markdown,
+            plots,
+        });
     }
     Ok(out)
 }
 
-/// Standard base64 with padding.
-pub fn base64(bytes: &[u8]) -> String {
-    const ALPHABET: &[u8; 64] = b"ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
-    let mut out = String::with_capacity(bytes.len().div_ceil(3) * 4);
-    for chunk in bytes.chunks(3) {
-        let b = [chunk[0], *chunk.get(1).unwrap_or(&0), *chunk.get(2).unwrap_or(&0)];
-        let n = (u32::from(b[0]) << 16) | (u32::from(b[1]) << 8) | u32::from(b[2]);
-        for k in 0..4 {
-            if k <= chunk.len() {
-                out.push(ALPHABET[(n >> (18 - 6 * k) & 63) as usize] as char);
-            } else {
-                out.push('=');
-            }
-        }
-    }
-    out
-}
+/// The class of the `<div>` around each table: it scrolls sideways inside the page.
+const SCROLL: &str = "table-scroll";
 
-fn escape(text: &str) -> String {
-    text.replace('&', "&amp;").replace('<', "&lt;").replace('>', "&gt;")
-}
-
-/// The HTML of a Markdown text made of headings, pipe tables and paragraphs (what the
-/// studies write).
+/// The HTML of a study's Markdown (CommonMark with pipe tables): its headings two levels
+/// down (the page's `<h1>` and the study's `<h2>` sit above them, capped at `<h6>`), each
+/// table inside a `<div class="table-scroll">` that scrolls sideways within the page, and any
+/// raw HTML shown as text (the studies write none; the page stays what the report made).
 fn markdown_to_html(markdown: &str) -> String {
+    let lower = |level: HeadingLevel| HeadingLevel::try_from((level as usize + 2).min(6)).unwrap_or(HeadingLevel::H6);
+    let events = Parser::new_ext(markdown, Options::ENABLE_TABLES).flat_map(|event| match event {
+        Event::Start(Tag::Heading { level, id, classes, attrs }) => {
+            vec![Event::Start(Tag::Heading { level: lower(level), id, classes, attrs })]
+        }
+        Event::End(TagEnd::Heading(level)) => vec![Event::End(TagEnd::Heading(lower(level)))],
+        Event::Start(Tag::Table(alignments)) => {
+            vec![Event::Html(format!("<div class=\"{SCROLL}\">").into()), Event::Start(Tag::Table(alignments))]
+        }
+        Event::End(TagEnd::Table) => vec![Event::End(TagEnd::Table), Event::Html("</div>\n".into())],
+        Event::Html(text) | Event::InlineHtml(text) => vec![Event::Text(text)],
+        other => vec![other],
+    });
     let mut html = String::new();
-    let mut in_table = false;
-    for line in markdown.lines() {
-        let trimmed = line.trim();
-        let is_row = trimmed.starts_with('|');
-        if in_table && !is_row {
-            html.push_str("</table>\n");
-            in_table = false;
-        }
-        if is_row {
-            let cells: Vec<&str> = trimmed.trim_matches('|').split('|').map(str::trim).collect();
-            if cells.iter().all(|c| !c.is_empty() && c.chars().all(|ch| "-:".contains(ch))) {
-                continue;
-            }
-            let tag = if in_table { "td" } else { "th" };
-            if !in_table {
-                html.push_str("<table>\n");
-                in_table = true;
-            }
-            html.push_str("<tr>");
-            for cell in cells {
-                let _ = write!(html, "<{tag}>{}</{tag}>", escape(cell));
-            }
-            html.push_str("</tr>\n");
-        } else if let Some(heading) = trimmed.strip_prefix('#') {
-            let level = 3 + heading.chars().take_while(|&c| c == '#').count();
-            let _ = writeln!(html, "<h{level}>{}</h{level}>", escape(heading.trim_start_matches('#').trim()));
-        } else if !trimmed.is_empty() {
-            let _ = writeln!(html, "<p>{}</p>", escape(trimmed));
-        }
-    }
-    if in_table {
-        html.push_str("</table>\n");
-    }
+    pulldown_cmark::html::push_html(&mut html, events);
     html
 }
 
-/// Writes `REPORT.md` and `REPORT.html` under `args.results`.
+/// Text escaped for HTML, attribute values in double quotes included.
+fn escape(text: &str) -> String {
+    text.replace('&', "&amp;").replace('<', "&lt;").replace('>', "&gt;").replace('"', "&quot;")
+}
+
+/// At most this many of a study's plots are embedded in the page; the rest are linked.
+const EMBEDDED_PLOTS: usize = 4;
+
+/// The PNG bytes of one study's embedded plots stay within this (before base64); a plot
+/// that would pass it is linked instead.
+const EMBEDDED_BYTES: u64 = 512 * 1024;
+
+/// The plots of a study, in order, split into those the page embeds (the first that fit
+/// [`EMBEDDED_PLOTS`] and [`EMBEDDED_BYTES`]) and those it links.
+fn split_plots(plots: &[PathBuf]) -> Result<(Vec<&PathBuf>, Vec<&PathBuf>)> {
+    let (mut embedded, mut linked) = (Vec::new(), Vec::new());
+    let mut bytes = 0;
+    for plot in plots {
+        let size = std::fs::metadata(plot).with_context(|| format!("reading {}", plot.display()))?.len();
+        if embedded.len() < EMBEDDED_PLOTS && bytes + size <= EMBEDDED_BYTES {
+            bytes += size;
+            embedded.push(plot);
+        } else {
+            linked.push(plot);
+        }
+    }
+    Ok((embedded, linked))
+}
+
+/// The anchor of a study's section: `study-` and its name, with anything but letters, digits
+/// and `-` made `-`.
+fn anchor(name: &str) -> String {
+    let name: String = name.chars().map(|c| if c.is_ascii_alphanumeric() || c == '-' { c } else { '-' }).collect();
+    format!("study-{name}")
+}
+
+/// The headline table in Markdown: one row per study, linked to its section.
+fn headline_table(sections: &[Section]) -> String {
+    let mut md = String::from("| study | headline | figure | target | verdict |\n| --- | --- | --- | --- | --- |\n");
+    for section in sections {
+        let h = &section.headline;
+        let _ = writeln!(
+            md,
+            "| [{}](#{}) | {} | {} | {} | {} |",
+            plain(&section.name),
+            anchor(&section.name),
+            plain(&h.what),
+            h.figure,
+            h.target,
+            h.verdict
+        );
+    }
+    md
+}
+
+/// The path of `file` relative to the report in `results` as a URL path: `/` between its
+/// parts, each byte but letters, digits and `-._~=` percent-encoded.
+fn relative_link(results: &Path, file: &Path) -> String {
+    let relative = file.strip_prefix(results).unwrap_or(file);
+    let encode = |part: &std::ffi::OsStr| {
+        let mut out = String::new();
+        for byte in part.to_string_lossy().bytes() {
+            if byte.is_ascii_alphanumeric() || b"-._~=".contains(&byte) {
+                out.push(char::from(byte));
+            } else {
+                let _ = write!(out, "%{byte:02X}");
+            }
+        }
+        out
+    };
+    relative.components().map(|c| encode(c.as_os_str())).collect::<Vec<_>>().join("/")
+}
+
+/// The page's style: the contents in a column of their own beside the studies, a study's
+/// table rows on one line each, scrolling sideways inside their [`SCROLL`] box (the headline
+/// table's cells wrap), plots side by side.
+fn style() -> String {
+    format!(
+        "body{{font-family:sans-serif;margin:0;display:grid;grid-template-columns:15rem minmax(0,1fr)}}\
+         nav{{position:sticky;top:0;height:100vh;overflow-y:auto;padding:1rem;box-sizing:border-box;\
+         background:#f6f6f6;font-size:14px}}nav ol{{padding-left:1.2rem}}main{{padding:0 1.5rem 2rem;\
+         max-width:1300px}}table{{border-collapse:collapse;font-size:12px}}td,th{{border:1px solid #ccc;\
+         padding:2px 6px;text-align:left;white-space:nowrap}}#headlines td{{white-space:normal}}\
+         .{SCROLL}{{overflow-x:auto;max-width:100%;margin:0.5rem 0}}\
+         section{{border-top:2px solid #ddd;margin-top:1.5rem}}.plots{{display:grid;\
+         grid-template-columns:repeat(auto-fill,minmax(26rem,1fr));gap:1rem}}figure{{margin:0}}\
+         img{{width:100%;height:auto;border:1px solid #eee}}figcaption{{font-size:12px;color:#555}}\
+         code{{background:#f2f2f2;padding:0 2px}}"
+    )
+}
+
+/// Writes `REPORT.md` and `REPORT.html` under `args.results`: a table of contents, the
+/// headline table (every study's headline figure, its target and the verdict), then each
+/// study's section (its reading, its tables and its plots: a few embedded in the page, the
+/// rest linked as files beside it).
 pub fn run(args: &ReportArgs) -> Result<()> {
     let results = &args.results;
     let sections = sections(results)?;
     let revision = git_revision().unwrap_or_else(|| "unknown".into());
     let date = utc_now();
-    let mut md = format!(
-        "# exisph study report\n\nAssembled {date} at git revision {revision} from the studies under `{}` \
-         ({} studies; each table says when and at which revision it was made).\n",
-        results.display(),
+    let intro = format!(
+        "Assembled {date} at git revision {revision} from the studies under {} ({} studies; each table says \
+         when and at which revision it was made).",
+        code(&results.display().to_string()),
         sections.len()
     );
+    let headlines = headline_table(&sections);
+    let mut md = format!("# exisph study report\n\n{intro}\n\n## Headlines\n\n{headlines}");
     let mut html = format!(
-        "<!DOCTYPE html>\n<html><head><meta charset=\"utf-8\"><title>exisph study report</title>\n<style>body{{font-\
-         family:sans-serif;max-width:1200px;margin:auto}}table{{border-collapse:collapse;font-size:12px}}td,th{{\
-         border:1px solid #ccc;padding:2px 6px}}img{{max-width:100%}}</style></head><body>\n<h1>exisph study \
-         report</h1>\n<p>Assembled {} at git revision {} ({} studies).</p>\n",
-        escape(&date),
-        escape(&revision),
-        sections.len()
+        "<!DOCTYPE html>\n<html><head><meta charset=\"utf-8\"><title>exisph study report</title>\n<style>{}\
+         </style></head><body>\n<nav id=\"contents\"><b>Contents</b><ol>\n<li><a href=\"#headlines\">Headlines</a></li>\n",
+        style()
     );
     for section in &sections {
-        let _ = write!(md, "\n## {}\n\n", section.name);
+        let _ = writeln!(html, "<li><a href=\"#{}\">{}</a></li>", anchor(&section.name), escape(&section.name));
+    }
+    let _ = write!(
+        html,
+        "</ol></nav>\n<main>\n<h1>exisph study report</h1>\n{}<section id=\"headlines\">\n<h2>Headlines</h2>\n{}</section>\n",
+        markdown_to_html(&intro),
+        markdown_to_html(&headlines)
+    );
+    for section in &sections {
+        let id = anchor(&section.name);
+        let _ = write!(md, "\n<a id=\"{id}\"></a>\n\n## {}\n\n", section.name);
+        let _ = writeln!(html, "<section id=\"{id}\">\n<h2>{}</h2>", escape(&section.name));
         if let Some(reading) = &section.reading {
-            let _ = write!(md, "**Reading** (computed from the tables): {reading}\n\n");
+            let line = format!("**Reading** (computed from the tables): {reading}");
+            let _ = write!(md, "{line}\n\n");
+            html.push_str(&markdown_to_html(&line));
         }
         // The study's own headings move one level down.
         for line in section.markdown.lines() {
@@ -235,26 +353,59 @@ pub fn run(args: &ReportArgs) -> Result<()> {
                 let _ = writeln!(md, "{line}");
             }
         }
-        let _ = writeln!(html, "<h2>{}</h2>", escape(&section.name));
-        if let Some(reading) = &section.reading {
-            let _ = writeln!(html, "<p><b>Reading</b> (computed from the tables): {}</p>", escape(reading));
-        }
         html.push_str(&markdown_to_html(&section.markdown));
-        for plot in &section.plots {
-            let relative = plot.strip_prefix(results).unwrap_or(plot);
+        let (embedded, linked) = split_plots(&section.plots)?;
+        if !embedded.is_empty() {
+            html.push_str("<div class=\"plots\">\n");
+        }
+        for plot in &embedded {
+            let link = relative_link(results, plot);
             let title = plot.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
-            let _ = write!(md, "\n![{title}]({})\n", relative.display());
             let bytes = std::fs::read(plot).with_context(|| format!("reading {}", plot.display()))?;
             let _ = writeln!(
                 html,
-                "<figure><img alt=\"{0}\" src=\"data:image/png;base64,{1}\"><figcaption>{0}</figcaption></figure>",
+                "<figure><a href=\"{}\"><img alt=\"{1}\" loading=\"lazy\" src=\"data:image/png;base64,{2}\"></a>\
+                 <figcaption>{1}</figcaption></figure>",
+                escape(&link),
                 escape(&title),
-                base64(&bytes)
+                STANDARD.encode(&bytes)
             );
         }
-        println!("report: {} ({} plots) from {}", section.name, section.plots.len(), section.dir.display());
+        if !embedded.is_empty() {
+            html.push_str("</div>\n");
+        }
+        if !linked.is_empty() {
+            let _ = writeln!(
+                html,
+                "<details><summary>{} more plot{} (files beside this page)</summary><ul>",
+                linked.len(),
+                if linked.len() == 1 { "" } else { "s" }
+            );
+            for plot in &linked {
+                let title = plot.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
+                let _ = writeln!(
+                    html,
+                    "<li><a href=\"{}\">{}</a></li>",
+                    escape(&relative_link(results, plot)),
+                    escape(&title)
+                );
+            }
+            html.push_str("</ul></details>\n");
+        }
+        html.push_str("</section>\n");
+        for plot in &section.plots {
+            let title = plot.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
+            let _ = write!(md, "\n![{title}]({})\n", relative_link(results, plot));
+        }
+        println!(
+            "report: {} ({} plots, {} embedded) from {}",
+            section.name,
+            section.plots.len(),
+            embedded.len(),
+            section.dir.display()
+        );
     }
-    html.push_str("</body></html>\n");
+    html.push_str("</main></body></html>\n");
     std::fs::write(results.join("REPORT.md"), md)?;
     std::fs::write(results.join("REPORT.html"), html)?;
     println!("wrote {} and REPORT.html", results.join("REPORT.md").display());
@@ -264,15 +415,6 @@ pub fn run(args: &ReportArgs) -> Result<()> {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn base64_matches_the_rfc_4648_examples() {
-        for (input, expected) in
-            [("", ""), ("f", "Zg=="), ("fo", "Zm8="), ("foo", "Zm9v"), ("foob", "Zm9vYg=="), ("foobar", "Zm9vYmFy")]
-        {
-            assert_eq!(base64(input.as_bytes()), expected);
-        }
-    }
 
     #[test]
     fn a_hand_written_study_shows_its_own_files_with_a_reading_and_full_results_win() {
@@ -300,20 +442,110 @@ mod tests {
         assert!(summary < table, "{}", lag.markdown);
         let reading = lag.reading.as_deref().unwrap();
         assert!(
-            reading.contains("flow = cavity: late_lag_l2 lowest 0.25 (dx = 0.01, cfl = 0.1, sweeps = 1; 2 rows)"),
+            reading.contains(
+                "In `table.csv`, for `flow` = cavity, `late_lag_l2` is lowest (0.25) at `dx` = 0.01, `cfl` = 0.1, \
+                 `sweeps` = 1 (of 2 rows);"
+            ),
             "{reading}"
         );
-        assert!(reading.contains("status: 1 completed, 1 failed of 2 rows (failed: b)"), "{reading}");
+        assert!(reading.contains("`status` is completed in 1 and failed in 1 of 2 rows (failed: b)."), "{reading}");
         // A spec study without its CSV says so instead of failing the report.
-        assert!(sections[0].reading.as_deref().unwrap().starts_with("no reading"), "{:?}", sections[0].reading);
+        assert!(
+            sections[0].reading.as_deref().unwrap().starts_with("There is no reading"),
+            "{:?}",
+            sections[0].reading
+        );
+    }
+
+    /// Writes `text` to `dir/name`, creating `dir`.
+    fn put(dir: &Path, name: &str, text: &str) {
+        std::fs::create_dir_all(dir.join(name).parent().unwrap()).unwrap();
+        std::fs::write(dir.join(name), text).unwrap();
+    }
+
+    /// The text between the first `open` and the next `close` after it in `html`.
+    fn between<'a>(html: &'a str, open: &str, close: &str) -> &'a str {
+        let start = html.find(open).unwrap_or_else(|| panic!("no {open} in the page")) + open.len();
+        let end = html[start..].find(close).unwrap_or_else(|| panic!("no {close} after {open}"));
+        &html[start..start + end]
     }
 
     #[test]
-    fn markdown_tables_become_html_tables() {
-        let html = markdown_to_html("# t\n\n| a | b |\n| :- | -: |\n| 1 | <2 |\n\ntext\n");
+    fn the_page_has_contents_a_verdict_per_study_sentences_scrolling_tables_and_few_embedded_plots() {
+        let results = std::env::temp_dir().join(format!("exisph-report-page-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&results);
+        // Cavity: Re 100 meets its target, Re 1000 misses it by 0.005.
+        put(&results, "cavity/table.md", "# Cavity\n\n| run | `rms` |\n| :- | -: |\n| re100 | 0.008 |\n");
+        put(
+            &results,
+            "cavity/table.csv",
+            "run,Re,rms_u_vs_ghia,target_rms_u,meets_target\nre100,100,0.008,0.01,yes\nre1000,1000,0.025,0.02,no\n",
+        );
+        // Hard cases: every criterion passes.
+        put(&results, "hard-cases/cases.md", "| case | result |\n| :- | :- |\n| a | pass |\n");
+        put(&results, "hard-cases/table.csv", "case,criterion,result\na,speed,pass\nb,density,pass\n");
+        put(&results, "hard-cases/cases.csv", "case,result\na,pass\nb,pass\n");
+        // Taylor–Green has no target; its table is wide.
+        let wide: String = (0..40).map(|k| format!("| column_{k} ")).collect();
+        put(&results, "taylor-green/table.md", &format!("{wide}|\n{}|\n", "| -: ".repeat(40)));
+        put(&results, "taylor-green/table.csv", "case,dx,L2 rel error at t_end\nshifting_25x25,0.04,0.0307\n");
+        // A study without a headline, with more plots than the page embeds.
+        put(&results, "mystery/table.md", "- a list item with `code`\n- another\n");
+        for k in 0..5 {
+            put(&results, &format!("mystery/plots/p{k}.png"), "not really a png");
+        }
+        put(&results, "mystery/plots/p5 #last.png", "not really a png");
+        run(&ReportArgs { results: results.clone() }).unwrap();
+        let html = std::fs::read_to_string(results.join("REPORT.html")).unwrap();
+        let md = std::fs::read_to_string(results.join("REPORT.md")).unwrap();
+        std::fs::remove_dir_all(&results).unwrap();
+        let studies = ["cavity", "hard-cases", "mystery", "taylor-green"];
+
+        let contents = between(&html, "<nav id=\"contents\">", "</nav>");
+        assert!(contents.contains("<a href=\"#headlines\">Headlines</a>"), "{contents}");
+        for study in studies {
+            assert!(contents.contains(&format!("<a href=\"#study-{study}\">{study}</a>")), "{contents}");
+            assert!(html.contains(&format!("<section id=\"study-{study}\">")), "no section for {study}");
+        }
+
+        let headlines = between(&html, "<section id=\"headlines\">", "</section>");
+        let rows: Vec<&str> = headlines.split("<tr>").skip(2).collect();
+        assert_eq!(rows.len(), studies.len(), "{headlines}");
+        let verdict = |study: &str| {
+            let row = rows.iter().find(|r| r.contains(&format!("href=\"#study-{study}\""))).expect("a row per study");
+            let cells: Vec<&str> = row.split("<td>").skip(1).collect();
+            cells[4].split("</td>").next().unwrap().to_string()
+        };
+        assert_eq!(verdict("cavity"), "missed by 0.005 (<code>Re</code> = 1000: 0.025 &gt; 0.02)");
+        assert_eq!(verdict("hard-cases"), "met");
+        assert_eq!(verdict("taylor-green"), "no target");
+        assert_eq!(verdict("mystery"), "no target");
+        assert!(md.contains("## Headlines\n\n| study | headline | figure | target | verdict |"), "{md}");
+
+        assert!(!html.contains('`'), "a raw backtick in the page");
+        assert!(html.contains("<li>a list item with <code>code</code></li>"));
+        let tables = html.matches("<table>").count();
+        assert_eq!(tables, 4, "the headline table and one per study");
+        assert_eq!(html.matches(&format!("<div class=\"{SCROLL}\"><table>")).count(), tables);
+        assert!(html.contains(&format!(".{SCROLL}{{overflow-x:auto")));
+
+        let mystery = between(&html, "<section id=\"study-mystery\">", "</section>");
+        assert_eq!(mystery.matches("data:image/png;base64,").count(), EMBEDDED_PLOTS);
+        assert!(mystery.contains("<a href=\"mystery/plots/p0.png\"><img"), "{mystery}");
+        assert!(mystery.contains("<a href=\"mystery/plots/p5%20%23last.png\">p5 #last</a>"), "{mystery}");
+    }
+
+    #[test]
+    fn markdown_becomes_html_with_scrolling_tables_lists_and_code() {
+        let html = markdown_to_html(
+            "# t\n\n| a | b |\n| :- | -: |\n| 1 | <2 |\n\n- one `x = 1`\n- two\n\n<b>raw</b>\n\n###### deep\n",
+        );
         assert!(html.contains("<h3>t</h3>"), "{html}");
-        assert!(html.contains("<tr><th>a</th><th>b</th></tr>"), "{html}");
-        assert!(html.contains("<tr><td>1</td><td>&lt;2</td></tr>"), "{html}");
-        assert!(html.contains("</table>\n<p>text</p>"), "{html}");
+        assert!(html.contains(&format!("<div class=\"{SCROLL}\"><table>")), "{html}");
+        assert!(html.contains("</table>\n</div>"), "{html}");
+        assert!(html.contains(">&lt;2</td>"), "{html}");
+        assert!(html.contains("<ul>\n<li>one <code>x = 1</code></li>"), "{html}");
+        assert!(html.contains("&lt;b&gt;raw&lt;/b&gt;") && !html.contains("<b>"), "{html}");
+        assert!(html.contains("<h6>deep</h6>"), "{html}");
     }
 }
