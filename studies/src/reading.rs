@@ -93,7 +93,7 @@ fn rows(n: usize) -> String {
 }
 
 /// The reading of a spec study's `table.csv` (and `orders.csv`, when the spec fits orders),
-/// in Markdown sentences: one a plot, then the failures.
+/// in Markdown sentences, one a line: one a plot, then the failures.
 pub fn spec_reading(spec: &StudySpec, table: &CsvText, orders: Option<&CsvText>) -> String {
     let mut sentences = Vec::new();
     let completed = |row: &&Vec<String>| cell(table, row, "status") == "completed";
@@ -208,11 +208,11 @@ pub fn spec_reading(spec: &StudySpec, table: &CsvText, orders: Option<&CsvText>)
         }
     }
     sentences.push(failures(table));
-    sentences.join(" ")
+    sentences.join("\n")
 }
 
-/// Each sweep's failed and unrun cases, as sentences: the first failure, and whether every
-/// later case of the sweep failed or was not run too.
+/// Each sweep's failed and unrun cases, as sentences one a line: the first failure, and
+/// whether every later case of the sweep failed or was not run too.
 fn failures(table: &CsvText) -> String {
     let keys = parameters(table);
     let mut sweeps: Vec<&str> = Vec::new();
@@ -245,7 +245,7 @@ fn failures(table: &CsvText) -> String {
     if lines.is_empty() {
         "Every case completed.".into()
     } else {
-        lines.join(" ")
+        lines.join("\n")
     }
 }
 
@@ -861,13 +861,13 @@ pareto = true
         assert!(
             reading.contains(
                 "Sweep `a` fails from `time.cfl` = 3 (1 of 5 failed, 1 not run: time step collapsed at t = 7.8 s, \
-                 step 90). Sweep `b` first fails at `time.cfl` = 1 (1 of 3 failed: nan at step 3)."
+                 step 90).\nSweep `b` first fails at `time.cfl` = 1 (1 of 3 failed: nan at step 3)."
             ),
             "{reading}"
         );
         let clean =
             parse_csv("sweep,time.cfl,status,wall_s,err,revision,failure\na,1,completed,1,0.1,x,\n", "t").unwrap();
-        assert!(spec_reading(&spec, &clean, None).ends_with(". Every case completed."));
+        assert!(spec_reading(&spec, &clean, None).ends_with(".\nEvery case completed."));
     }
 
     #[test]

@@ -90,7 +90,8 @@ fn markdown_files(name: &str, dir: &Path) -> Vec<PathBuf> {
     files.iter().map(|f| dir.join(f)).filter(|p| p.is_file()).collect()
 }
 
-/// The reading of the study `name` from the CSV tables in `dir`, in Markdown sentences:
+/// The reading of the study `name` from the CSV tables in `dir`, in Markdown sentences one a
+/// line:
 /// through its spec when `studies/specs/<name>.toml` exists, else by its driver's rules;
 /// `None` for a study with neither. A table that cannot be read is said in the reading.
 fn reading(name: &str, dir: &Path) -> Option<String> {
@@ -123,7 +124,7 @@ fn reading(name: &str, dir: &Path) -> Option<String> {
     }
     let text: Vec<String> =
         phrases.iter().map(|(file, list)| format!("In {}, {}.", code(file), list.join("; "))).collect();
-    Some(text.join(" "))
+    Some(text.join("\n"))
 }
 
 /// The `.png` files under `dir` (recursively), sorted.
@@ -296,7 +297,7 @@ fn style() -> String {
          nav{{position:sticky;top:0;height:100vh;overflow-y:auto;padding:1rem;box-sizing:border-box;\
          background:#f6f6f6;font-size:14px}}nav ol{{padding-left:1.2rem}}main{{padding:0 1.5rem 2rem;\
          max-width:1300px}}table{{border-collapse:collapse;font-size:12px}}td,th{{border:1px solid #ccc;\
-         padding:2px 6px;text-align:left;white-space:nowrap}}#headlines td{{white-space:normal}}\
+         padding:2px 6px;text-align:left;white-space:nowrap}}#headlines td{{white-space:normal}}#headlines td:last-child{{min-width:6rem}}\
          .{SCROLL}{{overflow-x:auto;max-width:100%;margin:0.5rem 0}}\
          section{{border-top:2px solid #ddd;margin-top:1.5rem}}.plots{{display:grid;\
          grid-template-columns:repeat(auto-fill,minmax(26rem,1fr));gap:1rem}}figure{{margin:0}}\
@@ -341,9 +342,12 @@ pub fn run(args: &ReportArgs) -> Result<()> {
         let _ = write!(md, "\n<a id=\"{id}\"></a>\n\n## {}\n\n", section.name);
         let _ = writeln!(html, "<section id=\"{id}\">\n<h2>{}</h2>", escape(&section.name));
         if let Some(reading) = &section.reading {
-            let line = format!("**Reading** (computed from the tables): {reading}");
-            let _ = write!(md, "{line}\n\n");
-            html.push_str(&markdown_to_html(&line));
+            let mut list = String::from("**Reading** (computed from the tables):\n\n");
+            for sentence in reading.lines() {
+                let _ = writeln!(list, "- {sentence}");
+            }
+            let _ = writeln!(md, "{list}");
+            html.push_str(&markdown_to_html(&list));
         }
         // The study's own headings move one level down.
         for line in section.markdown.lines() {
@@ -523,6 +527,14 @@ mod tests {
         assert!(md.contains("## Headlines\n\n| study | headline | figure | target | verdict |"), "{md}");
 
         assert!(!html.contains('`'), "a raw backtick in the page");
+        let taylor_green = between(&html, "<section id=\"study-taylor-green\">", "</section>");
+        assert!(
+            taylor_green.contains(
+                "<li>In <code>table.csv</code>, <code>L2 rel error at t_end</code> is lowest (0.0307) at \
+                 <code>case</code> = shifting_25x25, <code>dx</code> = 0.04 (of 1 row).</li>"
+            ),
+            "{taylor_green}"
+        );
         assert!(html.contains("<li>a list item with <code>code</code></li>"));
         let tables = html.matches("<table>").count();
         assert_eq!(tables, 4, "the headline table and one per study");
