@@ -1,4 +1,7 @@
-//! One-line readings of a study's results, computed from its CSV tables for `study report`.
+//! Readings and headlines of a study's results, computed from its CSV tables for
+//! `study report`. A reading is Markdown sentences, one a line (column and case names as
+//! code, table text escaped); a headline ([`headline`]) is one figure per study judged
+//! against its target where the study sets one.
 //!
 //! A study run from a spec is read through the spec's plots: for a line plot, the lowest and
 //! the highest plotted y of each series and where they are; for a scatter plot with a Pareto
