@@ -15,6 +15,7 @@ mod jacobi_lag;
 mod metrics;
 mod operators;
 mod reading;
+mod registry;
 mod report;
 mod scheme_cost;
 mod spec;
@@ -22,13 +23,13 @@ mod sweep;
 mod taylor_green;
 
 use anyhow::{bail, Context, Result};
-use clap::{Args, Parser, Subcommand};
+use clap::{Args, Command, FromArgMatches};
 use std::path::PathBuf;
 use std::time::Instant;
 
-#[derive(Parser)]
-#[command(name = "study", version, about = "exisph study drivers: sweeps, tables and plots")]
-struct Cli {
+/// The options every command takes.
+#[derive(Args, Debug, Clone)]
+struct Globals {
     /// The repository root holding `studies/scenes/` and `studies/specs/` (default: $EXISPH_ROOT,
     /// else the repository the binary was built from, else the nearest one above the current
     /// directory or the executable).
@@ -39,59 +40,20 @@ struct Cli {
     /// every reduction is summed in a fixed order.
     #[arg(long, global = true, value_name = "N")]
     threads: Option<usize>,
-    #[command(subcommand)]
-    study: Study,
 }
 
-#[derive(Subcommand)]
-enum Study {
-    /// List the studies, one line each.
-    List,
-    /// Manufactured solutions for every SPH operator: errors and observed orders.
-    Operators(CommonArgs),
-    /// Run one scene file and write its output under `results/run/<scene name>/`.
-    Run(RunArgs),
-    /// Taylor–Green vortex, Re = 100: decay and L2 error against the exact solution.
-    TaylorGreen(CommonArgs),
-    /// Lid-driven cavity at Re = 100 and 1000 against Ghia et al. (1982).
-    Cavity(cavity::CavityArgs),
-    /// Start-up Poiseuille and Couette flow against their series solutions.
-    ChannelFlows(CommonArgs),
-    /// A closed box full of water at rest under gravity for 20 s: it must stay at rest.
-    BoxAtRest(CommonArgs),
-    /// Explicit ISPH against semi-implicit ISPH and δ-SPH on the cavity: cost against N and accuracy.
-    SchemeCost(CommonArgs),
-    /// The explicit scheme's pressure against the exact PPE solution, by CFL, Δx and sweeps.
-    JacobiLag(CommonArgs),
-    /// 2D dam break against a wall: wall pressure against Buchner (2002), surge front against Martin & Moyce.
-    DamBreak(dam_break::DamBreakArgs),
-    /// 3D dam break against a box (Kleefsman et al. 2005): pressures on the box and water heights against the experiment.
-    #[command(name = "dam-break-3d")]
-    DamBreak3d(dam_break_3d::DamBreak3dArgs),
-    /// The three free-surface detectors against particle sets whose surface is known.
-    FreeSurface(CommonArgs),
-    /// The stability suite: hard cases at full size against their criteria, with wall times.
-    HardCases(hard_cases::HardCasesArgs),
-    /// Flow past a circular cylinder, Re = 10–100: drag curve, Cp(θ), wake length.
-    Cylinder(cylinder::CylinderArgs),
-    /// Any study spec file: its sweeps, table and plots under `results/<spec name>/`.
-    Sweep(SweepArgs),
-    /// CFL from 0.05 up to where the run fails, on the cavity and the 2D dam break.
-    CflSweep(SpecArgs),
-    /// XSPH ε from 0 to 1: error, particle disorder and stability.
-    XsphSweep(SpecArgs),
-    /// The four kernels at equal h/Δx and at equal neighbour count: error and cost.
-    KernelSweep(SpecArgs),
-    /// Resolution sweeps on Taylor–Green, Poiseuille and the cavity: orders, Richardson, GCI.
-    Convergence(SpecArgs),
-    /// The background pressure of eq 12 on the cavity and Taylor–Green: offset, minimum, disorder, error.
-    BackgroundPressure(SpecArgs),
-    /// Error against wall time by scheme, resolution and CFL on the cavity and the dam break: Pareto fronts.
-    CostAccuracy(SpecArgs),
-    /// The free-surface detectors and the intrinsic treatment on the dam break and the tank at rest: noise, error, cost.
-    FreeSurfaceSweep(SpecArgs),
-    /// Collect every study's table and plots into `results/REPORT.md` and `REPORT.html`.
-    Report(ReportArgs),
+/// The `study` command line: the global options, `list`, then one subcommand per entry of
+/// [`registry::DRIVERS`].
+fn command() -> Command {
+    // The description after the options: their struct's doc comment would replace it.
+    Globals::augment_args(Command::new("study"))
+        .version(env!("CARGO_PKG_VERSION"))
+        .about("exisph study drivers: sweeps, tables and plots")
+        .long_about(None)
+        .subcommand_required(true)
+        .arg_required_else_help(true)
+        .subcommand(Command::new("list").about("List the studies, one line each."))
+        .subcommands(registry::DRIVERS.iter().map(|d| d.command()))
 }
 
 /// Options of `study report`.
@@ -157,8 +119,13 @@ fn run_or_list(path: &std::path::Path, args: &SpecArgs) -> Result<()> {
     sweep::run_spec(path, &args.options()).map(|_| ())
 }
 
+/// `study sweep <spec>`: runs the spec, or lists its cases with `--list`.
+pub(crate) fn run_sweep(args: &SweepArgs) -> Result<()> {
+    run_or_list(&args.spec, &args.options)
+}
+
 /// Runs `studies/specs/<name>.toml`.
-fn run_named_spec(name: &str, args: &SpecArgs) -> Result<()> {
+pub(crate) fn run_named_spec(name: &str, args: &SpecArgs) -> Result<()> {
     let path = common::repository_file(format!("studies/specs/{name}.toml"))?;
     run_or_list(&path, args)
 }
@@ -202,20 +169,9 @@ pub struct CommonArgs {
     pub results: PathBuf,
 }
 
-/// Every study's name and one-line description, from the subcommands' own doc comments (so a
-/// new study is listed by being a subcommand).
-pub fn studies() -> Vec<(String, String)> {
-    use clap::CommandFactory;
-    Cli::command()
-        .get_subcommands()
-        .filter(|c| c.get_name() != "list")
-        .map(|c| (c.get_name().to_string(), c.get_about().map(|a| a.to_string()).unwrap_or_default()))
-        .collect()
-}
-
 /// `study run <scene>` or `study run --restart <checkpoint>`: dispatches on the scene's
 /// dimension.
-fn run_scene_file(args: &RunArgs) -> Result<()> {
+pub(crate) fn run_scene_file(args: &RunArgs) -> Result<()> {
     let checkpoint = match &args.restart {
         Some(path) => Some(exisph::checkpoint::Checkpoint::read(path)?),
         None => None,
@@ -256,46 +212,26 @@ fn run_scene_file(args: &RunArgs) -> Result<()> {
 static THREADS: std::sync::OnceLock<Option<usize>> = std::sync::OnceLock::new();
 
 fn main() -> Result<()> {
-    let cli = Cli::parse();
-    common::choose_repository_root(cli.root);
-    THREADS.set(cli.threads).ok();
-    if let Some(threads) = cli.threads {
+    let matches = command().get_matches();
+    let globals = Globals::from_arg_matches(&matches)?;
+    common::choose_repository_root(globals.root);
+    THREADS.set(globals.threads).ok();
+    if let Some(threads) = globals.threads {
         if threads == 0 {
             bail!("--threads 0: give at least one thread");
         }
         rayon::ThreadPoolBuilder::new().num_threads(threads).build_global().context("setting up --threads")?;
     }
-    let start = Instant::now();
-    match cli.study {
-        Study::List => {
-            for (name, about) in studies() {
-                println!("{name:<20} {about}");
-            }
-            return Ok(());
+    let Some((name, options)) = matches.subcommand() else { bail!("give a study: `study list` lists them") };
+    if name == "list" {
+        for d in registry::DRIVERS {
+            println!("{:<20} {}", d.name(), d.description());
         }
-        Study::Operators(args) => operators::run(&args)?,
-        Study::Run(args) => run_scene_file(&args)?,
-        Study::TaylorGreen(args) => taylor_green::run(&args)?,
-        Study::Cavity(args) => cavity::run(&args)?,
-        Study::ChannelFlows(args) => channel_flows::run(&args)?,
-        Study::BoxAtRest(args) => box_at_rest::run(&args)?,
-        Study::SchemeCost(args) => scheme_cost::run(&args)?,
-        Study::JacobiLag(args) => jacobi_lag::run(&args)?,
-        Study::DamBreak(args) => dam_break::run(&args)?,
-        Study::DamBreak3d(args) => dam_break_3d::run(&args)?,
-        Study::FreeSurface(args) => free_surface::run(&args)?,
-        Study::HardCases(args) => hard_cases::run(&args)?,
-        Study::Sweep(args) => run_or_list(&args.spec, &args.options)?,
-        Study::CflSweep(args) => run_named_spec("cfl-sweep", &args)?,
-        Study::XsphSweep(args) => run_named_spec("xsph-sweep", &args)?,
-        Study::KernelSweep(args) => run_named_spec("kernel-sweep", &args)?,
-        Study::Convergence(args) => run_named_spec("convergence", &args)?,
-        Study::BackgroundPressure(args) => run_named_spec("background-pressure", &args)?,
-        Study::CostAccuracy(args) => run_named_spec("cost-accuracy", &args)?,
-        Study::FreeSurfaceSweep(args) => run_named_spec("free-surface-sweep", &args)?,
-        Study::Report(args) => report::run(&args)?,
-        Study::Cylinder(args) => cylinder::run(&args)?,
+        return Ok(());
     }
+    let driver = registry::driver(name).with_context(|| format!("no study `{name}`: `study list` lists them"))?;
+    let start = Instant::now();
+    driver.run(options)?;
     println!("study finished in {:.1} s", start.elapsed().as_secs_f64());
     Ok(())
 }
@@ -303,16 +239,21 @@ fn main() -> Result<()> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use clap::CommandFactory;
 
     #[test]
     fn the_command_line_is_well_formed_and_choices_are_checked() {
         // clap's own consistency checks: unique names (a study's flag against the global
         // `--root` and `--threads`), valid defaults.
-        Cli::command().debug_assert();
-        let typo = Cli::try_parse_from(["study", "dam-break", "--detector", "marone"]);
+        command().debug_assert();
+        let typo = command().try_get_matches_from(["study", "dam-break", "--detector", "marone"]);
         assert!(typo.is_err(), "a misspelt detector is refused, not run as nothing");
-        let cli = Cli::try_parse_from(["study", "--threads", "3", "cavity", "--quick"]).unwrap();
-        assert_eq!(cli.threads, Some(3));
+        for line in [["study", "--threads", "3", "cavity", "--quick"], ["study", "cavity", "--quick", "--threads", "3"]]
+        {
+            let matches = command().try_get_matches_from(line).unwrap();
+            assert_eq!(Globals::from_arg_matches(&matches).unwrap().threads, Some(3), "{line:?}");
+            let (name, options) = matches.subcommand().unwrap();
+            let args = cavity::CavityArgs::from_arg_matches(options).unwrap();
+            assert!(name == "cavity" && args.common.quick);
+        }
     }
 }

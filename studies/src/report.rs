@@ -27,18 +27,10 @@ struct Section {
 }
 
 /// The Markdown files of a hand-written study's directory that the report shows, in order
-/// (none for a study run from a spec, whose `table.md` holds everything).
+/// (none for a study run from a spec, whose `table.md` holds everything, and for a name the
+/// registry does not hold): its [`crate::registry::Driver::report_files`].
 fn driver_files(study: &str) -> &'static [&'static str] {
-    match study {
-        "jacobi-lag" => &["summary.md", "table.md"],
-        "dam-break" => &["table.md", "surge_front.md", "tank_at_rest.md"],
-        "free-surface" => &["table.md", "best.md", "notes.md"],
-        "hard-cases" => &["cases.md", "table.md"],
-        "cylinder" => &["table.md", "wake_lengths.md"],
-        "scheme-cost" => &["cost.md", "accuracy.md"],
-        "operators" => &["table.md", "orders.md"],
-        _ => &[],
-    }
+    crate::registry::driver(study).map_or(&[], |d| d.report_files())
 }
 
 /// The Markdown files of the study `name` in `dir` that exist, in the report's order.

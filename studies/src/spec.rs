@@ -651,11 +651,7 @@ mod tests {
             let path = entry.unwrap().path();
             let spec = StudySpec::from_file(&path).unwrap();
             assert_eq!(Some(spec.name.as_str()), path.file_stem().and_then(|s| s.to_str()), "{}", path.display());
-            assert!(
-                crate::studies().iter().any(|(name, _)| *name == spec.name),
-                "{} is not in `study list`",
-                spec.name
-            );
+            assert!(crate::registry::driver(&spec.name).is_some(), "{} is not in the registry", spec.name);
             for quick in [false, true] {
                 let cases = spec.cases(&path, quick).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
                 assert!(!cases.is_empty());
