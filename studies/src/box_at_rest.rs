@@ -4,7 +4,7 @@
 //! `ρ g (H − y)` up to the constant a closed box leaves free.
 
 use crate::common::{run_scene, scene};
-use crate::CommonArgs;
+use crate::SceneArgs;
 use anyhow::Result;
 use exisph::runner::Observer;
 use exisph::simulation::{Simulation, StepInfo};
@@ -24,13 +24,15 @@ impl Observer<2> for SpeedRecorder {
     }
 }
 
-pub fn run(args: &CommonArgs) -> Result<()> {
-    let dir = args.results.join("box-at-rest");
+/// Runs the study; with `--set`/`--unset` into `box-at-rest_<changes>/` ([`crate::common::SceneSets`]).
+pub fn run(args: &SceneArgs) -> Result<()> {
+    let dir = args.sets.study_dir(&args.common.results, "box-at-rest")?;
     let mut s = scene("box_at_rest.toml")?;
-    if args.quick {
+    if args.common.quick {
         s.resolution.dx = 0.05;
         s.time.end = 5.0;
     }
+    let s = args.sets.apply(&s)?;
     let mut recorder = SpeedRecorder::default();
     let outcome = run_scene::<2>(&s, &dir.join("run"), "box-at-rest", &mut recorder)?;
     let world = &outcome.simulation.world;

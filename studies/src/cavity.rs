@@ -6,9 +6,7 @@
 //! points, where both solutions hold the boundary value exactly, are left out), with the SPH
 //! profile linearly interpolated from the 101-point line probe at the end of the run.
 
-use crate::common::{
-    interpolate_linear, kernel_named, read_line_samples, read_reference, run_scene, scene, Line, StabilisationArgs,
-};
+use crate::common::{interpolate_linear, read_line_samples, read_reference, run_scene, scene, Line, SceneSets};
 use crate::CommonArgs;
 
 use anyhow::{bail, Context, Result};
@@ -153,86 +151,43 @@ pub fn averaged_ghia_deviation(run_dir: &Path, reynolds: u32, window: f64) -> Re
 pub struct CavityArgs {
     #[command(flatten)]
     pub common: CommonArgs,
-    /// Particle spacing of the full study (the paper's is 0.005: 40,000 particles); the
-    /// RMS targets are judged only at 0.005.
-    #[arg(long, default_value_t = 0.005)]
-    pub dx: f64,
-    /// Only this Reynolds number (100 or 1000).
-    #[arg(long)]
-    pub re: Option<u32>,
-    /// The kernel instead of the scene's cubic spline (cubic_spline, wendland_c2,
-    /// quintic_spline, truncated_gaussian).
-    #[arg(long, value_parser = kernel_named)]
-    pub kernel: Option<exisph::KernelKind>,
-    /// The smoothing length over the particle spacing instead of the scene's 1.3.
-    #[arg(long)]
-    pub h_over_dx: Option<f64>,
-    /// The convective CFL of eq 24 instead of the scene's.
-    #[arg(long)]
-    pub cfl: Option<f64>,
-    /// The end time [s] instead of the study's (30 s at Re = 100, 50 s at Re = 1000).
-    #[arg(long)]
-    pub end: Option<f64>,
+    /// Particle spacings of the full study [m], each a run at each Reynolds number (the
+    /// paper's is 0.005: 40,000 particles); the RMS targets are judged only at 0.005.
+    #[arg(long, value_delimiter = ',', default_values_t = vec![0.005])]
+    pub dx: Vec<f64>,
+    /// Only these Reynolds numbers (default both).
+    #[arg(long, value_enum, value_delimiter = ',')]
+    pub re: Vec<Reynolds>,
     #[command(flatten)]
-    pub stabilisation: StabilisationArgs,
-    /// The background pressure of eq 12 [Pa] instead of the scene's (0: none).
-    #[arg(long)]
-    pub background_pressure: Option<f64>,
-    /// XSPH's ε of eq 23 instead of the scene's (0: no XSPH).
-    #[arg(long)]
-    pub xsph_eps: Option<f64>,
+    pub sets: SceneSets,
     /// The centre-line profiles are also averaged over the probe samples of the run's last
     /// this many seconds [s] and compared with Ghia's (beside the last instant's).
     #[arg(long, default_value_t = 5.0)]
     pub average_window: f64,
-    /// Only recompute the tables and plots from the runs already under `--results` (no
-    /// simulation).
+    /// Run nothing: recompute the tables and plots from the runs these options name, already
+    /// under `--results`.
     #[arg(long)]
     pub analyse_only: bool,
 }
 
-impl CavityArgs {
-    /// Applies the command line's overrides to a cavity scene.
-    fn apply_overrides(&self, s: &mut exisph::scene::Scene) -> Result<()> {
-        if let Some(kernel) = self.kernel {
-            s.kernel = kernel;
-        }
-        if let Some(ratio) = self.h_over_dx {
-            s.resolution.h_over_dx = ratio;
-        }
-        if let Some(cfl) = self.cfl {
-            s.time.cfl = cfl;
-        }
-        if let Some(end) = self.end {
-            s.time.end = end;
-        }
-        self.stabilisation.apply(s);
-        if let Some(eps) = self.xsph_eps {
-            s.stabilisation.xsph_eps = (eps > 0.0).then_some(eps);
-        }
-        if let Some(pb) = self.background_pressure {
-            s.stabilisation.background_pressure = (pb > 0.0).then_some(pb);
-        }
-        s.validate().context("the scene with the command line's overrides")
-    }
+/// `--re`: the Reynolds numbers of the cavity scenes.
+#[derive(clap::ValueEnum, Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Reynolds {
+    /// `cavity_re100.toml`, to 30 s.
+    #[value(name = "100")]
+    Re100,
+    /// `cavity_re1000.toml`, to 50 s.
+    #[value(name = "1000")]
+    Re1000,
+}
 
-    /// The run label's suffix for the overrides that change the flow (empty without).
-    fn label_suffix(&self) -> String {
-        let mut suffix = self.kernel.map(|k| format!("_{}", k.name())).unwrap_or_default();
-        for (key, value) in [
-            ("h", self.h_over_dx),
-            ("cfl", self.cfl),
-            ("t", self.end),
-            ("A", self.stabilisation.shifting),
-            ("pb", self.background_pressure),
-            ("xsph", self.xsph_eps),
-        ] {
-            if let Some(v) = value {
-                suffix.push_str(&format!("_{key}{v}"));
-            }
+impl Reynolds {
+    /// The Reynolds number.
+    pub fn number(self) -> u32 {
+        match self {
+            Reynolds::Re100 => 100,
+            Reynolds::Re1000 => 1000,
         }
-        suffix.push_str(&self.stabilisation.label());
-        suffix
     }
 }
 
@@ -240,21 +195,30 @@ pub fn run(args: &CavityArgs) -> Result<()> {
     if !(args.average_window.is_finite() && args.average_window >= 0.0) {
         bail!("`--average-window` must be a time of at least 0 s, got {}", args.average_window);
     }
+    if let Some(dx) = args.dx.iter().find(|dx| !(dx.is_finite() && **dx > 0.0)) {
+        bail!("`--dx` must be positive spacings [m], got {dx}");
+    }
     let dir = args.common.results.join("cavity");
-    let at_paper_resolution = (args.dx - 0.005).abs() < 1e-12;
+    let suffix = args.sets.label()?;
     let cases: Vec<Case> = if args.common.quick {
         vec![Case { reynolds: 100, dx: 0.02, end: 10.0, target: None }]
     } else {
-        [(100, 30.0, 0.01), (1000, 50.0, 0.02)]
-            .into_iter()
-            .filter(|(re, _, _)| args.re.is_none_or(|only| only == *re))
-            .map(|(reynolds, end, target)| Case {
-                reynolds,
-                dx: args.dx,
-                end,
-                target: at_paper_resolution.then_some(target),
-            })
-            .collect()
+        let mut cases = Vec::new();
+        for &dx in &args.dx {
+            let at_paper_resolution = (dx - 0.005).abs() < 1e-12;
+            cases.extend(
+                [(Reynolds::Re100, 30.0, 0.01), (Reynolds::Re1000, 50.0, 0.02)]
+                    .into_iter()
+                    .filter(|(re, _, _)| args.re.is_empty() || args.re.contains(re))
+                    .map(|(re, end, target)| Case {
+                        reynolds: re.number(),
+                        dx,
+                        end,
+                        target: at_paper_resolution.then_some(target),
+                    }),
+            );
+        }
+        cases
     };
     let mut table = Table::new([
         "run",
@@ -283,8 +247,8 @@ pub fn run(args: &CavityArgs) -> Result<()> {
         let mut s = scene(&format!("cavity_re{}.toml", case.reynolds))?;
         s.resolution.dx = case.dx;
         s.time.end = case.end;
-        args.apply_overrides(&mut s)?;
-        let label = format!("re{}_dx{}{}", case.reynolds, case.dx, args.label_suffix());
+        let s = args.sets.apply(&s)?;
+        let label = format!("re{}_dx{}{suffix}", case.reynolds, case.dx);
         let run_dir = dir.join(&label);
         if !args.analyse_only {
             run_scene::<2>(&s, &run_dir, &label, &mut Silent)?;
@@ -324,7 +288,7 @@ pub fn run(args: &CavityArgs) -> Result<()> {
             verdict(averaged.rms_u),
         ])?;
         let plots = dir.join("plots");
-        let name = format!("re{}{}", case.reynolds, args.label_suffix());
+        let name = &label;
         let profiles = [
             ("u_vertical_centreline", "u on x = 0.5", "y", "u / U", &u_line, &averaged.u_line, &ghia_u),
             ("v_horizontal_centreline", "v on y = 0.5", "x", "v / U", &v_line, &averaged.v_line, &ghia_v),
@@ -375,7 +339,8 @@ pub fn run(args: &CavityArgs) -> Result<()> {
     }
     // `table.*` holds this invocation; a copy tagged by resolution keeps the paper's Δx
     // table when another Δx is run later.
-    let tag = if args.common.quick { "quick".to_string() } else { format!("dx{}{}", args.dx, args.label_suffix()) };
+    let spacings: Vec<String> = args.dx.iter().map(f64::to_string).collect();
+    let tag = if args.common.quick { "quick".to_string() } else { format!("dx{}{suffix}", spacings.join(",")) };
     for name in ["table".to_string(), format!("table_{tag}")] {
         table.write_csv(dir.join(format!("{name}.csv")))?;
         table.write_markdown(dir.join(format!("{name}.md")))?;

@@ -3,7 +3,7 @@
 //! profiles at Morris' times and the centre-line speed at the end.
 
 use crate::common::{read_line_samples, run_scene, scene};
-use crate::CommonArgs;
+use crate::SceneArgs;
 use anyhow::{Context, Result};
 use exisph::runner::Silent;
 use exisph_analysis::plot::{line_plot, LinePlotOptions, XySeries};
@@ -61,8 +61,9 @@ impl Flow {
     }
 }
 
-pub fn run(args: &CommonArgs) -> Result<()> {
-    let dir = args.results.join("channel-flows");
+/// Runs the study; with `--set`/`--unset` into `channel-flows_<changes>/` ([`crate::common::SceneSets`]).
+pub fn run(args: &SceneArgs) -> Result<()> {
+    let dir = args.sets.study_dir(&args.common.results, "channel-flows")?;
     let mut table = Table::new([
         "flow",
         "dx",
@@ -77,10 +78,11 @@ pub fn run(args: &CommonArgs) -> Result<()> {
     ]);
     for name in ["poiseuille", "couette"] {
         let mut s = scene(&format!("{name}.toml"))?;
-        if args.quick {
+        if args.common.quick {
             // Morris' three start-up times only.
             s.time.end = 0.12;
         }
+        let s = args.sets.apply(&s)?;
         let nu = s.physics.viscosity.context("channel scenes are viscous")?;
         let height = s.domain.max[1] - s.domain.min[1];
         let flow = Flow::of_scene(&s)?;

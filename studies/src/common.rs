@@ -21,9 +21,8 @@
 
 use anyhow::{bail, Context, Result};
 use exisph::runner::{self, Observer, RunOptions, RunOutcome};
-use exisph::scene::{PressureGradientForm, Scene, ShiftCorrection};
+use exisph::scene::Scene;
 use exisph::simulation::{Simulation, StepInfo};
-use exisph::KernelKind;
 use indicatif::{ProgressBar, ProgressStyle};
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
@@ -473,115 +472,55 @@ pub fn read_csv(path: &Path) -> Result<CsvText> {
     parse_csv(&text, &path.display().to_string())
 }
 
-/// The kernel whose scene-file name is `name`.
-pub fn kernel_named(name: &str) -> Result<KernelKind, String> {
-    KernelKind::ALL.into_iter().find(|k| k.name() == name).ok_or_else(|| {
-        let names: Vec<&str> = KernelKind::ALL.iter().map(|k| k.name()).collect();
-        format!("no kernel `{name}`: the kernels are {}", names.join(", "))
-    })
-}
-
-/// `--shifting`, `--shift-correction` and `--pressure-gradient`: the scene's shifting and
-/// pressure-gradient form overridden from the command line (the cavity and cylinder studies).
+/// `--set KEY=VALUE` and `--unset KEY`: changes made to every scene a hand-written study
+/// runs, after the study's own settings (its resolutions, end times, `--quick` reductions),
+/// through [`crate::spec::apply_sets`]; the study names its runs or its directory with them
+/// ([`SceneSets::label`]), so that they do not overwrite the unchanged study's.
 #[derive(clap::Args, Debug, Clone, Default)]
-pub struct StabilisationArgs {
-    /// The shifting coefficient A instead of the scene's (0: no shifting).
-    #[arg(long)]
-    pub shifting: Option<f64>,
-    /// How a shifted particle's velocity and pressure follow it, instead of the scene's
-    /// `stabilisation.shift_correction`.
-    #[arg(long, value_enum)]
-    pub shift_correction: Option<ShiftCorrectionArg>,
-    /// The pair form of the pressure gradient instead of the scene's
-    /// `stabilisation.pressure_gradient` (`difference` drops the background pressure, which
-    /// cancels in it).
-    #[arg(long, value_enum)]
-    pub pressure_gradient: Option<PressureGradientArg>,
+pub struct SceneSets {
+    /// Change every scene the study runs, after the study's own settings: `KEY=VALUE` with
+    /// `KEY` a dotted path as in a spec's `set`, in the scene file's units (`time.end=10` [s],
+    /// `time.cfl=0.2`, `kernel=wendland_c2`, `resolution.h_over_dx=1.5`,
+    /// `stabilisation.shifting=1.0`, `scheme.jacobi_sweeps=4`); repeat for more.
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub set: Vec<String>,
+    /// Remove a key from every scene the study runs, before the `--set`s (a dotted path, e.g.
+    /// `stabilisation.xsph_eps` for no XSPH); repeat for more.
+    #[arg(long = "unset", value_name = "KEY")]
+    pub unset: Vec<String>,
 }
 
-impl StabilisationArgs {
-    /// Sets the scene's shifting and its correction (none without shifting), and the
-    /// pressure-gradient form.
-    pub fn apply(&self, s: &mut Scene) {
-        if let Some(form) = self.pressure_gradient {
-            s.stabilisation.pressure_gradient = form.form();
-            if form == PressureGradientArg::Difference {
-                s.stabilisation.background_pressure = None;
-            }
-        }
-        if let Some(a) = self.shifting {
-            s.stabilisation.shifting = (a > 0.0).then_some(a);
-        }
-        if let Some(correction) = self.shift_correction {
-            s.stabilisation.shift_correction = correction.correction();
-        }
-        if s.stabilisation.shifting.is_none() {
-            s.stabilisation.shift_correction = None;
-        }
+impl SceneSets {
+    /// Whether there is no change.
+    pub fn is_empty(&self) -> bool {
+        self.set.is_empty() && self.unset.is_empty()
     }
 
-    /// The run label's suffix for these overrides other than `--shifting` (which the studies
-    /// label with their other numeric overrides): empty without.
-    pub fn label(&self) -> String {
-        let correction = self.shift_correction.map(ShiftCorrectionArg::label).unwrap_or_default();
-        let form = self.pressure_gradient.map(PressureGradientArg::label).unwrap_or_default();
-        format!("{correction}{form}")
-    }
-}
-
-/// `--pressure-gradient`: the scene's `stabilisation.pressure_gradient`.
-#[derive(clap::ValueEnum, Debug, Clone, Copy, PartialEq, Eq)]
-pub enum PressureGradientArg {
-    /// The paper's symmetric form (eq 8).
-    Symmetric,
-    /// `p_j − p_i` (Lind et al. 2012).
-    Difference,
-    /// Sun et al.'s (2017) tensile-instability control.
-    TensileControl,
-}
-
-impl PressureGradientArg {
-    pub fn form(self) -> PressureGradientForm {
-        match self {
-            PressureGradientArg::Symmetric => PressureGradientForm::Symmetric,
-            PressureGradientArg::Difference => PressureGradientForm::Difference,
-            PressureGradientArg::TensileControl => PressureGradientForm::TensileControl,
+    /// `scene` with the changes (itself without any); a key the scene cannot take, or a
+    /// combination it refuses, is an error naming the option.
+    pub fn apply(&self, scene: &Scene) -> Result<Scene> {
+        if self.is_empty() {
+            return Ok(scene.clone());
         }
+        crate::spec::apply_sets(scene, &self.unset, &self.set)
     }
 
-    /// The run label's suffix.
-    pub fn label(self) -> &'static str {
-        match self {
-            PressureGradientArg::Symmetric => "_symmetric",
-            PressureGradientArg::Difference => "_difference",
-            PressureGradientArg::TensileControl => "_tic",
+    /// The name suffix of the changes: empty without, else `_no-KEY` for each `--unset` and
+    /// `_KEY=VALUE` for each `--set`, in order, safe as a file name
+    /// ([`crate::spec::file_safe`]). A `--set` without `=` is an error quoting it.
+    pub fn label(&self) -> Result<String> {
+        let mut parts: Vec<String> = self.unset.iter().map(|key| format!("no-{}", key.trim())).collect();
+        for set in &self.set {
+            let (key, value) = crate::spec::parse_set(set)?;
+            parts.push(format!("{key}={}", crate::spec::value_text(&value)));
         }
-    }
-}
-
-/// `--shift-correction`: the scene's `stabilisation.shift_correction`, or none.
-#[derive(clap::ValueEnum, Debug, Clone, Copy, PartialEq, Eq)]
-pub enum ShiftCorrectionArg {
-    /// A shifted particle keeps its velocity and pressure.
-    None,
-    /// Lind et al.'s Taylor-series correction.
-    TaylorSeries,
-}
-
-impl ShiftCorrectionArg {
-    pub fn correction(self) -> Option<ShiftCorrection> {
-        match self {
-            ShiftCorrectionArg::None => None,
-            ShiftCorrectionArg::TaylorSeries => Some(ShiftCorrection::TaylorSeries),
-        }
+        Ok(parts.iter().map(|p| format!("_{}", crate::spec::file_safe(p))).collect())
     }
 
-    /// The run label's suffix.
-    pub fn label(self) -> &'static str {
-        match self {
-            ShiftCorrectionArg::None => "_uncorrected",
-            ShiftCorrectionArg::TaylorSeries => "_taylor",
-        }
+    /// The directory of the study `study` under `results`: `<study>` without changes, else
+    /// `<study>` followed by [`SceneSets::label`].
+    pub fn study_dir(&self, results: &Path, study: &str) -> Result<PathBuf> {
+        Ok(results.join(format!("{study}{}", self.label()?)))
     }
 }
 
@@ -603,6 +542,34 @@ mod tests {
         let error = parse_csv("a,b\n1,2\n3\n", "t.csv").unwrap_err().to_string();
         assert!(error.contains("t.csv: line 3 has 1 fields, the header 2"), "{error}");
         assert!(parse_csv("a\n\"open\n", "t.csv").unwrap_err().to_string().contains("not closed"));
+    }
+
+    #[test]
+    fn scene_sets_change_the_scene_and_name_it_and_a_bad_key_is_named() {
+        let base = scene("cylinder_re40.toml").unwrap();
+        let none = SceneSets::default();
+        assert_eq!(none.apply(&base).unwrap().time.end, base.time.end);
+        assert_eq!(none.label().unwrap(), "");
+        assert_eq!(none.study_dir(Path::new("r"), "cylinder").unwrap(), Path::new("r/cylinder"));
+        let sets = SceneSets {
+            set: vec!["time.end=3.5".into(), "scheme.jacobi_sweeps=4".into(), "kernel=wendland_c2".into()],
+            unset: vec!["stabilisation.shifting".into()],
+        };
+        let changed = sets.apply(&base).unwrap();
+        assert_eq!(changed.time.end, 3.5);
+        assert!(matches!(changed.scheme, exisph::scene::Scheme::ExplicitIsph { jacobi_sweeps: 4, .. }));
+        assert_eq!(changed.kernel, exisph::KernelKind::WendlandC2);
+        assert!(base.stabilisation.shifting.is_some() && changed.stabilisation.shifting.is_none());
+        let label = "_no-stabilisation.shifting_time.end=3.5_scheme.jacobi_sweeps=4_kernel=wendland_c2";
+        assert_eq!(sets.label().unwrap(), label);
+        assert_eq!(sets.study_dir(Path::new("r"), "cavity").unwrap(), Path::new("r").join(format!("cavity{label}")));
+        let table = SceneSets { set: vec!["scheme.solver={ kind = \"bicgstab\" }".into()], unset: vec![] };
+        assert_eq!(table.label().unwrap(), "_scheme.solver=bicgstab");
+        let typo = SceneSets { set: vec!["time.ned=3".into()], unset: vec![] };
+        let error = typo.apply(&base).unwrap_err().to_string();
+        assert!(error.contains("time.ned"), "{error}");
+        let bare = SceneSets { set: vec!["time.end".into()], unset: vec![] };
+        assert!(bare.label().unwrap_err().to_string().contains("KEY=VALUE"));
     }
 
     #[test]

@@ -31,14 +31,14 @@
 //!   `|y − y_c| < 1.5 D` (holes), and the particles put back out of the cylinder over the run
 //!   (a particle left inside would have stopped the run).
 
-use crate::common::{read_line_samples, read_reference, read_reference_text, run_scene, scene, StabilisationArgs};
+use crate::common::{read_line_samples, read_reference, read_reference_text, run_scene, scene, SceneSets};
 use crate::CommonArgs;
 use anyhow::{bail, Context, Result};
 use exisph::bodies::Shape;
 use exisph::output::probes::ProbeSet;
 use exisph::particles::Kind;
 use exisph::runner::Observer;
-use exisph::scene::{Block, Probe, Scene, Scheme};
+use exisph::scene::{Block, Probe, Scene};
 use exisph::simulation::{Simulation, StepInfo};
 use exisph_analysis::plot::{line_plot, scatter_plot, LinePlotOptions, ScatterPlotOptions, XySeries};
 use exisph_analysis::table::{Cell, Table};
@@ -50,22 +50,13 @@ use std::fmt::Write as _;
 pub struct CylinderArgs {
     #[command(flatten)]
     pub common: CommonArgs,
-    /// Only this Reynolds number (10, 20, 40 or 100).
-    #[arg(long)]
-    pub re: Option<u32>,
-    /// Simulated time [s] instead of the scene's.
-    #[arg(long)]
-    pub end: Option<f64>,
+    /// Only these Reynolds numbers (default all).
+    #[arg(long, value_enum, value_delimiter = ',')]
+    pub re: Vec<Reynolds>,
     /// Run the larger-domain scenes `cylinder_re<Re>_large.toml` (where there is one) instead,
     /// as `re<Re>_large`: the check that the result does not move when the domain grows.
     #[arg(long)]
     pub large_domain: bool,
-    /// The background pressure of eq 12 [Pa] instead of the scene's (0: none).
-    #[arg(long)]
-    pub background_pressure: Option<f64>,
-    /// The particle spacing Δx [m] instead of the scene's (the resolution sweep: D/Δx = 1/Δx).
-    #[arg(long)]
-    pub dx: Option<f64>,
     /// The domain height H [m] instead of the scene's, the cylinder and the wake probe kept at
     /// mid-height (the blockage sweep: D/H).
     #[arg(long)]
@@ -75,24 +66,47 @@ pub struct CylinderArgs {
     /// upstream-length check).
     #[arg(long)]
     pub upstream: Option<f64>,
-    /// Jacobi sweeps of the PPE per step instead of the scene's (explicit ISPH only).
-    #[arg(long)]
-    pub jacobi_sweeps: Option<usize>,
     #[command(flatten)]
-    pub stabilisation: StabilisationArgs,
-    /// Only recompute the recirculation lengths from the wake probes of earlier runs under
-    /// `--results` (no simulation).
+    pub sets: SceneSets,
+    /// Run nothing: recompute the recirculation lengths from the wake probes of the runs these
+    /// options name, already under `--results`, into `wake_lengths.{csv,md}` (the forces are
+    /// recorded during a run, so the rest of the table needs the run).
     #[arg(long)]
-    pub wake_only: bool,
+    pub analyse_only: bool,
 }
 
-/// `--wake-only`: the recirculation length of each earlier run found under the results,
+/// `--re`: the Reynolds numbers of the cylinder scenes.
+#[derive(clap::ValueEnum, Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Reynolds {
+    #[value(name = "10")]
+    Re10,
+    #[value(name = "20")]
+    Re20,
+    #[value(name = "40")]
+    Re40,
+    #[value(name = "100")]
+    Re100,
+}
+
+impl Reynolds {
+    /// The Reynolds number.
+    pub fn number(self) -> u32 {
+        match self {
+            Reynolds::Re10 => 10,
+            Reynolds::Re20 => 20,
+            Reynolds::Re40 => 40,
+            Reynolds::Re100 => 100,
+        }
+    }
+}
+
+/// `--analyse-only`: the recirculation length of each earlier run found under the results,
 /// written to `wake_lengths.{csv,md}` beside the study's table.
 fn wake_lengths_of_earlier_runs(args: &CylinderArgs, cases: &[u32]) -> Result<()> {
     let literature = read_reference_text("cylinder_steady_re20_re40_literature.csv", &["source", "Re", "L_over_D"])?;
     let mut table = Table::new(["Re", "t_from", "t_end", "L_over_D", "L_over_D_Wu2009", "dev_pct"]);
     for &re in cases {
-        let run_dir = args.common.results.join("cylinder").join(case_label(args, re));
+        let run_dir = args.common.results.join("cylinder").join(case_label(args, re)?);
         let Ok(s) = Scene::from_file(&run_dir.join("scene.toml")) else { continue };
         let recorder = Recorder::new(&s)?;
         let (diameter, rear) = (2.0 * recorder.radius, recorder.centre[0] + recorder.radius);
@@ -422,15 +436,6 @@ fn scene_name(args: &CylinderArgs, reynolds: u32) -> String {
 /// The scene of one Reynolds number with the command line's overrides applied (and checked).
 fn case_scene(args: &CylinderArgs, reynolds: u32) -> Result<Scene> {
     let mut s = scene(&scene_name(args, reynolds))?;
-    if let Some(end) = args.end {
-        s.time.end = end;
-    }
-    if let Some(p_b) = args.background_pressure {
-        s.stabilisation.background_pressure = (p_b > 0.0).then_some(p_b);
-    }
-    if let Some(dx) = args.dx {
-        s.resolution.dx = dx;
-    }
     if let Some(height) = args.height {
         // Every y coordinate of the cylinder scenes moves with the mid-height.
         let (bottom, middle) = (s.domain.min[1], 0.5 * (s.domain.min[1] + s.domain.max[1]));
@@ -449,18 +454,11 @@ fn case_scene(args: &CylinderArgs, reynolds: u32) -> Result<Scene> {
             zone.to += shift;
         }
     }
-    if let Some(k) = args.jacobi_sweeps {
-        let Scheme::ExplicitIsph { jacobi_sweeps, .. } = &mut s.scheme else {
-            bail!("--jacobi-sweeps needs the explicit scheme");
-        };
-        *jacobi_sweeps = k;
-    }
-    args.stabilisation.apply(&mut s);
     if args.common.quick {
         s.time.end = s.time.end.min(2.0);
     }
     s.validate().context("the scene with the command line's overrides")?;
-    Ok(s)
+    args.sets.apply(&s)
 }
 
 /// Sets the domain's (and the fluid blocks') upper end along `axis` to `end` [m], and moves the
@@ -491,36 +489,26 @@ fn move_probes(probes: &mut [Probe], axis: usize, shift: f64) {
 
 /// One `_<key><value>` per command-line override that changes the flow (so the runs of a
 /// sweep keep their own directories and tables); empty without overrides.
-fn override_suffix(args: &CylinderArgs) -> String {
-    let overrides = [
-        ("t", args.end),
-        ("dx", args.dx),
-        ("H", args.height),
-        ("up", args.upstream),
-        ("k", args.jacobi_sweeps.map(|k| k as f64)),
-        ("A", args.stabilisation.shifting),
-        ("pb", args.background_pressure),
-    ];
+fn override_suffix(args: &CylinderArgs) -> Result<String> {
     let mut suffix = String::new();
-    for (key, value) in overrides {
+    for (key, value) in [("H", args.height), ("up", args.upstream)] {
         if let Some(v) = value {
             let _ = write!(suffix, "_{key}{v}");
         }
     }
-    suffix.push_str(&args.stabilisation.label());
-    suffix
+    Ok(suffix + &args.sets.label()?)
 }
 
 /// The run's label: `re<Re>`, then `_large`, then the [`override_suffix`].
-fn case_label(args: &CylinderArgs, reynolds: u32) -> String {
-    format!("re{reynolds}{}{}", if args.large_domain { "_large" } else { "" }, override_suffix(args))
+fn case_label(args: &CylinderArgs, reynolds: u32) -> Result<String> {
+    Ok(format!("re{reynolds}{}{}", if args.large_domain { "_large" } else { "" }, override_suffix(args)?))
 }
 
 fn run_case(args: &CylinderArgs, reynolds: u32) -> Result<Measured> {
     let dir = args.common.results.join("cylinder");
     let s = case_scene(args, reynolds)?;
     let mut recorder = Recorder::new(&s)?;
-    let label = case_label(args, reynolds);
+    let label = case_label(args, reynolds)?;
     let run_dir = dir.join(&label);
     let outcome = run_scene::<2>(&s, &run_dir, &label, &mut recorder)?;
     let (diameter, rear) = (2.0 * recorder.radius, recorder.centre[0] + recorder.radius);
@@ -648,11 +636,15 @@ pub fn run(args: &CylinderArgs) -> Result<()> {
     let dir = args.common.results.join("cylinder");
     // The cases the issue judges most closely first.
     let all = if args.common.quick { vec![40] } else { vec![40, 20, 10, 100] };
-    let cases: Vec<u32> = all.iter().copied().filter(|re| args.re.is_none_or(|only| only == *re)).collect();
+    let cases: Vec<u32> = all
+        .iter()
+        .copied()
+        .filter(|re| args.re.is_empty() || args.re.iter().any(|only| only.number() == *re))
+        .collect();
     if cases.is_empty() {
         bail!("`--re` selects no case: this run has Re = {all:?}");
     }
-    if args.wake_only {
+    if args.analyse_only {
         return wake_lengths_of_earlier_runs(args, &cases);
     }
     let correlations = read_reference("cylinder_drag_low_re_correlations.csv", &["Re", "Cd_White", "Cd_SB"])?;
@@ -779,11 +771,16 @@ pub fn run(args: &CylinderArgs) -> Result<()> {
     } else if args.common.quick {
         "quick".to_string()
     } else {
-        args.re.map(|r| format!("re{r}")).unwrap_or_else(|| "all".into())
+        let chosen: Vec<String> = args.re.iter().map(|r| format!("re{}", r.number())).collect();
+        if chosen.is_empty() {
+            "all".into()
+        } else {
+            chosen.join("_")
+        }
     };
     // A run with overrides is one point of a sweep: its own table only, not the study's
     // table and drag curve.
-    let suffix = override_suffix(args);
+    let suffix = override_suffix(args)?;
     let names = if suffix.is_empty() { vec!["table".to_string()] } else { Vec::new() };
     for name in names.into_iter().chain(std::iter::once(format!("table_{tag}{suffix}"))) {
         table.write_csv(dir.join(format!("{name}.csv")))?;

@@ -39,7 +39,7 @@
 //! dam-break example (+0.175 in `T`, [`GATE_SHIFT_LETHE`]); the table also gives the shift that
 //! fits the run best.
 
-use crate::common::{interpolate_linear, kernel_named, read_reference, read_reference_text, run_scene, scene};
+use crate::common::{interpolate_linear, read_reference, read_reference_text, run_scene, scene, SceneSets};
 use crate::CommonArgs;
 
 use anyhow::{bail, Context, Result};
@@ -49,7 +49,6 @@ use exisph::runner::Observer;
 use exisph::scene::{FreeSurface, FreeSurfaceDetector, Scene, Scheme, WallGhosts};
 use exisph::simulation::Simulation;
 use exisph::stages::Stage;
-use exisph::KernelKind;
 use exisph_analysis::plot::{line_plot, LinePlotOptions, XySeries};
 use exisph_analysis::signal::{first_impact, moving_average, peak_in, FirstImpact};
 use exisph_analysis::table::{Cell, Table};
@@ -118,10 +117,11 @@ pub struct DamBreakArgs {
     /// this coefficient `A` (tangential at the detected surface; not in the paper).
     #[arg(long)]
     pub shifting: Option<f64>,
-    /// End the pressure runs at this `t √(g/H)` instead of the scene's 8 (4 covers the first
-    /// impact; the quick version's).
-    #[arg(long)]
-    pub end: Option<f64>,
+    /// End the pressure runs at this nondimensional time `t √(g/H)` (H = 0.6 m: 1 is 0.247 s)
+    /// instead of the scene's 8 (4 covers the first impact; the quick version's). The other
+    /// parts keep their ends; `--set time.end=T` [s] would change every run's.
+    #[arg(long, value_name = "T_SQRT_G_OVER_H")]
+    pub end_tsqrtgh: Option<f64>,
     /// Jacobi sweeps of the PPE per step of the explicit cases (each value a run; 1 is the
     /// paper's scheme).
     #[arg(long, value_delimiter = ',', default_values_t = vec![1])]
@@ -140,10 +140,8 @@ pub struct DamBreakArgs {
     /// is interior) instead of 1; `inf` switches it off.
     #[arg(long, default_value_t = 1.0)]
     pub marrone_veto: f64,
-    /// The kernel of every run instead of the scene's cubic spline (cubic_spline, wendland_c2,
-    /// quintic_spline, truncated_gaussian); the study then writes `dam-break-<kernel>/`.
-    #[arg(long, value_parser = kernel_named)]
-    pub kernel: Option<KernelKind>,
+    #[command(flatten)]
+    pub sets: SceneSets,
 }
 
 /// The parts of `study dam-break`.
@@ -462,17 +460,11 @@ fn stage_share(outcome: &exisph::runner::RunOutcome<2>, stage: Stage) -> f64 {
 }
 
 pub fn run(args: &DamBreakArgs) -> Result<()> {
-    let mut base = scene("dam_break_2d.toml")?;
-    let dir = match args.kernel {
-        Some(kernel) => {
-            base.kernel = kernel;
-            args.common.results.join(format!("dam-break-{}", kernel.name()))
-        }
-        None => args.common.results.join("dam-break"),
-    };
+    let base = scene("dam_break_2d.toml")?;
+    let dir = args.sets.study_dir(&args.common.results, "dam-break")?;
     let quick = args.common.quick;
-    if let Some(end) = args.end.filter(|end| !(end.is_finite() && *end > 0.0)) {
-        bail!("`--end` must be a positive t √(g/H), got {end}");
+    if let Some(end) = args.end_tsqrtgh.filter(|end| !(end.is_finite() && *end > 0.0)) {
+        bail!("`--end-tsqrtgh` must be a positive t √(g/H), got {end}");
     }
     let spacings = if quick { vec![QUICK_DX] } else { args.dx.clone() };
     let wanted = |part: Part| args.part.is_empty() || args.part.contains(&part);
@@ -482,7 +474,7 @@ pub fn run(args: &DamBreakArgs) -> Result<()> {
     if wanted(Part::Front) {
         let front_detector =
             selected(&args.detector, args.marrone_veto).first().copied().unwrap_or(detectors(args.marrone_veto)[0]);
-        surge_front(&dir, &base, &spacings, quick, front_detector)?;
+        surge_front(&dir, &base, &spacings, quick, front_detector, &args.sets)?;
     }
     if wanted(Part::Tank) {
         tank_at_rest(&dir, args)?;
@@ -551,7 +543,7 @@ fn pressure_study(args: &DamBreakArgs, dir: &Path, base: &Scene, spacings: &[f64
         cases.extend(isph.into_iter().map(|c| Case { shifting: Some(coefficient), ..c }));
     }
     // The quick version stops after the first impact.
-    let end = match (args.end, quick) {
+    let end = match (args.end_tsqrtgh, quick) {
         (Some(end), _) => end * (HEIGHT / GRAVITY).sqrt(),
         (None, true) => 4.0 * (HEIGHT / GRAVITY).sqrt(),
         (None, false) => base.time.end,
@@ -596,6 +588,7 @@ fn pressure_study(args: &DamBreakArgs, dir: &Path, base: &Scene, spacings: &[f64
     for case in &cases {
         let mut s = case.scene(base);
         s.time.end = end;
+        let s = args.sets.apply(&s)?;
         let label = case.label();
         let mut recorder = Recorder::default();
         let run_dir = dir.join(&label);
@@ -735,7 +728,14 @@ fn pressure_plots(
 
 /// The n² = 2 column's surge front against Martin & Moyce, one run per spacing (explicit
 /// ISPH with `detector`, Marrone's unless the study is restricted to others).
-fn surge_front(dir: &Path, base: &Scene, spacings: &[f64], quick: bool, detector: FreeSurfaceDetector) -> Result<()> {
+fn surge_front(
+    dir: &Path,
+    base: &Scene,
+    spacings: &[f64],
+    quick: bool,
+    detector: FreeSurfaceDetector,
+    sets: &SceneSets,
+) -> Result<()> {
     let reference = read_reference_text("dambreak2d_martin_moyce_surge_front.csv", &["series", "T", "Z"])?;
     let reference_series = |name: &str| -> Result<(Vec<f64>, Vec<f64>)> {
         let points: Vec<(f64, f64)> = reference
@@ -774,6 +774,7 @@ fn surge_front(dir: &Path, base: &Scene, spacings: &[f64], quick: bool, detector
         max[0] = min[0] + FRONT_COLUMN;
         s.time.end = FRONT_END / time_scale;
         s.output.snapshot_interval = None;
+        let s = sets.apply(&s)?;
         let label = format!("surge_front_{}_dx{dx}", detector_name(detector));
         let mut recorder = Recorder::default();
         // A run that fails is compared up to where it stopped, and marked.
@@ -970,6 +971,7 @@ fn tank_at_rest(dir: &Path, args: &DamBreakArgs) -> Result<()> {
         if quick {
             s.time.end = 2.0;
         }
+        let s = args.sets.apply(&s)?;
         let suffix = relaxation.map(|g| format!("_di{g}")).unwrap_or_default();
         let label = format!("tank_at_rest_{}{suffix}", detector_name(detector));
         let mut recorder = TankRecorder::default();

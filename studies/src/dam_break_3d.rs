@@ -18,14 +18,15 @@
 //! what the same simulated time at the paper's Δx = 0.01 m (676,500 particles) would take at
 //! the same throughput.
 //!
-//! Each run writes under `results/dam-break-3d/<label>/` (`explicit_<detector>[_di<γ>]_dx<Δx>`,
+//! Each run writes under `results/dam-break-3d/<label>/` (`explicit_<detector>_dx<Δx>`,
 //! `semi_implicit_<detector>_dx<Δx>` or `delta_sph_dx<Δx>`):
 //! the run's own output, `pressures`, `heights` and `run` tables (CSV and Markdown) and
-//! `plots/`. `--from DIR` analyses a run already on disk (from `study run
-//! studies/scenes/dam_break_3d.toml` or an earlier run of this study) into
-//! `results/dam-break-3d/<DIR's name>/` instead of running it.
+//! `plots/`, the label ending with the `--set`/`--unset` changes. `--analyse-only` analyses
+//! the labelled run already on disk instead of running it, `--analyse-only DIR` the run in DIR
+//! (from `study run studies/scenes/dam_break_3d.toml`, say) into
+//! `results/dam-break-3d/<DIR's name>/`.
 
-use crate::common::{read_csv, read_reference, run_scene, scene, CsvText, Progress, SummaryFigures};
+use crate::common::{read_csv, read_reference, run_scene, scene, CsvText, Progress, SceneSets, SummaryFigures};
 use crate::dam_break;
 use crate::CommonArgs;
 use anyhow::{bail, Context, Result};
@@ -56,17 +57,6 @@ const HEIGHT_PROBES: [&str; 4] = ["H1", "H2", "H3", "H4"];
 pub struct DamBreak3dArgs {
     #[command(flatten)]
     pub common: CommonArgs,
-    /// Particle spacing [m] instead of the scene's 0.02 (the quick version's: 0.025; the box must be two ghost
-    /// layers thick, 0.161 m ≥ 6 Δx).
-    #[arg(long)]
-    pub dx: Option<f64>,
-    /// End time [s] instead of the scene's 6 (the quick version's: 0.6, past the first impact).
-    #[arg(long)]
-    pub end: Option<f64>,
-    /// The relaxation factor γ of the density-invariance term (`scheme.density_relaxation`);
-    /// default none (the paper's ISPH_DF).
-    #[arg(long)]
-    pub density_relaxation: Option<f64>,
     /// The free-surface treatment instead of the scene's Marrone.
     #[arg(long, value_enum)]
     pub detector: Option<dam_break::Detector>,
@@ -74,10 +64,16 @@ pub struct DamBreak3dArgs {
     /// dam break's reference case).
     #[arg(long, value_enum, default_value_t = SchemeChoice::Explicit)]
     pub scheme: SchemeChoice,
-    /// Analyse the run already in this directory (its `scene.toml`, `summary.json` and
-    /// `probes/`) instead of running the scene.
-    #[arg(long)]
-    pub from: Option<PathBuf>,
+    // E.g. `resolution.dx=0.03` [m] (the box must be two ghost layers thick, 0.161 m ≥ 6 Δx),
+    // `time.end=1.5` [s], `scheme.density_relaxation=0.1` (explicit ISPH only).
+    #[command(flatten)]
+    pub sets: SceneSets,
+    /// Run nothing: analyse the run these options name, already under `--results`
+    /// (`dam-break-3d/<label>/`), or the run in DIR (its `scene.toml`, `summary.json` and
+    /// `probes/`, e.g. from `study run studies/scenes/dam_break_3d.toml`) into
+    /// `dam-break-3d/<DIR's name>/`.
+    #[arg(long, value_name = "DIR", num_args = 0..=1)]
+    pub analyse_only: Option<Option<PathBuf>>,
 }
 
 /// The schemes `study dam-break-3d` runs.
@@ -104,54 +100,43 @@ type Series = (Vec<f64>, Vec<f64>);
 pub fn run(args: &DamBreak3dArgs) -> Result<()> {
     let dir = args.common.results.join("dam-break-3d");
     std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
-    match &args.from {
-        Some(from) => {
-            let name = from.file_name().map_or("from".into(), |n| n.to_string_lossy().into_owned());
-            analyse(&dir.join(name), from)
-        }
-        None => {
-            let s = case_scene(args)?;
-            let detector =
-                s.free_surface.as_ref().map_or("no_surface".into(), |f| dam_break::detector_name(f.detector));
-            let label = match args.scheme {
-                SchemeChoice::Explicit => {
-                    let relaxation = args.density_relaxation.map(|g| format!("_di{g}")).unwrap_or_default();
-                    format!("explicit_{detector}{relaxation}_dx{}", s.resolution.dx)
-                }
-                SchemeChoice::SemiImplicit => format!("semi_implicit_{detector}_dx{}", s.resolution.dx),
-                SchemeChoice::DeltaSph => format!("delta_sph_dx{}", s.resolution.dx),
-            };
-            let run_dir = dir.join(&label);
-            let mut progress = Progress::new(&label, s.time.end);
-            if let Err(e) = run_scene::<3>(&s, &run_dir, &label, &mut progress) {
-                // A failed run keeps what it wrote: its record up to the failure is analysed.
-                println!("{label}: {e:#}; analysing what it wrote");
-            }
-            analyse(&run_dir, &run_dir)
+    if let Some(Some(from)) = &args.analyse_only {
+        let name = from.file_name().map_or("from".into(), |n| n.to_string_lossy().into_owned());
+        return analyse(&dir.join(name), from);
+    }
+    let s = case_scene(args)?;
+    let detector = s.free_surface.as_ref().map_or("no_surface".into(), |f| dam_break::detector_name(f.detector));
+    let scheme = match args.scheme {
+        SchemeChoice::Explicit => format!("explicit_{detector}"),
+        SchemeChoice::SemiImplicit => format!("semi_implicit_{detector}"),
+        SchemeChoice::DeltaSph => "delta_sph".to_string(),
+    };
+    let label = format!("{scheme}_dx{}{}", s.resolution.dx, args.sets.label()?);
+    let run_dir = dir.join(&label);
+    if args.analyse_only.is_none() {
+        let mut progress = Progress::new(&label, s.time.end);
+        if let Err(e) = run_scene::<3>(&s, &run_dir, &label, &mut progress) {
+            // A failed run keeps what it wrote: its record up to the failure is analysed.
+            println!("{label}: {e:#}; analysing what it wrote");
         }
     }
+    analyse(&run_dir, &run_dir)
 }
 
-/// The scene with the command line's overrides.
+/// The scene with the study's settings, then the command line's changes.
 fn case_scene(args: &DamBreak3dArgs) -> Result<Scene> {
     let mut s = scene("dam_break_3d.toml")?;
-    let quick = args.common.quick;
-    if let Some(dx) = args.dx.or(quick.then_some(0.025)) {
-        s.resolution.dx = dx;
-    }
-    if let Some(end) = args.end.or(quick.then_some(0.6)) {
-        s.time.end = end;
+    if args.common.quick {
+        s.resolution.dx = 0.025;
+        s.time.end = 0.6;
     }
     if args.scheme == SchemeChoice::DeltaSph {
-        if args.detector.is_some() || args.density_relaxation.is_some() {
-            bail!("--scheme delta_sph treats the surface intrinsically: --detector and --density-relaxation are the explicit scheme's");
+        if args.detector.is_some() {
+            bail!("--scheme delta_sph treats the surface intrinsically: --detector is the ISPH schemes'");
         }
         dam_break::delta_sph(&mut s);
     }
     if args.scheme == SchemeChoice::SemiImplicit {
-        if args.density_relaxation.is_some() {
-            bail!("--density-relaxation is the explicit scheme's");
-        }
         s.scheme = Scheme::SemiImplicitIsph { variant: Default::default(), solver: PpeSolver::bicgstab() };
     }
     if let Some(choice) = args.detector {
@@ -160,14 +145,8 @@ fn case_scene(args: &DamBreak3dArgs) -> Result<Scene> {
         };
         s.free_surface = Some(FreeSurface { detector });
     }
-    if let Some(gamma) = args.density_relaxation {
-        let Scheme::ExplicitIsph { density_relaxation, .. } = &mut s.scheme else {
-            bail!("--density-relaxation needs the explicit scheme");
-        };
-        *density_relaxation = Some(gamma);
-    }
-    s.validate().context("the scene with the command line's overrides")?;
-    Ok(s)
+    s.validate().context("the scene with the study's settings")?;
+    args.sets.apply(&s)
 }
 
 /// The experimental record of each pressure sensor [Pa] and height probe [m].
@@ -466,12 +445,10 @@ mod tests {
     fn args(scheme: SchemeChoice, detector: Option<Detector>) -> DamBreak3dArgs {
         DamBreak3dArgs {
             common: CommonArgs { quick: true, results: PathBuf::from("unused") },
-            dx: None,
-            end: None,
-            density_relaxation: None,
             detector,
             scheme,
-            from: None,
+            sets: SceneSets::default(),
+            analyse_only: None,
         }
     }
 

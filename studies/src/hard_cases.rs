@@ -5,7 +5,7 @@
 //! particles, throughput and the health check's share of the step. With `--case`, the rows of
 //! the cases run replace theirs in the existing tables and the other cases' rows are kept.
 
-use crate::common::{git_revision, read_csv, repository_file, CsvText, Progress};
+use crate::common::{git_revision, read_csv, repository_file, CsvText, Progress, SceneSets};
 use crate::CommonArgs;
 use anyhow::{bail, Context, Result};
 use clap::Args;
@@ -112,10 +112,10 @@ pub struct HardCasesArgs {
     /// theirs in the existing tables, whose other rows are kept.
     #[arg(long = "case", value_delimiter = ',')]
     pub cases: Vec<String>,
-    /// Run the cases at this CFL instead of their scenes' (a diagnostic of how the measured
-    /// values move with Δt): each case's rows and run directory are named `<case>-cfl<C>`.
-    #[arg(long)]
-    pub cfl: Option<f64>,
+    // E.g. `--set time.cfl=C`, a diagnostic of how the measured values move with Δt: each
+    // case's rows and run directory are named `<case>` followed by the changes.
+    #[command(flatten)]
+    pub sets: SceneSets,
 }
 
 /// How a column of the tables is shown, to read a row written before back into the same
@@ -235,6 +235,7 @@ pub fn run(args: &HardCasesArgs) -> Result<()> {
         bail!("no hard case `{unknown}` in {}: the cases are {}", manifest.display(), names.join(", "));
     }
     let order: Vec<&str> = cases.case.iter().map(|c| c.name.as_str()).collect();
+    let suffix = args.sets.label()?;
     let dir = args.common.results.join("hard-cases");
     std::fs::create_dir_all(&dir)?;
     // A run of every case starts the tables afresh; a run of some merges into them.
@@ -247,13 +248,10 @@ pub fn run(args: &HardCasesArgs) -> Result<()> {
     for case in cases.case.iter().filter(|c| only.is_empty() || only.contains(&c.name)) {
         let path = hard.join(&case.scene);
         let scene = Scene::from_file(&path).with_context(|| format!("loading {}", path.display()))?;
-        let mut scene = case.sized(scene, if quick { case.small } else { case.full });
+        let scene = case.sized(scene, if quick { case.small } else { case.full });
+        let scene = args.sets.apply(&scene).with_context(|| format!("hard case {}", case.name))?;
         let mut case = case.clone();
-        if let Some(cfl) = args.cfl {
-            scene.time.cfl = cfl;
-            scene.validate().with_context(|| format!("{} with --cfl {cfl}", case.name))?;
-            case.name = format!("{}-cfl{cfl}", case.name);
-        }
+        case.name.push_str(&suffix);
         let result = run_case(&case, &scene, &dir.join(&case.name))?;
         table.replace(&case.name, result.rows, &order);
         summary.replace(&case.name, vec![result.summary], &order);

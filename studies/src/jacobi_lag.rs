@@ -20,8 +20,8 @@
 //! `sweeps_table.{csv,md}` (by `k`), `ppe_mms.{csv,md}` (the manufactured PPE),
 //! `lag_series.csv` (every measurement) and `plots/`.
 
-use crate::common::{scene, Progress};
-use crate::CommonArgs;
+use crate::common::{scene, Progress, SceneSets};
+use crate::SceneArgs;
 use anyhow::{Context, Result};
 use exisph::runner::Observer;
 use exisph::scene::Scheme;
@@ -139,18 +139,20 @@ impl Run {
     }
 }
 
-fn run_case(case: Case) -> Result<Run> {
+/// Runs `case` with the scene changes `sets` made last.
+fn run_case(case: Case, sets: &SceneSets) -> Result<Run> {
     let mut s = scene(case.flow.scene_file())?;
     s.resolution.dx = case.dx;
     s.time.end = case.end;
     s.time.cfl = case.cfl;
     s.time.cfl_viscous = VISCOUS_OVER_CONVECTIVE * case.cfl;
     s.scheme = Scheme::ExplicitIsph { jacobi_sweeps: case.sweeps, density_relaxation: None };
+    let s = sets.apply(&s)?;
     let label = case.label();
     let mut sim = Simulation::<2>::new(&s).with_context(|| format!("setting up {label}"))?;
-    let every = (case.end / sim.time_step() / MEASUREMENTS).ceil().max(1.0) as u64;
+    let every = (s.time.end / sim.time_step() / MEASUREMENTS).ceil().max(1.0) as u64;
     sim.measure_lag(Some(every)).with_context(|| format!("{label}: switching the Jacobi-lag measurement on"))?;
-    let mut progress = Progress::new(&label, case.end);
+    let mut progress = Progress::new(&label, s.time.end);
     let start = Instant::now();
     let (mut series, mut failure) = (Vec::new(), None);
     while !sim.finished() {
@@ -701,12 +703,13 @@ fn ppe_mms(quick: bool, dir: &Path) -> Result<String> {
     Ok(markdown)
 }
 
-pub fn run(args: &CommonArgs) -> Result<()> {
-    let dir = args.results.join("jacobi-lag");
+/// Runs the study; with `--set`/`--unset` into `jacobi-lag_<changes>/` ([`crate::common::SceneSets`]).
+pub fn run(args: &SceneArgs) -> Result<()> {
+    let dir = args.sets.study_dir(&args.common.results, "jacobi-lag")?;
     std::fs::create_dir_all(dir.join("plots")).with_context(|| format!("creating {}", dir.display()))?;
     let cfls = [0.025, 0.05, 0.1];
     let end = 0.5;
-    let (cavity_dx, tgv_dx, sweeps): (Vec<f64>, Vec<f64>, Vec<usize>) = if args.quick {
+    let (cavity_dx, tgv_dx, sweeps): (Vec<f64>, Vec<f64>, Vec<usize>) = if args.common.quick {
         (vec![0.04, 0.02], vec![1.0 / 25.0, 1.0 / 50.0], vec![2, 4])
     } else {
         (vec![0.02, 0.01, 0.005], vec![1.0 / 25.0, 1.0 / 50.0, 1.0 / 100.0], vec![2, 4, 8])
@@ -722,7 +725,7 @@ pub fn run(args: &CommonArgs) -> Result<()> {
         let dx = dxs[(dxs.len() - 1) / 2];
         cases.extend(sweeps.iter().map(|&k| Case { flow, dx, cfl: 0.1, sweeps: k, end }));
     }
-    let runs = cases.into_iter().map(run_case).collect::<Result<Vec<_>>>()?;
+    let runs = cases.into_iter().map(|case| run_case(case, &args.sets)).collect::<Result<Vec<_>>>()?;
 
     let table = runs_table(&runs)?;
     table.write_csv(dir.join("table.csv"))?;
@@ -736,7 +739,7 @@ pub fn run(args: &CommonArgs) -> Result<()> {
     summary += "### Sweeps per step\n\n";
     summary += &sweeps_table(&runs, &dir)?;
     summary += "\n## Manufactured PPE with a Dirichlet layer\n\n";
-    summary += &ppe_mms(args.quick, &dir)?;
+    summary += &ppe_mms(args.common.quick, &dir)?;
     std::fs::write(dir.join("summary.md"), &summary)?;
     println!("{summary}");
     println!("wrote {}", dir.display());

@@ -158,6 +158,15 @@ pub struct RunArgs {
     pub unset: Vec<String>,
 }
 
+/// Options of a hand-written study without options of its own that runs scenes.
+#[derive(Args, Debug, Clone)]
+pub struct SceneArgs {
+    #[command(flatten)]
+    pub common: CommonArgs,
+    #[command(flatten)]
+    pub sets: common::SceneSets,
+}
+
 /// Options every study takes.
 #[derive(Args, Debug, Clone)]
 pub struct CommonArgs {
@@ -255,5 +264,50 @@ mod tests {
             let args = cavity::CavityArgs::from_arg_matches(options).unwrap();
             assert!(name == "cavity" && args.common.quick);
         }
+    }
+
+    #[test]
+    fn every_study_that_runs_scenes_takes_set_and_unset_and_one_analyse_only_flag() {
+        let command = command();
+        let takes = |study: &str, id: &str| {
+            command.find_subcommand(study).unwrap().get_arguments().any(|a| a.get_id().as_str() == id)
+        };
+        let scene_studies = [
+            "run",
+            "taylor-green",
+            "cavity",
+            "channel-flows",
+            "box-at-rest",
+            "scheme-cost",
+            "jacobi-lag",
+            "dam-break",
+            "dam-break-3d",
+            "hard-cases",
+            "cylinder",
+        ];
+        for d in registry::DRIVERS {
+            let scenes = scene_studies.contains(&d.name());
+            assert_eq!(takes(d.name(), "set") && takes(d.name(), "unset"), scenes, "{}", d.name());
+            for old in ["wake_only", "from", "end", "kernel", "cfl", "shifting", "background_pressure"] {
+                let kept = (d.name(), old) == ("run", "end") || (d.name(), old) == ("dam-break", "shifting");
+                let list = (d.name(), old) == ("dam-break", "cfl");
+                assert!(kept || list || !takes(d.name(), old), "{} --{old}", d.name());
+            }
+        }
+        let parse = |line: &[&str]| {
+            let matches = command.clone().try_get_matches_from(line)?;
+            let (_, options) = matches.subcommand().unwrap();
+            dam_break_3d::DamBreak3dArgs::from_arg_matches(options)
+        };
+        assert_eq!(parse(&["study", "dam-break-3d"]).unwrap().analyse_only, None);
+        assert_eq!(parse(&["study", "dam-break-3d", "--analyse-only"]).unwrap().analyse_only, Some(None));
+        let from = parse(&["study", "dam-break-3d", "--analyse-only", "results/run/x"]).unwrap().analyse_only;
+        assert_eq!(from, Some(Some(PathBuf::from("results/run/x"))));
+        assert!(parse(&["study", "dam-break-3d", "--from", "x"]).is_err(), "--from is gone");
+        let cavity = command.clone().try_get_matches_from(["study", "cavity", "--dx", "0.01,0.02", "--re", "1000"]);
+        let (_, options) = cavity.as_ref().unwrap().subcommand().unwrap();
+        let args = cavity::CavityArgs::from_arg_matches(options).unwrap();
+        assert_eq!((args.dx, args.re), (vec![0.01, 0.02], vec![cavity::Reynolds::Re1000]));
+        assert!(command.clone().try_get_matches_from(["study", "cavity", "--re", "400"]).is_err());
     }
 }

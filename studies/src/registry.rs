@@ -9,7 +9,7 @@ use crate::{
     box_at_rest, cavity, channel_flows, cylinder, dam_break, dam_break_3d, free_surface, hard_cases, jacobi_lag,
     operators, report, scheme_cost, taylor_green,
 };
-use crate::{CommonArgs, ReportArgs, RunArgs, SpecArgs, SweepArgs};
+use crate::{CommonArgs, ReportArgs, RunArgs, SceneArgs, SpecArgs, SweepArgs};
 use anyhow::Result;
 use clap::{ArgMatches, Args, Command, FromArgMatches};
 
@@ -94,7 +94,7 @@ pub static DRIVERS: &[&dyn Driver] = &[
         report_files: &[],
         run: crate::run_scene_file,
     },
-    &Study::<CommonArgs> {
+    &Study::<SceneArgs> {
         name: "taylor-green",
         description: "Taylor–Green vortex, Re = 100: decay and L2 error against the exact solution.",
         report_files: &[],
@@ -106,25 +106,25 @@ pub static DRIVERS: &[&dyn Driver] = &[
         report_files: &[],
         run: cavity::run,
     },
-    &Study::<CommonArgs> {
+    &Study::<SceneArgs> {
         name: "channel-flows",
         description: "Start-up Poiseuille and Couette flow against their series solutions.",
         report_files: &[],
         run: channel_flows::run,
     },
-    &Study::<CommonArgs> {
+    &Study::<SceneArgs> {
         name: "box-at-rest",
         description: "A closed box full of water at rest under gravity for 20 s: it must stay at rest.",
         report_files: &[],
         run: box_at_rest::run,
     },
-    &Study::<CommonArgs> {
+    &Study::<SceneArgs> {
         name: "scheme-cost",
         description: "Explicit ISPH against semi-implicit ISPH and δ-SPH on the cavity: cost against N and accuracy.",
         report_files: &["cost.md", "accuracy.md"],
         run: scheme_cost::run,
     },
-    &Study::<CommonArgs> {
+    &Study::<SceneArgs> {
         name: "jacobi-lag",
         description: "The explicit scheme's pressure against the exact PPE solution, by CFL, Δx and sweeps.",
         report_files: &["summary.md", "table.md"],

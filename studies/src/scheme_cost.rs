@@ -14,7 +14,7 @@
 
 use crate::cavity::ghia_deviation;
 use crate::common::{run_scene, scene};
-use crate::CommonArgs;
+use crate::SceneArgs;
 
 use anyhow::Result;
 use exisph::runner::Observer;
@@ -133,10 +133,11 @@ fn run_case(scene: &Scene, dir: &std::path::Path, label: &str) -> Result<Cost> {
     })
 }
 
-pub fn run(args: &CommonArgs) -> Result<()> {
-    let dir = args.results.join("scheme-cost");
+/// Runs the study; with `--set`/`--unset` into `scheme-cost_<changes>/` ([`crate::common::SceneSets`]).
+pub fn run(args: &SceneArgs) -> Result<()> {
+    let dir = args.sets.study_dir(&args.common.results, "scheme-cost")?;
     let (spacings, cost_end, accuracy_dx, accuracy_end): (&[f64], f64, f64, f64) =
-        if args.quick { (&[0.04, 0.02], 0.2, 0.04, 2.0) } else { (&[0.04, 0.02, 0.01, 0.005], 0.5, 0.02, 20.0) };
+        if args.common.quick { (&[0.04, 0.02], 0.2, 0.04, 2.0) } else { (&[0.04, 0.02, 0.01, 0.005], 0.5, 0.02, 20.0) };
     let mut base = scene("cavity_re100.toml")?;
     base.output.snapshot_interval = None;
 
@@ -165,7 +166,7 @@ pub fn run(args: &CommonArgs) -> Result<()> {
         let mut explicit: Option<Cost> = None;
         for (k, scheme) in Compared::ALL.into_iter().enumerate() {
             let label = format!("cost_dx{dx}_{}", scheme.tag());
-            let cost = run_case(&scheme.apply(&s, Some(isph_dt)), &dir.join(&label), &label)?;
+            let cost = run_case(&args.sets.apply(&scheme.apply(&s, Some(isph_dt)))?, &dir.join(&label), &label)?;
             let ms_per_step = 1e3 * cost.wall / cost.steps as f64;
             per_step[k].push(ms_per_step);
             let (ratio_step, ratio_time) = match &explicit {
@@ -265,7 +266,7 @@ pub fn run(args: &CommonArgs) -> Result<()> {
         s.resolution.dx = accuracy_dx;
         s.time.end = accuracy_end;
         let label = format!("accuracy_dx{accuracy_dx}_{}", scheme.tag());
-        let cost = run_case(&s, &dir.join(&label), &label)?;
+        let cost = run_case(&args.sets.apply(&s)?, &dir.join(&label), &label)?;
         let deviation = ghia_deviation(&dir.join(&label), 100)?;
         accuracy.push_row(vec![
             Cell::sig(accuracy_dx, 3),

@@ -262,7 +262,13 @@ pub fn case_name(parameters: &[(String, toml::Value)]) -> String {
         return "base".into();
     }
     let raw: Vec<String> = parameters.iter().map(|(k, v)| format!("{k}={}", value_text(v))).collect();
-    raw.join("_").chars().map(|c| if c.is_ascii_alphanumeric() || ".,=+-_".contains(c) { c } else { '-' }).collect()
+    file_safe(&raw.join("_"))
+}
+
+/// `text` with every character outside `[A-Za-z0-9.,=+_-]` replaced by `-` (a file name safe
+/// on any filesystem).
+pub fn file_safe(text: &str) -> String {
+    text.chars().map(|c| if c.is_ascii_alphanumeric() || ".,=+-_".contains(c) { c } else { '-' }).collect()
 }
 
 /// A TOML value as short text: numbers in their shortest form, strings bare, arrays and
@@ -337,6 +343,21 @@ pub fn set_path(table: &mut toml::Table, path: &str, value: toml::Value) -> Resu
     unreachable!("the last segment returns")
 }
 
+/// One `--set KEY=VALUE`: the trimmed key and the value, a TOML value (`0.01`, `[1.0, 0.0]`,
+/// `{ kind = "bicgstab" }`) or else a bare word taken as a string (`fixed`). Text without `=`
+/// is an error quoting it.
+pub fn parse_set(set: &str) -> anyhow::Result<(String, toml::Value)> {
+    let (key, text) = set
+        .split_once('=')
+        .ok_or_else(|| anyhow::anyhow!("--set `{set}`: expected KEY=VALUE, e.g. resolution.dx=0.01"))?;
+    let (key, text) = (key.trim(), text.trim());
+    let value = match toml::from_str::<toml::Table>(&format!("value = {text}")) {
+        Ok(mut parsed) => parsed.remove("value").unwrap_or(toml::Value::String(text.into())),
+        Err(_) => toml::Value::String(text.into()),
+    };
+    Ok((key.to_string(), value))
+}
+
 /// `scene` without each dotted key of `unsets` (as a spec's `unset`, e.g. `free_surface`) and
 /// with each `KEY=VALUE` of `sets` made, in order, through the strict scene parser: `KEY` a
 /// dotted path as in a spec's `set` (`resolution.dx`, `walls.x_min.condition`,
@@ -350,18 +371,11 @@ pub fn apply_sets(scene: &Scene, unsets: &[String], sets: &[String]) -> anyhow::
         remove_path(&mut table, key).map_err(|m| anyhow::anyhow!("--unset `{key}`: {m}"))?;
     }
     for set in sets {
-        let (key, text) = set
-            .split_once('=')
-            .ok_or_else(|| anyhow::anyhow!("--set `{set}`: expected KEY=VALUE, e.g. resolution.dx=0.01"))?;
-        let (key, text) = (key.trim(), text.trim());
-        let value = match toml::from_str::<toml::Table>(&format!("value = {text}")) {
-            Ok(mut parsed) => parsed.remove("value").unwrap_or(toml::Value::String(text.into())),
-            Err(_) => toml::Value::String(text.into()),
-        };
-        set_path(&mut table, key, value).map_err(|m| anyhow::anyhow!("--set `{key}`: {m}"))?;
+        let (key, value) = parse_set(set)?;
+        set_path(&mut table, &key, value).map_err(|m| anyhow::anyhow!("--set `{key}`: {m}"))?;
         // A key the scene cannot hold is this set's error; a combination is judged at the end.
         if let Err(e @ exisph::scene::SceneError::Parse { .. }) = Scene::from_toml(&toml::to_string(&table)?) {
-            anyhow::bail!("--set `{key}={text}`: {e}");
+            anyhow::bail!("--set `{}`: {e}", set.trim());
         }
     }
     let changes: Vec<String> =

@@ -3,7 +3,7 @@
 //! over time, and the L2 error at t = 1 against resolution with its fitted order.
 
 use crate::common::{run_scene, scene};
-use crate::CommonArgs;
+use crate::SceneArgs;
 use anyhow::Result;
 use exisph::output::probes::ProbeSet;
 use exisph::runner::Observer;
@@ -80,13 +80,15 @@ struct Case {
     shifting: bool,
 }
 
-pub fn run(args: &CommonArgs) -> Result<()> {
-    let dir = args.results.join("taylor-green");
+/// Runs the study; with `--set`/`--unset` into `taylor-green_<changes>/` ([`crate::common::SceneSets`]).
+pub fn run(args: &SceneArgs) -> Result<()> {
+    let dir = args.sets.study_dir(&args.common.results, "taylor-green")?;
     let base = scene("taylor_green.toml")?;
-    let (levels, end): (Vec<usize>, f64) = if args.quick { (vec![25, 50], 1.0) } else { (vec![25, 50, 100, 200], 1.0) };
+    let (levels, end): (Vec<usize>, f64) =
+        if args.common.quick { (vec![25, 50], 1.0) } else { (vec![25, 50, 100, 200], 1.0) };
     let mut cases: Vec<Case> =
         levels.iter().map(|&n| Case { label: format!("shifting_{n}x{n}"), cells: n, shifting: true }).collect();
-    let unshifted = if args.quick { 50 } else { 100 };
+    let unshifted = if args.common.quick { 50 } else { 100 };
     cases.push(Case { label: format!("no_shifting_{unshifted}x{unshifted}"), cells: unshifted, shifting: false });
 
     let mut table = Table::new([
@@ -110,6 +112,7 @@ pub fn run(args: &CommonArgs) -> Result<()> {
         if !case.shifting {
             s.stabilisation.shifting = None;
         }
+        let s = args.sets.apply(&s)?;
         let mut recorder = Recorder::for_scene(&s);
         let outcome = run_scene::<2>(&s, &dir.join(&case.label), &case.label, &mut recorder)?;
         let last = recorder.time.len() - 1;
