@@ -307,13 +307,14 @@ pub const REFERENCE_TABLES: [(&str, &str); 10] = [
 ];
 
 /// Reads a reference table of `studies/reference/` (lines starting with `#` are comments, then
-/// a header): the named columns as numbers, column by column.
+/// a header): the named columns as numbers, column by column. A cell that is not a number is
+/// an error naming the table, the line and the column.
 pub fn read_reference(name: &str, columns: &[&str]) -> Result<Vec<Vec<f64>>> {
-    let rows = read_reference_text(name, columns)?;
+    let (label, rows) = reference_rows(name, columns)?;
     let mut out = vec![Vec::with_capacity(rows.len()); columns.len()];
-    for (n, row) in rows.iter().enumerate() {
-        for (column, cell) in out.iter_mut().zip(row) {
-            column.push(cell.parse().with_context(|| format!("{name}: row {n}: {cell:?}"))?);
+    for (line, row) in &rows {
+        for ((column, cell), heading) in out.iter_mut().zip(row).zip(columns) {
+            column.push(number(cell, &label, *line, heading)?);
         }
     }
     Ok(out)
@@ -322,28 +323,73 @@ pub fn read_reference(name: &str, columns: &[&str]) -> Result<Vec<Vec<f64>>> {
 /// Reads a reference table of `studies/reference/` (lines starting with `#` are comments, then
 /// a header): the named columns of each row, as text.
 pub fn read_reference_text(name: &str, columns: &[&str]) -> Result<Vec<Vec<String>>> {
+    Ok(reference_rows(name, columns)?.1.into_iter().map(|(_, row)| row).collect())
+}
+
+/// Rows, each with the line of the file it starts on.
+type Numbered<T> = Vec<(u64, T)>;
+
+/// The label of the reference table `name` and the named columns of each of its rows, with
+/// the row's line in the file; a missing table or column, or a row too short for a column, is
+/// an error naming them.
+fn reference_rows(name: &str, columns: &[&str]) -> Result<(String, Numbered<Vec<String>>)> {
     let Some((_, text)) = REFERENCE_TABLES.iter().find(|(file, _)| *file == name) else {
         let names: Vec<&str> = REFERENCE_TABLES.iter().map(|(file, _)| *file).collect();
         bail!("no reference table studies/reference/{name}: the binary holds {}", names.join(", "));
     };
     let label = format!("studies/reference/{name}");
-    let mut lines = text.lines().filter(|l| !l.starts_with('#') && !l.trim().is_empty());
-    let header: Vec<&str> =
-        lines.next().with_context(|| format!("{label} has no header"))?.split(',').map(str::trim).collect();
+    let (header, records) = csv_records(text, &label, true)?;
     let index: Vec<usize> = columns
         .iter()
-        .map(|c| header.iter().position(|h| h == c).with_context(|| format!("{label}: no column {c}")))
+        .map(|c| header.iter().position(|h| h == *c).with_context(|| format!("{label}: no column {c}")))
         .collect::<Result<_>>()?;
-    lines
-        .enumerate()
-        .map(|(n, line)| {
-            let cells: Vec<&str> = line.split(',').map(str::trim).collect();
-            index
+    let rows = records
+        .into_iter()
+        .map(|(line, record)| {
+            let row = index
                 .iter()
-                .map(|&i| cells.get(i).map(|c| c.to_string()).with_context(|| format!("{label}: row {n} is short")))
-                .collect()
+                .zip(columns)
+                .map(|(&i, c)| {
+                    record.get(i).map(str::to_string).with_context(|| {
+                        format!("{label}: line {line} has {} cells, too few for column {c}", record.len())
+                    })
+                })
+                .collect::<Result<_>>()?;
+            Ok((line, row))
         })
-        .collect()
+        .collect::<Result<_>>()?;
+    Ok((label, rows))
+}
+
+/// The header and the records of CSV `text` (RFC 4180; rows may differ in length), each record
+/// with the line it starts on. With `reference`, lines starting with `#` are comments and
+/// cells are trimmed (the tables of `studies/reference/`). `what` names the text in errors;
+/// text without a header is one.
+fn csv_records(text: &str, what: &str, reference: bool) -> Result<(Vec<String>, Numbered<csv::StringRecord>)> {
+    let mut reader = csv::ReaderBuilder::new()
+        .flexible(true)
+        .comment(reference.then_some(b'#'))
+        .trim(if reference { csv::Trim::All } else { csv::Trim::None })
+        .from_reader(text.as_bytes());
+    let header: Vec<String> =
+        reader.headers().with_context(|| format!("{what}: reading the header"))?.iter().map(str::to_string).collect();
+    if header.is_empty() {
+        bail!("{what}: no header");
+    }
+    let records = reader
+        .into_records()
+        .map(|record| {
+            let record = record.with_context(|| format!("{what}: reading a row"))?;
+            Ok((record.position().map_or(0, |p| p.line()), record))
+        })
+        .collect::<Result<_>>()?;
+    Ok((header, records))
+}
+
+/// The number in `cell` of the column `column`, or an error naming `what`, the line and the
+/// column.
+fn number(cell: &str, what: &str, line: u64, column: &str) -> Result<f64> {
+    cell.parse().map_err(|_| anyhow::anyhow!("{what}: line {line}, column {column}: {cell:?} is not a number"))
 }
 
 /// Linear interpolation of `(x, y)` samples (x ascending) at `at`.
@@ -360,6 +406,7 @@ pub fn interpolate_linear(x: &[f64], y: &[f64], at: f64) -> f64 {
 
 /// One sample of a line probe: the coordinate along one axis, one velocity component and
 /// the pressure at each point.
+#[derive(Debug)]
 pub struct Line {
     pub coordinate: Vec<f64>,
     pub value: Vec<f64>,
@@ -367,36 +414,40 @@ pub struct Line {
 }
 
 /// Every sample of a line-probe CSV, in time order: coordinate along `axis`, velocity
-/// component `component` and pressure.
+/// component `component` and pressure. A row too short for those columns, or a cell of them
+/// that does not parse as a number, is an error naming the file, the line and the column (the
+/// `NaN` written for a probe point in air parses, as NaN).
 pub fn read_line_samples(path: &Path, axis: usize, component: usize) -> Result<Vec<(f64, Line)>> {
     let text = std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
-    let mut lines = text.lines();
-    let header: Vec<&str> = lines.next().context("empty probe file")?.split(',').collect();
-    let col = |name: &str| {
-        header.iter().position(|h| *h == name).with_context(|| format!("{}: no column {name}", path.display()))
-    };
-    let (time, x, u, p) = (col("time")?, col(["x", "y", "z"][axis])?, col(["u", "v", "w"][component])?, col("p")?);
-    let needed = [time, x, u, p].into_iter().max().unwrap_or(0) + 1;
+    let what = path.display().to_string();
+    let (header, records) = csv_records(&text, &what, false)?;
+    let names = ["time", ["x", "y", "z"][axis], ["u", "v", "w"][component], "p"];
+    let mut index = [0; 4];
+    for (slot, name) in index.iter_mut().zip(names) {
+        *slot = header.iter().position(|h| h == name).with_context(|| format!("{what}: no column {name}"))?;
+    }
+    let needed = index.iter().max().map_or(0, |i| i + 1);
     let mut samples: Vec<(f64, Line)> = Vec::new();
-    // Line 1 is the header.
-    for (n, row) in lines.enumerate() {
-        let cells: Vec<f64> = row.split(',').map(|c| c.parse().unwrap_or(f64::NAN)).collect();
-        if cells.len() < needed {
+    for (line, row) in records {
+        if row.len() < needed {
             bail!(
-                "{}: line {} has {} cells, the header {} (the columns read need {needed})",
-                path.display(),
-                n + 2,
-                cells.len(),
+                "{what}: line {line} has {} cells, the header {} (the columns read need {needed})",
+                row.len(),
                 header.len()
             );
         }
-        if samples.last().map(|s| s.0) != Some(cells[time]) {
-            samples.push((cells[time], Line { coordinate: vec![], value: vec![], pressure: vec![] }));
+        let mut cells = [0.0; 4];
+        for ((cell, &i), name) in cells.iter_mut().zip(&index).zip(names) {
+            *cell = number(&row[i], &what, line, name)?;
+        }
+        let [time, coordinate, value, pressure] = cells;
+        if samples.last().map(|s| s.0) != Some(time) {
+            samples.push((time, Line { coordinate: vec![], value: vec![], pressure: vec![] }));
         }
         let line = &mut samples.last_mut().expect("pushed above").1;
-        line.coordinate.push(cells[x]);
-        line.value.push(cells[u]);
-        line.pressure.push(cells[p]);
+        line.coordinate.push(coordinate);
+        line.value.push(value);
+        line.pressure.push(pressure);
     }
     Ok(samples)
 }
@@ -417,51 +468,20 @@ impl CsvText {
 
 /// Parses CSV text as `exisph_analysis::table::Table::to_csv` writes it (RFC 4180: fields
 /// with commas, quotes or line breaks quoted, quotes doubled); every row must have as many
-/// fields as the header. `what` names the text in errors (the file's path).
+/// fields as the header, and the quotes must pair (an unclosed quoted field would run to the
+/// end of the text). `what` names the text in errors (the file's path), with the line.
 pub fn parse_csv(text: &str, what: &str) -> Result<CsvText> {
-    let mut records: Vec<(usize, Vec<String>)> = Vec::new();
-    let (mut record, mut field) = (Vec::new(), String::new());
-    let (mut quoted, mut line, mut start) = (false, 1usize, 1usize);
-    let mut chars = text.chars().peekable();
-    while let Some(c) = chars.next() {
-        match (quoted, c) {
-            (true, '"') if chars.peek() == Some(&'"') => {
-                chars.next();
-                field.push('"');
-            }
-            (true, '"') => quoted = false,
-            (false, '"') if field.is_empty() => quoted = true,
-            (false, ',') => record.push(std::mem::take(&mut field)),
-            (false, '\n') => {
-                record.push(std::mem::take(&mut field));
-                records.push((start, std::mem::take(&mut record)));
-                line += 1;
-                start = line;
-            }
-            (false, '\r') if chars.peek() == Some(&'\n') => {}
-            (_, c) => {
-                if c == '\n' {
-                    line += 1;
-                }
-                field.push(c);
-            }
-        }
-    }
-    if quoted {
+    let (headers, records) = csv_records(text, what, false)?;
+    if text.matches('"').count() % 2 == 1 {
+        let start = records.last().map_or(1, |(line, _)| *line);
         bail!("{what}: a quoted field opened on line {start} is not closed");
     }
-    if !field.is_empty() || !record.is_empty() {
-        record.push(field);
-        records.push((start, record));
-    }
-    let mut records = records.into_iter();
-    let (_, headers) = records.next().with_context(|| format!("{what}: no header"))?;
-    let mut rows = Vec::new();
-    for (line, row) in records {
-        if row.len() != headers.len() {
-            bail!("{what}: line {line} has {} fields, the header {}", row.len(), headers.len());
+    let mut rows = Vec::with_capacity(records.len());
+    for (line, record) in records {
+        if record.len() != headers.len() {
+            bail!("{what}: line {line} has {} fields, the header {}", record.len(), headers.len());
         }
-        rows.push(row);
+        rows.push(record.iter().map(str::to_string).collect());
     }
     Ok(CsvText { headers, rows })
 }
@@ -541,7 +561,11 @@ mod tests {
         assert_eq!(csv.column("note"), Some(2));
         let error = parse_csv("a,b\n1,2\n3\n", "t.csv").unwrap_err().to_string();
         assert!(error.contains("t.csv: line 3 has 1 fields, the header 2"), "{error}");
-        assert!(parse_csv("a\n\"open\n", "t.csv").unwrap_err().to_string().contains("not closed"));
+        let open = parse_csv("a,b\n1,2\n\"open,3\n", "t.csv").unwrap_err().to_string();
+        assert!(open.contains("t.csv: a quoted field opened on line 3 is not closed"), "{open}");
+        assert!(parse_csv("", "t.csv").unwrap_err().to_string().contains("no header"));
+        let crlf = parse_csv("a,b\r\n1,\"x\"\"y\"\r\n", "t.csv").unwrap();
+        assert_eq!(crlf.rows, vec![vec!["1".to_string(), "x\"y".to_string()]]);
     }
 
     #[test]
@@ -584,12 +608,25 @@ mod tests {
     }
 
     #[test]
-    fn a_short_line_probe_row_is_an_error_naming_the_file_and_line() {
+    fn a_short_or_unreadable_line_probe_row_is_an_error_naming_the_file_line_and_column() {
         let path = std::env::temp_dir().join(format!("exisph-short-row-{}.csv", std::process::id()));
-        std::fs::write(&path, "time,y,u,v,p\n0,0,1,0,5\n0,0.5,1\n").unwrap();
-        let error = read_line_samples(&path, 1, 0).map(|_| ()).unwrap_err().to_string();
+        let read = |text: &str| {
+            std::fs::write(&path, text).unwrap();
+            read_line_samples(&path, 1, 0).map_err(|e| e.to_string())
+        };
+        let samples = read("time,y,u,v,p\n0,0,1,0,5\n0,0.5,2,0,6\n1,0,3,0,7\n").unwrap();
+        assert_eq!(samples.len(), 2, "two times");
+        assert_eq!((samples[0].1.coordinate.clone(), samples[0].1.value.clone()), (vec![0.0, 0.5], vec![1.0, 2.0]));
+        assert_eq!((samples[1].0, samples[1].1.pressure.clone()), (1.0, vec![7.0]));
+        let short = read("time,y,u,v,p\n0,0,1,0,5\n0,0.5,1\n").unwrap_err();
+        assert!(short.contains(&format!("{}: line 3 has 3 cells", path.display())), "{short}");
+        let unreadable = read("time,y,u,v,p\n0,0,1,0,5\n0,0.5,fast,0,5\n").unwrap_err();
+        assert!(unreadable.contains(&format!("{}: line 3, column u: \"fast\"", path.display())), "{unreadable}");
+        let air = read("time,y,u,v,p\n0,0,NaN,NaN,NaN\n").unwrap();
+        assert!(air[0].1.value[0].is_nan(), "a probe point in air reads as NaN, as written");
+        let unused = read("time,y,u,v,p\n0,0,1,?,5\n").unwrap();
+        assert_eq!(unused[0].1.value, vec![1.0], "a column not read is not parsed");
         std::fs::remove_file(&path).unwrap();
-        assert!(error.contains(&format!("{}: line 3 has 3 cells", path.display())), "{error}");
     }
 
     #[test]
@@ -628,6 +665,14 @@ mod tests {
         on_disk.sort();
         let compiled: Vec<&str> = REFERENCE_TABLES.iter().map(|(name, _)| *name).collect();
         assert_eq!(on_disk, compiled, "every CSV of {} in REFERENCE_TABLES, by name", dir.display());
+        for (name, text) in REFERENCE_TABLES {
+            let (header, rows) = csv_records(text, name, true).unwrap();
+            assert!(header.len() >= 2 && rows.len() >= 9, "{name}: {} columns, {} rows", header.len(), rows.len());
+            assert!(
+                rows.iter().all(|(_, row)| row.len() == header.len()),
+                "{name}: every row is as wide as the header"
+            );
+        }
         let error = read_reference("ghia1982.csv", &["y"]).unwrap_err().to_string();
         assert!(
             error.contains("studies/reference/ghia1982.csv") && error.contains("ghia1982_u_centerline.csv"),
@@ -655,5 +700,11 @@ mod tests {
         assert!(rows.iter().any(|r| r[0] == "Buchner2002_Trixi" && r[1] == "P2"));
         assert!(read_reference("dambreak2d_buchner2002_pressure.csv", &["source"]).is_err(), "text is not a number");
         assert!(read_reference("ghia1982_u_centerline.csv", &["no_such_column"]).is_err());
+        let text = read_reference("dambreak2d_buchner2002_pressure.csv", &["source"]).unwrap_err().to_string();
+        assert!(
+            text.contains("studies/reference/dambreak2d_buchner2002_pressure.csv: line ")
+                && text.contains("column source"),
+            "{text}"
+        );
     }
 }

@@ -41,6 +41,7 @@ use exisph::runner::Observer;
 use exisph::scene::{Block, Probe, Scene};
 use exisph::simulation::{Simulation, StepInfo};
 use exisph_analysis::plot::{line_plot, scatter_plot, LinePlotOptions, ScatterPlotOptions, XySeries};
+use exisph_analysis::signal::moving_average;
 use exisph_analysis::table::{Cell, Table};
 use std::f64::consts::PI;
 use std::fmt::Write as _;
@@ -222,30 +223,24 @@ impl Recorder {
     }
 
     /// The Strouhal number `f D / U` of the lift over the averaging window: the lift
-    /// coefficient smoothed by a centred running mean over `0.5 D/U` (the step-to-step noise),
-    /// then its up-crossings of `+A/2` after a visit below `−A/2` counted (`A` the smoothed
-    /// amplitude about the mean). `None` for a steady wake (smoothed amplitude under 0.05) or
-    /// fewer than three up-crossings in the window.
-    fn strouhal(&self) -> Option<f64> {
-        let series: Vec<(f64, f64)> = self.averaged().map(|f| (f[0], (f[2] + f[4]) / self.dynamic_force())).collect();
-        let half_width = 0.25 * 2.0 * self.radius / self.speed;
-        let mut smoothed = Vec::with_capacity(series.len());
-        let (mut lo, mut hi, mut sum) = (0, 0, 0.0);
-        for &(t, _) in &series {
-            while hi < series.len() && series[hi].0 <= t + half_width {
-                sum += series[hi].1;
-                hi += 1;
-            }
-            while series[lo].0 < t - half_width {
-                sum -= series[lo].1;
-                lo += 1;
-            }
-            smoothed.push((t, sum / (hi - lo) as f64));
+    /// coefficient smoothed by a centred running mean over `0.5 D/U` (the step-to-step noise;
+    /// [`moving_average`]), then its up-crossings of `+A/2` after a visit below `−A/2` counted
+    /// (`A` the smoothed amplitude about the mean). `None` for a steady wake (smoothed amplitude
+    /// under 0.05), an empty window or fewer than three up-crossings in the window; a record
+    /// whose times are not ascending is an error.
+    fn strouhal(&self) -> Result<Option<f64>> {
+        let (times, lift): (Vec<f64>, Vec<f64>) =
+            self.averaged().map(|f| (f[0], (f[2] + f[4]) / self.dynamic_force())).unzip();
+        if times.is_empty() {
+            return Ok(None);
         }
+        let window = 0.5 * 2.0 * self.radius / self.speed;
+        let smoothed: Vec<(f64, f64)> =
+            times.iter().copied().zip(moving_average(&times, &lift, window).context("smoothing the lift")?).collect();
         let mean = smoothed.iter().map(|s| s.1).sum::<f64>() / smoothed.len().max(1) as f64;
         let amplitude = smoothed.iter().map(|s| (s.1 - mean).abs()).fold(0.0, f64::max);
         if amplitude < 0.05 {
-            return None;
+            return Ok(None);
         }
         let mut below = false;
         let mut crossings = Vec::new();
@@ -257,8 +252,9 @@ impl Recorder {
                 crossings.push(t);
             }
         }
-        let (first, last) = (crossings.first()?, crossings.last()?);
-        (crossings.len() >= 3).then(|| (crossings.len() - 1) as f64 * 2.0 * self.radius / (self.speed * (last - first)))
+        let (Some(first), Some(last)) = (crossings.first(), crossings.last()) else { return Ok(None) };
+        Ok((crossings.len() >= 3)
+            .then(|| (crossings.len() - 1) as f64 * 2.0 * self.radius / (self.speed * (last - first))))
     }
 
     fn cp(&self) -> Vec<(f64, f64)> {
@@ -564,7 +560,7 @@ fn run_case(args: &CylinderArgs, reynolds: u32) -> Result<Measured> {
         cd_momentum_change: recorder.momentum_change_coefficient(),
         bulk_velocity: recorder.mean(6),
         cl_amplitude: recorder.lift_amplitude(),
-        strouhal: recorder.strouhal(),
+        strouhal: recorder.strouhal()?,
         wake,
         separation_from_rear: recorder.separation_from_front().map(|front| 180.0 - front),
         q_in,
@@ -858,9 +854,12 @@ mod tests {
         // hash standing in for the record's noise).
         let noise = |t: f64| 0.05 * ((t * 7919.0).sin() * 43758.5453).fract();
         let shedding = recorder_with_lift(|t| 0.2 * (2.0 * PI * 0.164 * t).sin() + noise(t));
-        let st = shedding.strouhal().expect("a shedding wake has a Strouhal number");
+        let st = shedding.strouhal().unwrap().expect("a shedding wake has a Strouhal number");
         assert!((st - 0.164).abs() < 0.005, "St {st}");
         // Noise alone, as in a steady wake, has none.
-        assert_eq!(recorder_with_lift(noise).strouhal(), None);
+        assert_eq!(recorder_with_lift(noise).strouhal().unwrap(), None);
+        let mut backwards = recorder_with_lift(noise);
+        backwards.forces.reverse();
+        assert!(backwards.strouhal().is_err(), "times not ascending");
     }
 }
