@@ -78,7 +78,54 @@ pub enum Metric {
     StageShare { stage: String },
 }
 
+/// The versions of the metrics' definitions, one per kind: bump a metric's when what it
+/// computes changes (its formula, its window, the reference data or the probe reading it
+/// relies on), so that the finished sweep cases it measured are run and measured again
+/// (`crate::sweep` keeps each case's metrics with their versions in its `metrics.spec`). A
+/// record written before metrics had versions counts as version 1 of each.
+pub mod version {
+    /// [`super::Metric::GhiaRms`] (with `crate::cavity::ghia_deviation`).
+    pub const GHIA_RMS: u32 = 1;
+    /// [`super::Metric::TaylorGreen`].
+    pub const TAYLOR_GREEN: u32 = 1;
+    /// [`super::Metric::ChannelProfile`].
+    pub const CHANNEL_PROFILE: u32 = 1;
+    /// [`super::Metric::WallPressure`] (with `crate::dam_break::impact_of`).
+    pub const WALL_PRESSURE: u32 = 1;
+    /// [`super::Metric::SurgeFront`].
+    pub const SURGE_FRONT: u32 = 1;
+    /// [`super::Metric::ParticleDisorder`].
+    pub const PARTICLE_DISORDER: u32 = 1;
+    /// [`super::Metric::Pressure`].
+    pub const PRESSURE: u32 = 1;
+    /// [`super::Metric::MaxSpeed`].
+    pub const MAX_SPEED: u32 = 1;
+    /// [`super::Metric::PressureNoise`].
+    pub const PRESSURE_NOISE: u32 = 1;
+    /// [`super::Metric::Hydrostatic`].
+    pub const HYDROSTATIC: u32 = 1;
+    /// [`super::Metric::StageShare`].
+    pub const STAGE_SHARE: u32 = 1;
+}
+
 impl Metric {
+    /// The version of this metric's definition ([`version`]).
+    pub fn version(&self) -> u32 {
+        match self {
+            Metric::GhiaRms { .. } => version::GHIA_RMS,
+            Metric::TaylorGreen => version::TAYLOR_GREEN,
+            Metric::ChannelProfile => version::CHANNEL_PROFILE,
+            Metric::WallPressure { .. } => version::WALL_PRESSURE,
+            Metric::SurgeFront => version::SURGE_FRONT,
+            Metric::ParticleDisorder => version::PARTICLE_DISORDER,
+            Metric::Pressure => version::PRESSURE,
+            Metric::MaxSpeed => version::MAX_SPEED,
+            Metric::PressureNoise { .. } => version::PRESSURE_NOISE,
+            Metric::Hydrostatic => version::HYDROSTATIC,
+            Metric::StageShare { .. } => version::STAGE_SHARE,
+        }
+    }
+
     /// The table columns this metric fills, in the order [`Metric::evaluate`] returns them.
     pub fn columns(&self) -> Vec<String> {
         let names: Vec<String> = match self {

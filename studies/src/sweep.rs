@@ -5,8 +5,10 @@
 //! A case is finished when its `summary.json` says `completed` or `failed`, its `scene.toml`
 //! is the case's resolved scene (a changed spec or base scene reruns it) and, when completed,
 //! its `metrics.toml` has every column the spec asks for, measured by the metrics the spec
-//! asks for now (`metrics.spec` lists them with their parameters: a changed window reruns the
-//! case; a case written before that file existed is taken as it is). A failed run is a result (the same
+//! asks for now at their current definitions (`metrics.spec` lists them with their parameters
+//! and versions, [`crate::metrics::version`]: a changed window, or a metric whose version was
+//! bumped, reruns the case; a case written before that file existed is taken as it is, and
+//! one written before the versions as measured by version 1 of each). A failed run is a result (the same
 //! scene fails the same way); `--force` reruns everything. An interrupted study leaves the
 //! case it was running without a summary, so running the study again resumes there.
 //!
@@ -264,7 +266,7 @@ fn finished(case: &Case, dir: &Path) -> Option<CaseResult> {
         RunStatus::Failed => Status::Failed,
     };
     if let Ok(measured) = std::fs::read_to_string(dir.join("metrics.spec")) {
-        if measured != metric_specs(case) {
+        if !measured_as(&metric_versions(case), &measured) {
             return None;
         }
     }
@@ -280,9 +282,29 @@ fn finished(case: &Case, dir: &Path) -> Option<CaseResult> {
     Some(CaseResult { status, summary: Some(summary), metrics })
 }
 
-/// The metrics of `case` with their parameters, one a line (the text of `metrics.spec`).
-fn metric_specs(case: &Case) -> String {
-    case.metrics.iter().map(|m| format!("{m:?}\n")).collect()
+/// The metrics of `case`: each with its parameters (`{metric:?}`) and the version of its
+/// definition.
+fn metric_versions(case: &Case) -> Vec<(String, u32)> {
+    case.metrics.iter().map(|m| (format!("{m:?}"), m.version())).collect()
+}
+
+/// The text of `metrics.spec`: one metric a line, its parameters, a tab, `version <N>`.
+fn metric_record(metrics: &[(String, u32)]) -> String {
+    metrics.iter().map(|(metric, version)| format!("{metric}\tversion {version}\n")).collect()
+}
+
+/// Whether the `metrics.spec` text `record` names exactly `metrics`, in order, at their
+/// versions; a line without a version (written before metrics had versions) is version 1, and
+/// a version that does not parse matches none.
+fn measured_as(metrics: &[(String, u32)], record: &str) -> bool {
+    let written: Option<Vec<(&str, u32)>> = record
+        .lines()
+        .map(|line| match line.rsplit_once("\tversion ") {
+            Some((metric, version)) => version.parse().ok().map(|v| (metric, v)),
+            None => Some((line, 1)),
+        })
+        .collect();
+    written.is_some_and(|w| w.len() == metrics.len() && w.iter().zip(metrics).all(|(a, b)| a.0 == b.0 && a.1 == b.1))
 }
 
 /// Advances a case's bar and the study's bar (1000 units per case) with simulated time.
@@ -333,7 +355,7 @@ fn run_case<const D: usize>(case: &Case, dir: &Path, progress: &mut CaseProgress
     } else {
         Status::Failed
     };
-    std::fs::write(dir.join("metrics.spec"), metric_specs(case))?;
+    std::fs::write(dir.join("metrics.spec"), metric_record(&metric_versions(case)))?;
     // Written last: a case is finished only once its metrics are on disk (TOML: its floats,
     // NaN included, read back exactly).
     std::fs::write(dir.join("metrics.toml"), toml::to_string(&metrics)?)?;
@@ -1021,6 +1043,15 @@ end = 1.0
         std::fs::write(case_dir.join("metrics.spec"), "Pressure\n").unwrap();
         let changed = run_spec(&spec, &options(&dir)).unwrap();
         assert_eq!((changed.ran, changed.skipped), (1, 3));
+        // So is one measured by an older definition of one of its metrics.
+        let record = std::fs::read_to_string(case_dir.join("metrics.spec")).unwrap();
+        let current = format!("TaylorGreen\tversion {}\n", crate::metrics::version::TAYLOR_GREEN);
+        assert!(record.starts_with(&current), "{record}");
+        let older = format!("TaylorGreen\tversion {}\n", crate::metrics::version::TAYLOR_GREEN - 1);
+        std::fs::write(case_dir.join("metrics.spec"), record.replacen(&current, &older, 1)).unwrap();
+        let outdated = run_spec(&spec, &options(&dir)).unwrap();
+        assert_eq!((outdated.ran, outdated.skipped), (1, 3));
+        assert_eq!(std::fs::read_to_string(case_dir.join("metrics.spec")).unwrap(), record, "rewritten as now");
         std::fs::remove_dir_all(&dir).unwrap();
     }
 
@@ -1125,6 +1156,22 @@ end = 1.0
         assert!(note.starts_with("not asymptotic: observed order 5.2"), "{note}");
         let oscillating = richardson_three_grids([0.01, 0.02, 0.04], [1.0, 1.1, 1.05]);
         assert!(richardson_note(&oscillating, Some(2.0)).starts_with("not clean"));
+    }
+
+    #[test]
+    fn a_case_record_matches_only_the_metrics_and_versions_measured_now() {
+        let now = vec![("TaylorGreen".to_string(), 3), ("Pressure".to_string(), 1)];
+        let record = metric_record(&now);
+        assert_eq!(record, "TaylorGreen\tversion 3\nPressure\tversion 1\n");
+        assert!(measured_as(&now, &record));
+        assert!(!measured_as(&now, "TaylorGreen\tversion 2\nPressure\tversion 1\n"), "an older definition");
+        assert!(!measured_as(&now, "Pressure\tversion 1\nTaylorGreen\tversion 3\n"), "another order");
+        assert!(!measured_as(&now, "TaylorGreen\tversion 3\n"), "a metric missing");
+        assert!(!measured_as(&now, "TaylorGreen\tversion three\nPressure\tversion 1\n"), "unreadable");
+        // A record from before the versions: every metric at version 1.
+        let first = vec![("TaylorGreen".to_string(), 1), ("Pressure".to_string(), 1)];
+        assert!(measured_as(&first, "TaylorGreen\nPressure\n"));
+        assert!(!measured_as(&now, "TaylorGreen\nPressure\n"));
     }
 
     #[test]
