@@ -288,10 +288,12 @@ mod tests {
         for d in registry::DRIVERS {
             let scenes = scene_studies.contains(&d.name());
             assert_eq!(takes(d.name(), "set") && takes(d.name(), "unset"), scenes, "{}", d.name());
-            for old in ["wake_only", "from", "end", "kernel", "cfl", "shifting", "background_pressure"] {
-                let kept = (d.name(), old) == ("run", "end") || (d.name(), old) == ("dam-break", "shifting");
-                let list = (d.name(), old) == ("dam-break", "cfl");
-                assert!(kept || list || !takes(d.name(), old), "{} --{old}", d.name());
+            // The scene overrides `--set` replaced are gone; these remain study parameters:
+            // `run --end` (a restart's end [s]), dam-break's added shifted runs and CFL list.
+            let parameters = [("run", "end"), ("dam-break", "shifting"), ("dam-break", "cfl")];
+            for old in ["wake_only", "from", "end", "kernel", "cfl", "shifting", "background_pressure", "xsph_eps"] {
+                let parameter = parameters.contains(&(d.name(), old));
+                assert_eq!(takes(d.name(), old), parameter, "{} --{old}", d.name());
             }
         }
         let parse = |line: &[&str]| {
