@@ -1,15 +1,17 @@
 //! Readings and headlines of a study's results, computed from its CSV tables for
 //! `study report`. A reading is Markdown sentences, one a line (column and case names as
-//! code, table text escaped); a headline ([`headline`]) is one figure per study judged
-//! against its target where the study sets one.
+//! code, table text escaped); a headline ([`Headline`]) is one figure per study judged
+//! against its target where the study sets one. Which headline a study has is its registry
+//! entry's ([`crate::registry::Driver::headline`]).
 //!
 //! A study run from a spec is read through the spec's plots: for a line plot, the lowest and
 //! the highest plotted y of each series and where they are; for a scatter plot with a Pareto
 //! front, which series have points on the front of all its points; for another scatter plot,
 //! the cases with the lowest and the highest y; for a convergence plot, the fitted orders of
 //! `orders.csv`; then each sweep's failures (the first failing case, and whether every later
-//! one failed too). A hand-written study is read by the [`Rule`]s listed for it in
-//! [`driver_rules`]. Nothing is written by hand: every number comes from the tables.
+//! one failed too). A hand-written study is read by the [`Rule`]s of its registry entry
+//! ([`crate::registry::Driver::reading_rules`]). Nothing is written by hand: every number
+//! comes from the tables.
 
 use crate::common::CsvText;
 use crate::spec::{PlotSpec, StudySpec};
@@ -275,7 +277,8 @@ impl Goal {
     }
 }
 
-/// How a hand-written study's table is read.
+/// How a hand-written study's table is read; a study's rules are in its registry entry
+/// ([`crate::registry::DRIVERS`]).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Rule {
     /// The row at `goal` of `column` in `file`, per group of the `by` columns, named by its
@@ -371,114 +374,10 @@ impl Rule {
     }
 }
 
-/// The rules of the hand-written studies, by study name.
-pub fn driver_rules(study: &str) -> &'static [Rule] {
-    use Goal::*;
-    use Rule::*;
-    match study {
-        "jacobi-lag" => &[
-            Extreme {
-                file: "table.csv",
-                column: "late_lag_l2",
-                goal: Lowest,
-                by: &["flow"],
-                label: &["dx", "cfl", "sweeps"],
-            },
-            Extreme {
-                file: "table.csv",
-                column: "late_lag_l2",
-                goal: Highest,
-                by: &["flow"],
-                label: &["dx", "cfl", "sweeps"],
-            },
-            Count { file: "table.csv", column: "status", named: &["failed"], label: &["case"] },
-        ],
-        "dam-break" => &[
-            Extreme {
-                file: "table.csv",
-                column: "peak_error_pct",
-                goal: NearestZero,
-                by: &[],
-                label: &["scheme", "detector", "dx"],
-            },
-            Extreme {
-                file: "table.csv",
-                column: "p1_rms",
-                goal: Lowest,
-                by: &[],
-                label: &["scheme", "detector", "dx"],
-            },
-            Count {
-                file: "table.csv",
-                column: "meets_target",
-                named: &["failed", "no"],
-                label: &["scheme", "detector", "dx"],
-            },
-        ],
-        "free-surface" => &[Count { file: "best.csv", column: "best (F1)", named: &[], label: &[] }],
-        "hard-cases" => &[
-            Count { file: "cases.csv", column: "result", named: &["FAIL"], label: &["case"] },
-            Count { file: "table.csv", column: "result", named: &["FAIL"], label: &["case", "criterion"] },
-        ],
-        "cylinder" => &[
-            Extreme {
-                file: "table.csv",
-                column: "dev_vs_Wu2009_pct",
-                goal: FarthestFromZero,
-                by: &[],
-                label: &["Re", "D_over_dx"],
-            },
-            Extreme {
-                file: "table.csv",
-                column: "dev_vs_Wu2009_pct",
-                goal: NearestZero,
-                by: &[],
-                label: &["Re", "D_over_dx"],
-            },
-        ],
-        "scheme-cost" => &[
-            Extreme { file: "accuracy.csv", column: "rms_u_vs_ghia", goal: Lowest, by: &["dx"], label: &["scheme"] },
-            Extreme { file: "cost.csv", column: "wall_s", goal: Lowest, by: &["dx"], label: &["scheme"] },
-        ],
-        "cavity" => &[
-            Extreme { file: "table.csv", column: "rms_u_vs_ghia", goal: Lowest, by: &["Re"], label: &["run"] },
-            Count { file: "table.csv", column: "meets_target", named: &["no"], label: &["run"] },
-        ],
-        "taylor-green" => &[Extreme {
-            file: "table.csv",
-            column: "L2 rel error at t_end",
-            goal: Lowest,
-            by: &[],
-            label: &["case", "dx"],
-        }],
-        "channel-flows" => &[Extreme {
-            file: "table.csv",
-            column: "max_profile_error_%_of_steady",
-            goal: Lowest,
-            by: &["flow"],
-            label: &["dx"],
-        }],
-        "box-at-rest" => &[Extreme {
-            file: "table.csv",
-            column: "max_speed/sqrt(gH)",
-            goal: Highest,
-            by: &[],
-            label: &["dx", "t_end"],
-        }],
-        "operators" => &[Extreme {
-            file: "orders.csv",
-            column: "order_L2",
-            goal: Lowest,
-            by: &["dim"],
-            label: &["operator", "field", "lattice", "h_scaling"],
-        }],
-        _ => &[],
-    }
-}
-
 /// A study's headline: one figure from one of its CSV tables and, where the study sets one,
 /// the target it is judged against. Every number comes from the table; only which column to
-/// read, and which column holds the target, is written here.
+/// read, and which column holds the target, is written by hand, in the study's registry
+/// entry ([`crate::registry::DRIVERS`]).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Headline {
     /// The row at `goal` of `column` in `file`, per group of the `by` columns, named by its
@@ -506,144 +405,6 @@ pub enum Headline {
         ignore: &'static [&'static str],
         label: &'static [&'static str],
     },
-}
-
-/// The headline of each study, by study name (`None` for a study without one).
-pub fn headline(study: &str) -> Option<Headline> {
-    use Goal::*;
-    use Headline::*;
-    let swept_lowest = |what, column| Extreme {
-        what,
-        file: "table.csv",
-        column,
-        goal: Lowest,
-        by: &["sweep"],
-        label: &[],
-        target: None,
-    };
-    Some(match study {
-        "operators" => Extreme {
-            what: "lowest observed L2 order",
-            file: "orders.csv",
-            column: "order_L2",
-            goal: Lowest,
-            by: &["dim"],
-            label: &["operator", "field", "lattice", "h_scaling"],
-            target: None,
-        },
-        "taylor-green" => Extreme {
-            what: "lowest relative L2 velocity error at t_end",
-            file: "table.csv",
-            column: "L2 rel error at t_end",
-            goal: Lowest,
-            by: &[],
-            label: &["case"],
-            target: None,
-        },
-        "cavity" => Extreme {
-            what: "RMS of u against Ghia et al. (1982)",
-            file: "table.csv",
-            column: "rms_u_vs_ghia",
-            goal: Lowest,
-            by: &["Re"],
-            label: &["run"],
-            target: Some("target_rms_u"),
-        },
-        "channel-flows" => Extreme {
-            what: "largest profile error, % of the steady centre speed",
-            file: "table.csv",
-            column: "max_profile_error_%_of_steady",
-            goal: Highest,
-            by: &["flow"],
-            label: &["dx", "t"],
-            target: None,
-        },
-        "box-at-rest" => Extreme {
-            what: "largest spurious speed over √(gH)",
-            file: "table.csv",
-            column: "max_speed/sqrt(gH)",
-            goal: Highest,
-            by: &[],
-            label: &["dx", "t_end"],
-            target: None,
-        },
-        "scheme-cost" => Extreme {
-            what: "most accurate scheme against Ghia et al.",
-            file: "accuracy.csv",
-            column: "rms_u_vs_ghia",
-            goal: Lowest,
-            by: &["dx"],
-            label: &["scheme"],
-            target: None,
-        },
-        "jacobi-lag" => Extreme {
-            what: "smallest late lag of the Jacobi pressure behind the exact PPE solution",
-            file: "table.csv",
-            column: "late_lag_l2",
-            goal: Lowest,
-            by: &["flow"],
-            label: &["dx", "cfl", "sweeps"],
-            target: None,
-        },
-        "dam-break" => Passing {
-            what: "judged cases meeting the P1 first-impact target",
-            file: "table.csv",
-            column: "meets_target",
-            pass: &["yes"],
-            ignore: &["-"],
-            label: &["scheme", "detector", "dx"],
-        },
-        "free-surface" => Extreme {
-            what: "worst shape's best detector F1",
-            file: "best.csv",
-            column: "F1",
-            goal: Lowest,
-            by: &["dim"],
-            label: &["shape", "lattice", "best (F1)"],
-            target: None,
-        },
-        "hard-cases" => Passing {
-            what: "hard-case criteria passed",
-            file: "table.csv",
-            column: "result",
-            pass: &["pass"],
-            ignore: &[],
-            label: &["case", "criterion"],
-        },
-        "cylinder" => Extreme {
-            what: "largest deviation from Wu & Shu (2009), %",
-            file: "table.csv",
-            column: "dev_vs_Wu2009_pct",
-            goal: FarthestFromZero,
-            by: &[],
-            label: &["Re", "D_over_dx"],
-            target: None,
-        },
-        "cfl-sweep" => Extreme {
-            what: "highest CFL that completed",
-            file: "table.csv",
-            column: "time.cfl",
-            goal: Highest,
-            by: &["sweep"],
-            label: &[],
-            target: None,
-        },
-        "xsph-sweep" => swept_lowest("lowest Taylor–Green L2 error", "tg_l2_error"),
-        "kernel-sweep" => swept_lowest("lowest Taylor–Green L2 error", "tg_l2_error"),
-        "background-pressure" => swept_lowest("lowest Taylor–Green L2 error", "tg_l2_error"),
-        "cost-accuracy" => swept_lowest("lowest cavity RMS of u against Ghia et al.", "ghia_rms_u"),
-        "free-surface-sweep" => swept_lowest("lowest P1 RMS against Buchner (2002)", "p1_rms"),
-        "convergence" => Extreme {
-            what: "lowest observed order",
-            file: "orders.csv",
-            column: "order",
-            goal: Lowest,
-            by: &["quantity"],
-            label: &["group"],
-            target: None,
-        },
-        _ => return None,
-    })
 }
 
 /// How a headline figure fares against its target.
@@ -680,6 +441,20 @@ pub struct HeadlineReading {
 }
 
 impl Headline {
+    /// The headline of a spec study whose figure is the lowest `column` of `table.csv` in
+    /// each sweep, at the case's swept keys, without a target.
+    pub const fn swept_lowest(what: &'static str, column: &'static str) -> Headline {
+        Headline::Extreme {
+            what,
+            file: "table.csv",
+            column,
+            goal: Goal::Lowest,
+            by: &["sweep"],
+            label: &[],
+            target: None,
+        }
+    }
+
     /// What the figure is, in words.
     pub fn what(&self) -> &'static str {
         match self {

@@ -4,17 +4,24 @@
 //! (`<study>-quick/`).
 //!
 //! The page opens with a table of contents and the headline table: one row per study with
-//! its headline figure, its target and the verdict ([`crate::reading::headline`]). Each
-//! study's section follows: a reading in sentences computed from its CSV tables
-//! ([`crate::reading`]), its Markdown tables (rendered as CommonMark, each table scrolling
-//! sideways inside the page) and its plots: the first few, within a byte budget, embedded as
-//! base64 PNG data, the rest linked as files relative to the report.
+//! its headline figure, its target and the verdict (the study's
+//! [`crate::registry::Driver::headline`]). Each study's section follows: a reading in
+//! sentences computed from its CSV tables ([`crate::reading`]; a hand-written study's by its
+//! [`crate::registry::Driver::reading_rules`]), its Markdown tables (rendered as CommonMark,
+//! each table scrolling sideways inside the page) and its plots: the first few, within a byte
+//! budget, embedded as base64 PNG data, the rest linked as files relative to the report.
 //!
 //! A study run from a spec contributes its `table.md`; a hand-written driver the Markdown files
 //! [`driver_files`] lists for it (e.g. `jacobi-lag`: `summary.md`, then `table.md`).
+//!
+//! A directory under the results is read as the registry entry of its name, `-quick` left off
+//! ([`driver_of`], [`crate::registry::DRIVERS`]); a directory the registry does not name (a
+//! hand-written study's run with `--set`, `dam-break_kernel=…`) shows its `table.md` with
+//! neither a reading nor a headline.
 
 use crate::common::{git_revision, read_csv, repository_root, utc_now};
-use crate::reading::{code, driver_rules, headline, plain, spec_reading, Verdict};
+use crate::reading::{code, plain, spec_reading, Verdict};
+use crate::registry::Driver;
 use crate::spec::StudySpec;
 use crate::ReportArgs;
 use anyhow::{Context, Result};
@@ -44,12 +51,22 @@ struct HeadlineRow {
     verdict: String,
 }
 
-/// The headline row of the study `name` from its tables in `dir`
-/// ([`crate::reading::headline`]); a study without a headline, or whose table cannot be
-/// read, says so in its row.
+/// The study whose results are in the directory `name`: `name` without a `-quick` suffix.
+fn study_name(name: &str) -> &str {
+    name.strip_suffix("-quick").unwrap_or(name)
+}
+
+/// The registry's driver of the study whose results are in the directory `name`
+/// ([`study_name`]); `None` for a name the registry does not hold.
+fn driver_of(name: &str) -> Option<&'static dyn Driver> {
+    crate::registry::driver(study_name(name))
+}
+
+/// The headline row of the study `name` from its tables in `dir` (its driver's
+/// [`Driver::headline`]); a study without a headline, or whose table cannot be read, says so
+/// in its row.
 fn headline_row(name: &str, dir: &Path) -> HeadlineRow {
-    let study = name.strip_suffix("-quick").unwrap_or(name);
-    let Some(headline) = headline(study) else {
+    let Some(headline) = driver_of(name).and_then(|d| d.headline()) else {
         return HeadlineRow {
             what: "none defined".into(),
             figure: String::new(),
@@ -67,27 +84,27 @@ fn headline_row(name: &str, dir: &Path) -> HeadlineRow {
     HeadlineRow { what: headline.what().into(), figure, target, verdict: verdict.to_string() }
 }
 
-/// The Markdown files of a hand-written study's directory that the report shows, in order
-/// (none for a study run from a spec, whose `table.md` holds everything, and for a name the
-/// registry does not hold): its [`crate::registry::Driver::report_files`].
-fn driver_files(study: &str) -> &'static [&'static str] {
-    crate::registry::driver(study).map_or(&[], |d| d.report_files())
+/// The Markdown files of a hand-written study's directory `name` that the report shows, in
+/// order (none for a study run from a spec, whose `table.md` holds everything, and for a name
+/// the registry does not hold): its driver's [`Driver::report_files`] ([`driver_of`]).
+fn driver_files(name: &str) -> &'static [&'static str] {
+    driver_of(name).map_or(&[], |d| d.report_files())
 }
 
 /// The Markdown files of the study `name` in `dir` that exist, in the report's order.
 fn markdown_files(name: &str, dir: &Path) -> Vec<PathBuf> {
-    let study = name.strip_suffix("-quick").unwrap_or(name);
-    let listed = driver_files(study);
+    let listed = driver_files(name);
     let files: &[&str] = if listed.is_empty() { &["table.md"] } else { listed };
     files.iter().map(|f| dir.join(f)).filter(|p| p.is_file()).collect()
 }
 
 /// The reading of the study `name` from the CSV tables in `dir`, in Markdown sentences one a
 /// line:
-/// through its spec when `studies/specs/<name>.toml` exists, else by its driver's rules;
-/// `None` for a study with neither. A table that cannot be read is said in the reading.
+/// through its spec when `studies/specs/<name>.toml` exists, else by its driver's
+/// [`Driver::reading_rules`]; `None` for a study with neither. A table that cannot be read
+/// is said in the reading.
 fn reading(name: &str, dir: &Path) -> Option<String> {
-    let study = name.strip_suffix("-quick").unwrap_or(name);
+    let study = study_name(name);
     let spec_path = repository_root().join("studies/specs").join(format!("{study}.toml"));
     if spec_path.is_file() {
         let text = StudySpec::from_file(&spec_path).map_err(anyhow::Error::from).and_then(|spec| {
@@ -98,7 +115,7 @@ fn reading(name: &str, dir: &Path) -> Option<String> {
         });
         return Some(text.unwrap_or_else(|e| format!("There is no reading: {}.", plain(&format!("{e:#}")))));
     }
-    let rules = driver_rules(study);
+    let rules = driver_of(name).map_or(&[][..], |d| d.reading_rules());
     if rules.is_empty() {
         return None;
     }
@@ -451,6 +468,35 @@ mod tests {
             "{:?}",
             sections[0].reading
         );
+    }
+
+    #[test]
+    fn a_directory_is_its_registry_entry_quick_results_too_and_another_name_is_none() {
+        assert_eq!(driver_of("jacobi-lag").map(|d| d.name()), Some("jacobi-lag"));
+        assert_eq!(driver_of("background-pressure-quick").map(|d| d.name()), Some("background-pressure"));
+        assert!(driver_of("dam-break_kernel=wendland_c2").is_none());
+        let results = std::env::temp_dir().join(format!("exisph-report-names-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&results);
+        let set = results.join("dam-break_kernel=wendland_c2");
+        put(&set, "table.md", "# Dam break\n");
+        put(&set, "surge_front.md", "# Surge front\n");
+        put(&set, "table.csv", "scheme,detector,dx,meets_target\nexplicit,marrone,0.01,yes\n");
+        let quick = results.join("taylor-green-quick");
+        put(&quick, "table.md", "# Taylor–Green\n");
+        put(&quick, "table.csv", "case,dx,L2 rel error at t_end\nshifting_25x25,0.04,0.0307\n");
+        let sections = sections(&results).unwrap();
+        std::fs::remove_dir_all(&results).unwrap();
+        let names: Vec<&str> = sections.iter().map(|s| s.name.as_str()).collect();
+        assert_eq!(names, ["dam-break_kernel=wendland_c2", "taylor-green-quick"]);
+        // A `--set` run's directory is no registry entry: its `table.md` alone, no reading or headline.
+        let (set, quick) = (&sections[0], &sections[1]);
+        assert_eq!(set.markdown, "# Dam break\n");
+        assert_eq!(set.reading, None);
+        assert_eq!(set.headline.what, "none defined");
+        // Quick results are the study's: its rules and its headline.
+        assert_eq!(quick.headline.what, "lowest relative L2 velocity error at t_end");
+        assert_eq!(quick.headline.figure, "**0.0307** at `case` = shifting\\_25x25");
+        assert!(quick.reading.as_deref().unwrap().starts_with("In `table.csv`, `L2 rel error at t_end` is lowest"));
     }
 
     /// Writes `text` to `dir/name`, creating `dir`.
