@@ -475,6 +475,7 @@ mod tests {
         assert_eq!(driver_of("jacobi-lag").map(|d| d.name()), Some("jacobi-lag"));
         assert_eq!(driver_of("background-pressure-quick").map(|d| d.name()), Some("background-pressure"));
         assert!(driver_of("dam-break_kernel=wendland_c2").is_none());
+        assert_eq!(driver_files("dam-break-3d"), ["pressures.md", "heights.md", "run.md"]);
         let results = std::env::temp_dir().join(format!("exisph-report-names-{}", std::process::id()));
         let _ = std::fs::remove_dir_all(&results);
         let set = results.join("dam-break_kernel=wendland_c2");
