@@ -452,6 +452,9 @@ fn case_scene(args: &CylinderArgs, reynolds: u32) -> Result<Scene> {
         }
     }
     if args.common.quick {
+        // Half the resolution and at most 2 s: about a minute on 2 threads (at the scene's own
+        // Δx the quick Re = 40 run took 313 s for 560,867 particles).
+        s.resolution.dx *= 2.0;
         s.time.end = s.time.end.min(2.0);
     }
     s.validate().context("the scene with the command line's overrides")?;
@@ -739,9 +742,10 @@ pub fn run(args: &CylinderArgs) -> Result<()> {
             Cell::Int(m.holes.1 as i64),
             Cell::Int(m.put_backs as i64),
         ])?;
+        let or_none = |v: Option<f64>, digits: usize| v.map_or_else(|| "none".to_string(), |v| format!("{v:.digits$}"));
         println!(
-            "Re {re}: Cd {:.3} (pressure {:.3}, viscous {:.3}; damping zone {:.3}, fluid momentum's change {:.3}), L/D {:?}, separation {:?}° from the rear, Q in {:.3} out {:.3}, {} of {} wake cells empty, {} put back",
-            m.cd, m.cd_pressure, m.cd_viscous, m.cd_damping, m.cd_momentum_change, m.wake, m.separation_from_rear, m.q_in, m.q_out, m.holes.0, m.holes.1, m.put_backs
+            "Re {re}: Cd {:.3} (pressure {:.3}, viscous {:.3}; damping zone {:.3}, fluid momentum's change {:.3}), L/D {}, separation {}° from the rear, Q in {:.3} out {:.3}, {} of {} wake cells empty, {} put back",
+            m.cd, m.cd_pressure, m.cd_viscous, m.cd_damping, m.cd_momentum_change, or_none(m.wake, 2), or_none(m.separation_from_rear, 1), m.q_in, m.q_out, m.holes.0, m.holes.1, m.put_backs
         );
         if re == 40 {
             let mut csv = String::from("theta_from_front_deg,cp\n");

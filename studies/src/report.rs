@@ -91,11 +91,21 @@ fn driver_files(name: &str) -> &'static [&'static str] {
     driver_of(name).map_or(&[], |d| d.report_files())
 }
 
-/// The Markdown files of the study `name` in `dir` that exist, in the report's order.
+/// The Markdown files of the study `name` in `dir` that exist, in the report's order. A study
+/// that writes one directory per run (`dam-break-3d/<label>/`) and none of its files at the
+/// top has each run's files instead, the runs in name order.
 fn markdown_files(name: &str, dir: &Path) -> Vec<PathBuf> {
     let listed = driver_files(name);
     let files: &[&str] = if listed.is_empty() { &["table.md"] } else { listed };
-    files.iter().map(|f| dir.join(f)).filter(|p| p.is_file()).collect()
+    let existing = |dir: &Path| -> Vec<PathBuf> { files.iter().map(|f| dir.join(f)).filter(|p| p.is_file()).collect() };
+    let top = existing(dir);
+    if !top.is_empty() {
+        return top;
+    }
+    let Ok(entries) = std::fs::read_dir(dir) else { return top };
+    let mut runs: Vec<PathBuf> = entries.flatten().map(|e| e.path()).filter(|p| p.is_dir() && !p.ends_with("plots")).collect();
+    runs.sort();
+    runs.iter().flat_map(|run| existing(run)).collect()
 }
 
 /// The reading of the study `name` from the CSV tables in `dir`, in Markdown sentences one a
@@ -173,8 +183,16 @@ fn sections(results: &Path) -> Result<Vec<Section>> {
         }
         let dir = results.join(name);
         let mut markdown = String::new();
+        let mut run_shown: Option<PathBuf> = None;
         for (k, file) in markdown_files(name, &dir).iter().enumerate() {
             let text = std::fs::read_to_string(file).with_context(|| format!("reading {}", file.display()))?;
+            // A run's files (a study with one directory per run) open under the run's name.
+            let parent = file.parent().map(Path::to_path_buf);
+            if parent.as_deref() != Some(dir.as_path()) && parent != run_shown {
+                let run = parent.as_deref().and_then(Path::file_name).map(|n| n.to_string_lossy().into_owned());
+                let _ = write!(markdown, "\n# Run `{}`\n\n", run.unwrap_or_default());
+                run_shown = parent;
+            }
             // A file that opens without a heading gets its name as one (after the first).
             if k > 0 && !text.trim_start().starts_with('#') {
                 let stem = file.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
@@ -428,6 +446,27 @@ pub fn run(args: &ReportArgs) -> Result<()> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_study_with_one_directory_per_run_shows_each_runs_files_under_its_name() {
+        let results = std::env::temp_dir().join(format!("exisph-report-runs-{}", std::process::id()));
+        let study = results.join("dam-break-3d");
+        for run in ["explicit_marrone_dx0.02", "delta_sph_dx0.02"] {
+            std::fs::create_dir_all(study.join(run)).unwrap();
+            std::fs::write(study.join(run).join("pressures.md"), format!("# pressures of {run}\n")).unwrap();
+            std::fs::write(study.join(run).join("run.md"), format!("run of {run}\n")).unwrap();
+        }
+        std::fs::create_dir_all(study.join("plots")).unwrap();
+        let sections = sections(&results).unwrap();
+        std::fs::remove_dir_all(&results).unwrap();
+        assert_eq!(sections.len(), 1);
+        let text = &sections[0].markdown;
+        let at = |needle: &str| text.find(needle).unwrap_or_else(|| panic!("{needle} missing from {text}"));
+        assert!(at("# Run `delta_sph_dx0.02`") < at("pressures of delta_sph"), "{text}");
+        assert!(at("pressures of delta_sph") < at("run of delta_sph"), "{text}");
+        assert!(at("run of delta_sph") < at("# Run `explicit_marrone_dx0.02`"), "{text}");
+        assert!(at("# Run `explicit_marrone_dx0.02`") < at("run of explicit_marrone"), "{text}");
+    }
 
     #[test]
     fn a_hand_written_study_shows_its_own_files_with_a_reading_and_full_results_win() {
