@@ -103,7 +103,8 @@ fn markdown_files(name: &str, dir: &Path) -> Vec<PathBuf> {
         return top;
     }
     let Ok(entries) = std::fs::read_dir(dir) else { return top };
-    let mut runs: Vec<PathBuf> = entries.flatten().map(|e| e.path()).filter(|p| p.is_dir() && !p.ends_with("plots")).collect();
+    let mut runs: Vec<PathBuf> =
+        entries.flatten().map(|e| e.path()).filter(|p| p.is_dir() && !p.ends_with("plots")).collect();
     runs.sort();
     runs.iter().flat_map(|run| existing(run)).collect()
 }
