@@ -6,7 +6,6 @@ use crate::checkpoint::{Checkpoint, CheckpointError, Counters, FluidState};
 use crate::config::Scene;
 use crate::domain::Vector;
 use crate::particles::Kind;
-use crate::schemes::explicit_isph::ExplicitIsph;
 use crate::schemes::jacobi_lag::JacobiLagError;
 use crate::schemes::{Planned, StepContext, Steps};
 use crate::setup;
@@ -172,14 +171,10 @@ impl<const D: usize> Simulation<D> {
         self.scheme.as_ref()
     }
 
-    /// Switches the explicit scheme's Jacobi-lag measurement on every `every` steps, or off
-    /// ([`ExplicitIsph::measure_lag`]); the plan gains or loses its measurement stage.
+    /// Switches the ISPH scheme's Jacobi-lag measurement on every `every` steps, or off
+    /// ([`crate::schemes::Steps::measure_lag`]); the plan gains or loses its measurement stage.
     pub fn measure_lag(&mut self, every: Option<u64>) -> Result<(), JacobiLagError> {
-        let name = self.scheme.name();
-        let explicit =
-            self.scheme.state_mut::<ExplicitIsph<D>>().ok_or(JacobiLagError::NotExplicit { scheme: name })?;
-        explicit.measure_lag(every)?;
-        self.scheme.replan(&self.world);
+        self.scheme.measure_lag(every, &self.world)?;
         self.stages =
             loop_stages(&self.world, self.scheme.as_ref(), self.damping_zone.is_some(), !self.scene.bodies.is_empty());
         Ok(())

@@ -36,7 +36,7 @@
 //!
 //! The step is its plan ([`Steps::plan`] of [`ExplicitIsph`]): steps 1 and 3–6 are the stages of
 //! [`crate::schemes::projection`], shared with the semi-implicit reference scheme
-//! ([`crate::schemes::semi_implicit_isph`]), which differs only in step 2. [`ExplicitIsph::measure_lag`] switches on the Jacobi-lag measurement
+//! ([`crate::schemes::semi_implicit_isph`]), which differs only in step 2. [`Steps::measure_lag`] switches on the Jacobi-lag measurement
 //! ([`crate::schemes::jacobi_lag`]): how far step 2's pressure is from the exact solution of its
 //! PPE.
 //!
@@ -223,6 +223,23 @@ impl<const D: usize> Steps<D> for ExplicitIsph<D> {
     fn last_lag(&self) -> Option<&JacobiLag> {
         self.lag.as_ref().and_then(|meter| meter.last())
     }
+
+    /// Switches the Jacobi-lag measurement on, every `every` steps, or off (`None`, the default:
+    /// then it costs nothing). A measured step also assembles the PPE its sweeps approximate
+    /// and solves it by sparse Cholesky (timed as [`Stage::Measurement`]); the step itself is
+    /// unchanged. Needs a closed or periodic domain (a pinned mean pressure). The plan changes
+    /// with it: [`crate::simulation::Simulation::measure_lag`] switches it and replans.
+    fn measure_lag(&mut self, every: Option<u64>) -> Result<(), JacobiLagError> {
+        if every.is_some() && self.density_relaxation.is_some() {
+            return Err(JacobiLagError::DensityRelaxation);
+        }
+        self.lag = match (every, self.mean_pressure) {
+            (None, _) => None,
+            (Some(_), None) => return Err(JacobiLagError::OpenDomain),
+            (Some(every), Some(mean)) => Some(Box::new(LagMeter::new(every, self.jacobi_sweeps, mean)?)),
+        };
+        Ok(())
+    }
 }
 
 impl<const D: usize> Projected<D> for ExplicitIsph<D> {
@@ -251,23 +268,6 @@ impl<const D: usize> ExplicitIsph<D> {
             projection: Projection::new(xsph, pressure_pairs, shifting),
             lag: None,
         }
-    }
-
-    /// Switches the Jacobi-lag measurement on, every `every` steps, or off (`None`, the default:
-    /// then it costs nothing). A measured step also assembles the PPE its sweeps approximate
-    /// and solves it by sparse Cholesky (timed as [`Stage::Measurement`]); the step itself is
-    /// unchanged. Needs a closed or periodic domain (a pinned mean pressure). The plan changes
-    /// with it: [`crate::simulation::Simulation::measure_lag`] switches it and replans.
-    pub fn measure_lag(&mut self, every: Option<u64>) -> Result<(), JacobiLagError> {
-        if every.is_some() && self.density_relaxation.is_some() {
-            return Err(JacobiLagError::DensityRelaxation);
-        }
-        self.lag = match (every, self.mean_pressure) {
-            (None, _) => None,
-            (Some(_), None) => return Err(JacobiLagError::OpenDomain),
-            (Some(every), Some(mean)) => Some(Box::new(LagMeter::new(every, self.jacobi_sweeps, mean)?)),
-        };
-        Ok(())
     }
 
     /// The shared prediction and correction, with `r*` and `u*` of the last step.
@@ -310,9 +310,8 @@ impl<const D: usize> ExplicitIsph<D> {
 
     /// The Jacobi lag of this step's sweeps, on the steps the measurement is due.
     fn measure_lag_of_step(&mut self, world: &mut World<D>, context: &StepContext) -> Result<u32, SimulationError> {
-        let StepContext { step, time, dt } = *context;
-        if let Some(meter) = self.lag.as_mut().filter(|meter| meter.due(step)) {
-            meter.measure(world, &self.projection, dt, step, time + dt).map_err(|e| e.at(step, time))?;
+        if let Some(meter) = self.lag.as_mut() {
+            meter.measure_step(world, &self.projection, context)?;
         }
         Ok(0)
     }

@@ -1,5 +1,8 @@
 //! The Jacobi lag of the explicit scheme: how far its pressure `p^{n+1}` — `k` Jacobi sweeps
 //! (eq 21–22) of the PPE at `r*` started from `p^n` — is from the exact solution of that PPE.
+//! Measured on the semi-implicit scheme, whose pressure is a solution of the same PPE, the lag
+//! is the measure's own floor: round-off with the direct solver, the solver's tolerance with an
+//! iterative one.
 //!
 //! At a measured step the PPE the sweeps approximate is assembled from the same positions `r*`,
 //! the same `A_ij` (Morris' Laplacian, eq 9) and the same `B_i = (ρ0/Δt) ∇·u*_i` (eq 13), ghosts
@@ -13,7 +16,8 @@ use crate::parallel::InOrder;
 use crate::ppe::PpeSolver;
 use crate::ppe::{Consistency, PpeBoundary, PpeSource, PressureSolveError, PressureSystem};
 use crate::schemes::projection::{pin_mean_pressure, Projection};
-use crate::world::World;
+use crate::schemes::StepContext;
+use crate::world::{SimulationError, World};
 use rayon::prelude::*;
 use thiserror::Error;
 
@@ -28,7 +32,7 @@ pub struct JacobiLag {
     pub time: f64,
     /// The step's Δt [s].
     pub dt: f64,
-    /// Jacobi sweeps per step.
+    /// Jacobi sweeps per step; 0 for the semi-implicit scheme, which solves the PPE.
     pub sweeps: usize,
     /// `‖p^{n+1} − p_exact‖₂ / ‖p_exact − p̄‖₂`.
     pub relative_l2: f64,
@@ -65,8 +69,13 @@ pub enum JacobiLagError {
          changes the source: measure it without the density term"
     )]
     DensityRelaxation,
-    #[error("the Jacobi lag measures the explicit scheme's sweeps; this scene runs {scheme}")]
-    NotExplicit { scheme: &'static str },
+    #[error(
+        "the Jacobi lag compares with the divergence-free PPE, and scheme.variant = \"density_invariant\" \
+         solves another: measure it with the divergence-free variant"
+    )]
+    DensityInvariant,
+    #[error("the Jacobi lag measures an ISPH scheme's pressure against its PPE; this scene runs {scheme}")]
+    NotIsph { scheme: &'static str },
 }
 
 /// The measurement's state: its interval, the scheme's sweeps and mean pressure, the assembled
@@ -75,6 +84,9 @@ pub enum JacobiLagError {
 pub struct LagMeter {
     every: u64,
     sweeps: usize,
+    /// How the measured scheme's PPE is made consistent: the exact solution compared is that of
+    /// the PPE the scheme approximates.
+    consistency: Consistency,
     /// The scheme's pinned mean pressure [Pa].
     mean_pressure: f64,
     system: PressureSystem,
@@ -86,15 +98,31 @@ pub struct LagMeter {
 }
 
 impl LagMeter {
-    /// A measurement every `every` steps (steps `every`, `2 every`, …) of a scheme with
-    /// `sweeps` sweeps per step whose mean pressure is pinned at `mean_pressure` [Pa].
+    /// A measurement every `every` steps (steps `every`, `2 every`, …) of the explicit scheme
+    /// with `sweeps` sweeps per step whose mean pressure is pinned at `mean_pressure` [Pa].
     pub fn new(every: u64, sweeps: usize, mean_pressure: f64) -> Result<Self, JacobiLagError> {
+        Self::measuring(every, sweeps, Consistency::Sweep, mean_pressure)
+    }
+
+    /// A measurement every `every` steps of the semi-implicit scheme (its PPE made consistent
+    /// by [`Consistency::Diagonal`], as it solves it), mean pressure pinned at `mean_pressure`.
+    pub fn of_solved(every: u64, mean_pressure: f64) -> Result<Self, JacobiLagError> {
+        Self::measuring(every, 0, Consistency::Diagonal, mean_pressure)
+    }
+
+    fn measuring(
+        every: u64,
+        sweeps: usize,
+        consistency: Consistency,
+        mean_pressure: f64,
+    ) -> Result<Self, JacobiLagError> {
         if every == 0 {
             return Err(JacobiLagError::ZeroInterval);
         }
         Ok(Self {
             every,
             sweeps,
+            consistency,
             mean_pressure,
             system: PressureSystem::new(),
             start: Vec::new(),
@@ -108,13 +136,13 @@ impl LagMeter {
         step % self.every == 0
     }
 
-    /// Keeps `p^n` of the fluid before the sweeps of a measured step.
+    /// Keeps `p^n` of the fluid before the PPE stage of a measured step.
     pub fn record_start(&mut self, pressure: &[f64]) {
         self.start.clear();
         self.start.extend_from_slice(pressure);
     }
 
-    /// Measures the lag of the fluid pressures now in `world` (after the sweeps of step `step`,
+    /// Measures the lag of the fluid pressures now in `world` (after the PPE stage of step `step`,
     /// which ends at `time` [s]) against the exact solution of the PPE at the projection's `r*`.
     pub fn measure<const D: usize>(
         &mut self,
@@ -129,7 +157,7 @@ impl LagMeter {
         let sph = projection.at_star(world);
         let source = PpeSource::DivergenceFree { velocity: projection.velocity_star(), rho0: world.rho0, dt };
         self.system.assemble(&sph, source, PpeBoundary::of_ghosts(world.ghosts.as_ref(), None), true)?;
-        let consistency_change = self.system.make_consistent(Consistency::Sweep);
+        let consistency_change = self.system.make_consistent(self.consistency);
         let explicit = &world.particles.pressure[..n];
         self.system.solve(&PpeSolver::Direct, explicit)?;
         self.exact.clear();
@@ -156,6 +184,21 @@ impl LagMeter {
             consistency_change,
             unknowns: n,
         });
+        Ok(())
+    }
+
+    /// The measurement stage of a scheme: on the steps it is due, [`LagMeter::measure`] of the
+    /// step `context` describes (the pressure is that of `t^{n+1}`).
+    pub fn measure_step<const D: usize>(
+        &mut self,
+        world: &World<D>,
+        projection: &Projection<D>,
+        context: &StepContext,
+    ) -> Result<(), SimulationError> {
+        let StepContext { step, time, dt } = *context;
+        if self.due(step) {
+            self.measure(world, projection, dt, step, time + dt).map_err(|e| e.at(step, time))?;
+        }
         Ok(())
     }
 

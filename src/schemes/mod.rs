@@ -20,7 +20,7 @@ use crate::ppe::SolveInfo;
 use crate::stabilisation::{Shifting, XsphTarget};
 use crate::stages::{Stage, StageTimer};
 use crate::world::{SimulationError, World};
-use jacobi_lag::JacobiLag;
+use jacobi_lag::{JacobiLag, JacobiLagError};
 use serde::{Deserialize, Serialize};
 use std::any::Any;
 use std::fmt;
@@ -142,9 +142,18 @@ pub trait Steps<const D: usize>: Sized + fmt::Debug + Send + Sync + 'static {
         None
     }
 
-    /// The last Jacobi lag measured (explicit scheme with the measurement switched on).
+    /// The last Jacobi lag measured (an ISPH scheme with the measurement switched on).
     fn last_lag(&self) -> Option<&JacobiLag> {
         None
+    }
+
+    /// Switches the Jacobi-lag measurement ([`jacobi_lag`]) on every `every` steps, or off;
+    /// a scheme with no PPE has none to switch on. The caller replans.
+    fn measure_lag(&mut self, every: Option<u64>) -> Result<(), JacobiLagError> {
+        match every {
+            None => Ok(()),
+            Some(_) => Err(JacobiLagError::NotIsph { scheme: Self::NAME }),
+        }
     }
 }
 
@@ -188,6 +197,8 @@ pub trait Scheme<const D: usize>: fmt::Debug + Send + Sync {
     fn sound_speed(&self) -> Option<f64>;
     fn last_solve(&self) -> Option<&SolveInfo>;
     fn last_lag(&self) -> Option<&JacobiLag>;
+    /// [`Steps::measure_lag`], and the plan built again.
+    fn measure_lag(&mut self, every: Option<u64>, world: &World<D>) -> Result<(), JacobiLagError>;
     fn state_any(&self) -> &dyn Any;
     fn state_any_mut(&mut self) -> &mut dyn Any;
 }
@@ -225,6 +236,12 @@ impl<S: Steps<D>, const D: usize> Scheme<D> for Planned<S, D> {
 
     fn last_lag(&self) -> Option<&JacobiLag> {
         self.state.last_lag()
+    }
+
+    fn measure_lag(&mut self, every: Option<u64>, world: &World<D>) -> Result<(), JacobiLagError> {
+        self.state.measure_lag(every)?;
+        self.replan(world);
+        Ok(())
     }
 
     fn state_any(&self) -> &dyn Any {

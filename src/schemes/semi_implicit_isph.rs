@@ -23,13 +23,16 @@
 //!   pushes its neighbours away. To first order `ρ* − ρ^n = −ρ0 Δt ∇·u*`, so with `ρ^n = ρ0`
 //!   the two sources agree.
 //!
-//! The linear system, its assembly and its solvers are [`crate::ppe`]'s.
+//! The linear system, its assembly and its solvers are [`crate::ppe`]'s. [`Steps::measure_lag`]
+//! switches on the Jacobi-lag measurement ([`crate::schemes::jacobi_lag`]) here too: the
+//! solved pressure against the exact solution of the same PPE, the measure's floor.
 
 use crate::operators::PressurePairs;
 use crate::ppe::{
     solver_name, Consistency, PpeBoundary, PpeSolver, PpeSource, PpeVariant, PressureSolveError, PressureSystem,
     SolveInfo,
 };
+use crate::schemes::jacobi_lag::{JacobiLag, JacobiLagError, LagMeter};
 use crate::schemes::projection::{self, pin_mean_pressure, Projected, Projection};
 use crate::schemes::{Plan, Planned, Scheme, SchemeConfig, Shared, StepContext, Steps};
 use crate::stabilisation::Shifting;
@@ -76,14 +79,23 @@ pub struct SemiImplicitIsph<const D: usize> {
     /// Boxed: it holds the whole assembled system.
     system: Box<PressureSystem>,
     last: Option<SolveInfo>,
+    /// The Jacobi-lag measurement, when switched on (boxed: it holds a whole PPE system).
+    lag: Option<Box<LagMeter>>,
 }
 
 impl<const D: usize> Steps<D> for SemiImplicitIsph<D> {
     const NAME: &'static str = "semi_implicit_isph";
 
-    /// The explicit scheme's plan with the PPE solved in place of the Jacobi sweeps.
+    /// The explicit scheme's plan with the PPE solved in place of the Jacobi sweeps (and the
+    /// lag, when it is measured).
     fn plan(&self, world: &World<D>) -> Plan<Self, D> {
-        projection::plan(world, &self.projection, |plan| plan.then(Stage::PressurePoisson, Self::solve))
+        projection::plan(world, &self.projection, |plan| {
+            plan.then(Stage::PressurePoisson, Self::solve).then_if(
+                self.lag.is_some(),
+                Stage::Measurement,
+                Self::measure_lag_of_step,
+            )
+        })
     }
 
     fn prepare(&mut self, world: &World<D>) {
@@ -92,6 +104,24 @@ impl<const D: usize> Steps<D> for SemiImplicitIsph<D> {
 
     fn last_solve(&self) -> Option<&SolveInfo> {
         self.last.as_ref()
+    }
+
+    fn last_lag(&self) -> Option<&JacobiLag> {
+        self.lag.as_ref().and_then(|meter| meter.last())
+    }
+
+    /// Switches the lag measurement on every `every` steps, or off. Needs a closed or periodic
+    /// domain (a pinned mean pressure) and the divergence-free PPE, which the measure solves.
+    fn measure_lag(&mut self, every: Option<u64>) -> Result<(), JacobiLagError> {
+        if every.is_some() && self.variant != PpeVariant::DivergenceFree {
+            return Err(JacobiLagError::DensityInvariant);
+        }
+        self.lag = match (every, self.mean_pressure) {
+            (None, _) => None,
+            (Some(_), None) => return Err(JacobiLagError::OpenDomain),
+            (Some(every), Some(mean)) => Some(Box::new(LagMeter::of_solved(every, mean)?)),
+        };
+        Ok(())
     }
 }
 
@@ -119,6 +149,7 @@ impl<const D: usize> SemiImplicitIsph<D> {
             projection: Projection::new(xsph, pressure_pairs, shifting),
             system: Box::default(),
             last: None,
+            lag: None,
         }
     }
 
@@ -137,8 +168,19 @@ impl<const D: usize> SemiImplicitIsph<D> {
 
     /// The PPE assembled and solved at `r*` as a stage. One pass.
     fn solve(&mut self, world: &mut World<D>, context: &StepContext) -> Result<u32, SimulationError> {
+        if let Some(meter) = self.lag.as_mut().filter(|meter| meter.due(context.step)) {
+            meter.record_start(&world.particles.pressure[..world.fluid_count()]);
+        }
         self.solve_pressure(world, context.dt).map_err(|e| e.at(context.step, context.time))?;
         Ok(1)
+    }
+
+    /// The lag of this step's solved pressure, on the steps the measurement is due.
+    fn measure_lag_of_step(&mut self, world: &mut World<D>, context: &StepContext) -> Result<u32, SimulationError> {
+        if let Some(meter) = self.lag.as_mut() {
+            meter.measure_step(world, &self.projection, context)?;
+        }
+        Ok(0)
     }
 
     /// Assembles and solves the PPE at `r*`, pins the mean and sets the fluid and ghost

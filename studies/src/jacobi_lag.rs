@@ -14,16 +14,22 @@
 //! one measurement to the next, and the median is not carried by a few). The runs are short (0.5 s) so that the full study stays
 //! near ten minutes on two cores; the lag settles within the first tenth of a second.
 //!
-//! Writes `results/jacobi-lag/`: `table.{csv,md}` (every run), `cavity_lag_table.{csv,md}` and
+//! The measure itself is checked on the semi-implicit scheme solved directly at the sweeps'
+//! resolution and CFL: its pressure solves the PPE the measure solves, so its lag must be
+//! round-off.
+//!
+//! Writes `results/jacobi-lag/`: `table.{csv,md}` (every explicit run), `floor.{csv,md}` (the
+//! semi-implicit runs), `cavity_lag_table.{csv,md}` and
 //! `taylor_green_lag_table.{csv,md}` (late lag by Δx and CFL, with the fitted exponents; the
 //! Markdown also holds the explicit residual, `*_residual_table.csv`),
-//! `sweeps_table.{csv,md}` (by `k`), `ppe_mms.{csv,md}` (the manufactured PPE),
+//! `sweeps_table.{csv,md}` (by `k`, and solved), `ppe_mms.{csv,md}` (the manufactured PPE),
 //! `lag_series.csv` (every measurement) and `plots/`.
 
 use crate::common::{scene, Progress, SceneSets};
 use crate::SceneArgs;
 use anyhow::{Context, Result};
-use exisph::config::{ExplicitIsphConfig, SchemeSpec};
+use exisph::config::{ExplicitIsphConfig, SchemeSpec, SemiImplicitIsphConfig};
+use exisph::ppe::{PpeSolver, PpeVariant};
 use exisph::runner::Observer;
 use exisph::schemes::jacobi_lag::JacobiLag;
 use exisph::simulation::Simulation;
@@ -77,13 +83,24 @@ struct Case {
     flow: Flow,
     dx: f64,
     cfl: f64,
+    /// Jacobi sweeps per step of the explicit scheme; 0 for the semi-implicit scheme with the
+    /// direct solver, whose lag is the measure's floor (as [`JacobiLag::sweeps`]).
     sweeps: usize,
     end: f64,
 }
 
 impl Case {
     fn label(&self) -> String {
-        format!("{}_dx{}_cfl{}_k{}", self.flow.name(), self.dx, self.cfl, self.sweeps)
+        format!("{}_dx{}_cfl{}_{}", self.flow.name(), self.dx, self.cfl, self.pressure())
+    }
+
+    /// How the case's pressure is made: `k<sweeps>`, or `solved` directly.
+    fn pressure(&self) -> String {
+        if self.sweeps == 0 {
+            "solved".to_string()
+        } else {
+            format!("k{}", self.sweeps)
+        }
     }
 }
 
@@ -146,7 +163,14 @@ fn run_case(case: Case, sets: &SceneSets) -> Result<Run> {
     s.time.end = case.end;
     s.time.cfl = case.cfl;
     s.time.cfl_viscous = VISCOUS_OVER_CONVECTIVE * case.cfl;
-    s.scheme = SchemeSpec::ExplicitIsph(ExplicitIsphConfig { jacobi_sweeps: case.sweeps, density_relaxation: None });
+    s.scheme = if case.sweeps == 0 {
+        SchemeSpec::SemiImplicitIsph(SemiImplicitIsphConfig {
+            variant: PpeVariant::DivergenceFree,
+            solver: PpeSolver::Direct,
+        })
+    } else {
+        SchemeSpec::ExplicitIsph(ExplicitIsphConfig { jacobi_sweeps: case.sweeps, density_relaxation: None })
+    };
     let s = sets.apply(&s)?;
     let label = case.label();
     let mut sim = Simulation::<2>::new(&s).with_context(|| format!("setting up {label}"))?;
@@ -196,7 +220,7 @@ fn run_case(case: Case, sets: &SceneSets) -> Result<Run> {
     Ok(run)
 }
 
-fn runs_table(runs: &[Run]) -> Result<Table> {
+fn runs_table(runs: &[&Run]) -> Result<Table> {
     let mut table = Table::new([
         "case",
         "flow",
@@ -371,7 +395,7 @@ fn sweeps_table(runs: &[Run], dir: &Path) -> Result<String> {
         "flow",
         "dx",
         "cfl",
-        "sweeps",
+        "pressure",
         "late_lag_l2",
         "lag / lag(k=1)",
         "late_residual_explicit",
@@ -387,15 +411,15 @@ fn sweeps_table(runs: &[Run], dir: &Path) -> Result<String> {
         };
         let mut group: Vec<&Run> =
             runs.iter().filter(|r| r.case.flow == flow && (r.case.dx, r.case.cfl) == reference).collect();
-        group.sort_by_key(|r| r.case.sweeps);
-        let base = group.first().and_then(|r| r.late()).map(|l| l.relative_l2);
+        group.sort_by_key(|r| if r.case.sweeps == 0 { usize::MAX } else { r.case.sweeps });
+        let base = group.iter().find(|r| r.case.sweeps == 1).and_then(|r| r.late()).map(|l| l.relative_l2);
         for run in &group {
             let late = run.late();
             table.push_row(vec![
                 Cell::text(flow.name()),
                 Cell::sig(run.case.dx, 4),
                 Cell::sig(run.case.cfl, 3),
-                Cell::Int(run.case.sweeps as i64),
+                Cell::text(run.case.pressure()),
                 Cell::opt(late.as_ref(), |l| Cell::sci(l.relative_l2, 3)),
                 Cell::opt(late.as_ref().zip(base), |(l, b)| Cell::fixed(l.relative_l2 / b, 3)),
                 Cell::opt(late.as_ref(), |l| Cell::sci(l.residual_explicit, 3)),
@@ -404,9 +428,10 @@ fn sweeps_table(runs: &[Run], dir: &Path) -> Result<String> {
                 Cell::fixed(run.wall_seconds, 1),
             ])?;
         }
+        // The solved run's lag is round-off, or exactly 0, off a logarithmic axis.
         let series: Vec<XySeries> = group
             .iter()
-            .filter(|r| !r.series.is_empty())
+            .filter(|r| !r.series.is_empty() && r.case.sweeps > 0)
             .map(|r| {
                 XySeries::new(
                     format!("k = {}", r.case.sweeps),
@@ -721,15 +746,21 @@ pub fn run(args: &SceneArgs) -> Result<()> {
                 cases.push(Case { flow, dx, cfl, sweeps: 1, end });
             }
         }
-        // Sweeps per step at the middle resolution (the coarser one in --quick), CFL 0.1.
+        // Sweeps per step at the middle resolution (the coarser one in --quick), CFL 0.1, and
+        // the semi-implicit scheme solved directly there: the measure's floor.
         let dx = dxs[(dxs.len() - 1) / 2];
-        cases.extend(sweeps.iter().map(|&k| Case { flow, dx, cfl: 0.1, sweeps: k, end }));
+        cases.extend(sweeps.iter().chain([&0]).map(|&k| Case { flow, dx, cfl: 0.1, sweeps: k, end }));
     }
     let runs = cases.into_iter().map(|case| run_case(case, &args.sets)).collect::<Result<Vec<_>>>()?;
 
-    let table = runs_table(&runs)?;
+    // The explicit runs in `table`, the semi-implicit ones (the measure's floor) in `floor`.
+    let (solved, explicit): (Vec<&Run>, Vec<&Run>) = runs.iter().partition(|r| r.case.sweeps == 0);
+    let table = runs_table(&explicit)?;
     table.write_csv(dir.join("table.csv"))?;
     table.write_markdown(dir.join("table.md"))?;
+    let floor = runs_table(&solved)?;
+    floor.write_csv(dir.join("floor.csv"))?;
+    floor.write_markdown(dir.join("floor.md"))?;
     series_csv(&runs, &dir.join("lag_series.csv"))?;
     let mut summary = String::from("# Jacobi lag of the explicit ISPH\n\n");
     for (flow, dxs) in [(Flow::Cavity, &cavity_dx), (Flow::TaylorGreen, &tgv_dx)] {
@@ -738,6 +769,8 @@ pub fn run(args: &SceneArgs) -> Result<()> {
     }
     summary += "### Sweeps per step\n\n";
     summary += &sweeps_table(&runs, &dir)?;
+    summary += "\n### The measure's floor: semi-implicit ISPH solved directly\n\n";
+    summary += &floor.to_markdown();
     summary += "\n## Manufactured PPE with a Dirichlet layer\n\n";
     summary += &ppe_mms(args.common.quick, &dir)?;
     std::fs::write(dir.join("summary.md"), &summary)?;

@@ -1,11 +1,12 @@
 //! The Jacobi-lag measurement of the explicit scheme: its exact solution is the fixed point of
-//! the pinned sweeps (walls included), switching it on leaves the run unchanged, and bad
-//! requests are errors.
+//! the pinned sweeps (walls included), it is at round-off on the semi-implicit scheme solved
+//! directly and at the solver's tolerance solved by CG, switching it on leaves the run
+//! unchanged, and bad requests are errors.
 
 use crate::repository_scene;
-use exisph::config::{ExplicitIsphConfig, FreeSurface, FreeSurfaceDetector, Scene, SchemeSpec};
+use exisph::config::{ExplicitIsphConfig, FreeSurface, FreeSurfaceDetector, Scene, SchemeSpec, SemiImplicitIsphConfig};
 use exisph::free_surface::SurfaceCondition;
-use exisph::ppe::{PpeBoundary, PpeSource, PressureSystem};
+use exisph::ppe::{PpeBoundary, PpeSolver, PpeSource, PpeVariant, PressureSystem};
 use exisph::schemes::explicit_isph::{jacobi_sweep, ExplicitIsph};
 use exisph::schemes::jacobi_lag::JacobiLagError;
 use exisph::simulation::Simulation;
@@ -37,6 +38,44 @@ fn the_exact_solution_is_the_fixed_point_of_many_pinned_sweeps() {
         assert!(lag.residual_explicit < 1e-8 && lag.residual_exact < 1e-10, "{name}: {lag:?}");
         assert!(lag.relative_l2_start > 1e-3, "{name}: p^n is not already the solution: {lag:?}");
     }
+}
+
+fn semi_implicit(name: &str, dx: f64, variant: PpeVariant, solver: PpeSolver) -> Scene {
+    let mut scene = repository_scene(name);
+    scene.resolution.dx = dx;
+    scene.scheme = SchemeSpec::SemiImplicitIsph(SemiImplicitIsphConfig { variant, solver });
+    scene
+}
+
+#[test]
+fn the_lag_of_the_semi_implicit_scheme_is_its_solvers_error() {
+    // The measure's floor: the semi-implicit pressure solves the PPE the measure solves, so
+    // solved directly the lag is round-off, and solved by CG to 10⁻⁶ it is the solver's error,
+    // far below the explicit scheme's (above 10⁻⁴ in the test below). 20 × 20 particles.
+    for name in ["cavity_re100.toml", "taylor_green.toml"] {
+        let direct = semi_implicit(name, 0.05, PpeVariant::DivergenceFree, PpeSolver::Direct);
+        let cg = PpeSolver::ConjugateGradient { tolerance: 1e-6, max_iterations: 10_000 };
+        let iterative = semi_implicit(name, 0.05, PpeVariant::DivergenceFree, cg);
+        let mut lags = Vec::new();
+        for scene in [direct, iterative] {
+            let mut sim = Simulation::<2>::new(&scene).unwrap();
+            sim.measure_lag(Some(2)).unwrap();
+            for _ in 0..4 {
+                sim.advance().unwrap();
+            }
+            let lag = *sim.scheme().last_lag().unwrap();
+            assert_eq!((lag.step, lag.sweeps, lag.unknowns), (4, 0, 400), "{name}");
+            assert!(lag.relative_l2_start > 1e-3, "{name}: p^n is not already the solution: {lag:?}");
+            lags.push(lag);
+        }
+        let (direct, iterative) = (lags[0], lags[1]);
+        assert!(direct.relative_l2 < 1e-10 && direct.relative_linf < 1e-10, "{name}, direct: {direct:?}");
+        assert!(iterative.relative_l2 < 1e-4, "{name}, CG to 1e-6: {iterative:?}");
+        assert!(iterative.relative_l2 > direct.relative_l2, "{name}: CG {iterative:?} against direct {direct:?}");
+    }
+    let invariant = semi_implicit("cavity_re100.toml", 0.05, PpeVariant::DensityInvariant, PpeSolver::Direct);
+    let error = Simulation::<2>::new(&invariant).unwrap().measure_lag(Some(1)).unwrap_err();
+    assert_eq!(error, JacobiLagError::DensityInvariant);
 }
 
 #[test]
