@@ -15,6 +15,7 @@ pub mod config;
 pub mod domain;
 pub mod error;
 pub mod free_surface;
+pub mod incompressibility;
 pub mod kernel;
 pub mod lattice;
 pub mod neighbours;

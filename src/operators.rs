@@ -209,6 +209,16 @@ impl<'a, const D: usize> Sph<'a, D> {
         });
     }
 
+    /// The renormalised velocity divergence `∇·u_i = Σ_j V_j (u_j − u_i) · (L_iᵀ ∇W_ij)` [1/s]
+    /// with `L_i` from [`Sph::renormalisation_matrix`]: the trace of the renormalised velocity
+    /// gradient, exact for linear fields (where `L_i` is the identity it is [`Sph::divergence`]).
+    pub fn divergence_renormalised(&self, velocity: &[Vector<D>], correction: &[Matrix<D>], out: &mut [f64]) {
+        out[..self.rows()].par_iter_mut().enumerate().for_each(|(i, out_i)| {
+            let (u_i, l_t) = (velocity[i], correction[i].transpose());
+            *out_i = self.sum(i, 0.0, |j, r_ij, _, f| self.volume[j] * f * (velocity[j] - u_i).dot(&(l_t * r_ij)));
+        });
+    }
+
     /// Morris' Laplacian (eq 7 and 9): `∇²f_i = 2 Σ_j V_j (f_i − f_j) (r_ij · ∇W_ij)/|r_ij|²`.
     ///
     /// Since `r_ij · ∇W_ij / |r_ij|² = F_ij`, this is `2 Σ_j V_j (f_i − f_j) F_ij`, with `F_ij`
@@ -404,6 +414,35 @@ mod tests {
                 gradient
             })
             .collect()
+    }
+
+    #[test]
+    fn the_renormalised_divergence_is_exact_for_a_linear_field_on_a_disordered_lattice() {
+        // u = (3x + y, 2x − 5y): ∇·u = −2 everywhere. On a lattice perturbed by 0.2 Δx the plain
+        // difference divergence is off; the renormalised one is exact to rounding (particles
+        // whose supports stay clear of the periodic seam, where the field jumps).
+        let dx = 0.02;
+        let domain = Domain::<2>::new(Vector::<2>::zeros(), Vector::<2>::repeat(1.0), [true; 2]).unwrap();
+        let kernel = Kernel::<2>::new(KernelKind::CubicSpline, 1.3 * dx).unwrap();
+        let mut position = lattice::regular(domain.min(), domain.max(), dx);
+        lattice::perturb(&mut position, 0.2 * dx, 7, &domain);
+        let n = position.len();
+        let volume = vec![dx * dx; n];
+        let mut neighbours = NeighbourList::new();
+        NeighbourSearch::new(&domain, kernel.support()).unwrap().build(&position, n, &mut neighbours).unwrap();
+        let sph =
+            Sph { domain: &domain, kernel: &kernel, neighbours: &neighbours, position: &position, volume: &volume };
+        let velocity: Vec<Vector<2>> =
+            position.iter().map(|x| Vector::<2>::new(3.0 * x[0] + x[1], 2.0 * x[0] - 5.0 * x[1])).collect();
+        let mut correction = vec![Matrix::<2>::zeros(); n];
+        assert_eq!(sph.renormalisation_matrix(&mut correction), 0, "a full lattice is renormalised everywhere");
+        let (mut plain, mut renormalised) = (vec![0.0; n], vec![0.0; n]);
+        sph.divergence(&velocity, &mut plain);
+        sph.divergence_renormalised(&velocity, &correction, &mut renormalised);
+        let inner: Vec<usize> = (0..n).filter(|&i| (position[i] - Vector::<2>::repeat(0.5)).norm() < 0.4).collect();
+        let worst = |d: &[f64]| inner.iter().map(|&i| (d[i] + 2.0).abs()).fold(0.0f64, f64::max);
+        assert!(worst(&renormalised) < 1e-10, "renormalised: off by {:e}", worst(&renormalised));
+        assert!(worst(&plain) > 1e-2, "plain: off by only {:e}, the lattice is not disordered", worst(&plain));
     }
 
     /// A film one layer thick, its particles off the line by 10⁻⁸ Δx (as the 3D dam break's

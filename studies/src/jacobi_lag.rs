@@ -22,13 +22,15 @@
 //! semi-implicit runs), `cavity_lag_table.{csv,md}` and
 //! `taylor_green_lag_table.{csv,md}` (late lag by Δx and CFL, with the fitted exponents; the
 //! Markdown also holds the explicit residual, `*_residual_table.csv`),
-//! `sweeps_table.{csv,md}` (by `k`, and solved), `ppe_mms.{csv,md}` (the manufactured PPE),
+//! `sweeps_table.{csv,md}` (by `k`, and solved), `divergence_table.{csv,md}` (the divergence
+//! and density error each scheme leaves, δ-SPH included), `ppe_mms.{csv,md}` (the manufactured PPE),
 //! `lag_series.csv` (every measurement) and `plots/`.
 
 use crate::common::{scene, Progress, SceneSets};
 use crate::SceneArgs;
 use anyhow::{Context, Result};
-use exisph::config::{ExplicitIsphConfig, SchemeSpec, SemiImplicitIsphConfig};
+use exisph::config::{ExplicitIsphConfig, SchemeSpec, SemiImplicitIsphConfig, WcsphConfig, WcsphIntegrator};
+use exisph::incompressibility::{Incompressibility, IncompressibilityMeter};
 use exisph::ppe::{PpeSolver, PpeVariant};
 use exisph::runner::Observer;
 use exisph::schemes::jacobi_lag::JacobiLag;
@@ -48,6 +50,8 @@ use std::time::Instant;
 
 /// Measurements per run.
 const MEASUREMENTS: f64 = 30.0;
+/// The acoustic CFL of the δ-SPH runs (as `study scheme-cost`'s).
+const DELTA_SPH_CFL: f64 = 0.2;
 /// `cfl_viscous / cfl` (the scenes' 0.125 / 0.1).
 const VISCOUS_OVER_CONVECTIVE: f64 = 1.25;
 
@@ -83,24 +87,54 @@ struct Case {
     flow: Flow,
     dx: f64,
     cfl: f64,
-    /// Jacobi sweeps per step of the explicit scheme; 0 for the semi-implicit scheme with the
-    /// direct solver, whose lag is the measure's floor (as [`JacobiLag::sweeps`]).
-    sweeps: usize,
+    pressure: Pressure,
     end: f64,
+}
+
+/// How a case's pressure is made.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Pressure {
+    /// The explicit scheme with this many Jacobi sweeps per step.
+    Sweeps(usize),
+    /// The semi-implicit scheme (ISPH_DF) solved directly: its lag is the measure's floor.
+    Solved,
+    /// δ-SPH (δ = 0.1, no artificial viscosity, c0 = 10 U): no PPE, so no lag; its
+    /// divergence is measured.
+    DeltaSph,
+}
+
+impl Pressure {
+    /// `k<sweeps>`, `solved` or `delta_sph`.
+    fn label(self) -> String {
+        match self {
+            Pressure::Sweeps(k) => format!("k{k}"),
+            Pressure::Solved => "solved".to_string(),
+            Pressure::DeltaSph => "delta_sph".to_string(),
+        }
+    }
+
+    /// The order of the sweeps table: by sweeps, then solved, then δ-SPH.
+    fn order(self) -> usize {
+        match self {
+            Pressure::Sweeps(k) => k,
+            Pressure::Solved => usize::MAX - 1,
+            Pressure::DeltaSph => usize::MAX,
+        }
+    }
+
+    /// Jacobi sweeps per step as [`JacobiLag::sweeps`] counts them (0 solved); none for δ-SPH.
+    fn sweeps(self) -> Option<usize> {
+        match self {
+            Pressure::Sweeps(k) => Some(k),
+            Pressure::Solved => Some(0),
+            Pressure::DeltaSph => None,
+        }
+    }
 }
 
 impl Case {
     fn label(&self) -> String {
-        format!("{}_dx{}_cfl{}_{}", self.flow.name(), self.dx, self.cfl, self.pressure())
-    }
-
-    /// How the case's pressure is made: `k<sweeps>`, or `solved` directly.
-    fn pressure(&self) -> String {
-        if self.sweeps == 0 {
-            "solved".to_string()
-        } else {
-            format!("k{}", self.sweeps)
-        }
+        format!("{}_dx{}_cfl{}_{}", self.flow.name(), self.dx, self.cfl, self.pressure.label())
     }
 }
 
@@ -111,9 +145,12 @@ struct Run {
     steps: u64,
     mean_dt: f64,
     every: u64,
+    /// Wall time of the run, the incompressibility measurements left out [s].
     wall_seconds: f64,
     measurement_seconds: f64,
     series: Vec<JacobiLag>,
+    /// `(t, measurement)` at every lag interval, for every scheme.
+    incompressibility: Vec<(f64, Incompressibility)>,
     failure: Option<String>,
 }
 
@@ -163,28 +200,44 @@ fn run_case(case: Case, sets: &SceneSets) -> Result<Run> {
     s.time.end = case.end;
     s.time.cfl = case.cfl;
     s.time.cfl_viscous = VISCOUS_OVER_CONVECTIVE * case.cfl;
-    s.scheme = if case.sweeps == 0 {
-        SchemeSpec::SemiImplicitIsph(SemiImplicitIsphConfig {
+    s.scheme = match case.pressure {
+        Pressure::Sweeps(jacobi_sweeps) => {
+            SchemeSpec::ExplicitIsph(ExplicitIsphConfig { jacobi_sweeps, density_relaxation: None })
+        }
+        Pressure::Solved => SchemeSpec::SemiImplicitIsph(SemiImplicitIsphConfig {
             variant: PpeVariant::DivergenceFree,
             solver: PpeSolver::Direct,
-        })
-    } else {
-        SchemeSpec::ExplicitIsph(ExplicitIsphConfig { jacobi_sweeps: case.sweeps, density_relaxation: None })
+        }),
+        Pressure::DeltaSph => SchemeSpec::Wcsph(WcsphConfig {
+            sound_speed: None,
+            tait_exponent: 7.0,
+            integrator: WcsphIntegrator::Symplectic,
+            artificial_viscosity: None,
+            density_diffusion: Some(0.1),
+        }),
     };
     let s = sets.apply(&s)?;
     let label = case.label();
     let mut sim = Simulation::<2>::new(&s).with_context(|| format!("setting up {label}"))?;
     let every = (s.time.end / sim.time_step() / MEASUREMENTS).ceil().max(1.0) as u64;
-    sim.measure_lag(Some(every)).with_context(|| format!("{label}: switching the Jacobi-lag measurement on"))?;
+    if case.pressure != Pressure::DeltaSph {
+        sim.measure_lag(Some(every)).with_context(|| format!("{label}: switching the Jacobi-lag measurement on"))?;
+    }
     let mut progress = Progress::new(&label, s.time.end);
     let start = Instant::now();
     let (mut series, mut failure) = (Vec::new(), None);
+    let (mut meter, mut incompressibility, mut divergence_seconds) = (IncompressibilityMeter::new(), Vec::new(), 0.0);
     while !sim.finished() {
         match sim.advance() {
             Ok(info) => {
                 progress.step(&sim, &info);
                 if let Some(lag) = sim.scheme().last_lag().filter(|lag| lag.step == info.step) {
                     series.push(*lag);
+                }
+                if info.step % every == 0 {
+                    let measuring = Instant::now();
+                    incompressibility.push((info.time, meter.measure(&mut sim.world)));
+                    divergence_seconds += measuring.elapsed().as_secs_f64();
                 }
             }
             Err(error) => {
@@ -202,9 +255,10 @@ fn run_case(case: Case, sets: &SceneSets) -> Result<Run> {
         steps: sim.step,
         mean_dt: sim.dt_stats().0,
         every,
-        wall_seconds: start.elapsed().as_secs_f64(),
+        wall_seconds: start.elapsed().as_secs_f64() - divergence_seconds,
         measurement_seconds,
         series,
+        incompressibility,
         failure,
     };
     let late = run.late();
@@ -254,7 +308,7 @@ fn runs_table(runs: &[&Run]) -> Result<Table> {
             Cell::text(c.flow.name()),
             Cell::sig(c.dx, 4),
             Cell::sig(c.cfl, 3),
-            Cell::Int(c.sweeps as i64),
+            Cell::opt(c.pressure.sweeps(), |k| Cell::Int(k as i64)),
             Cell::Int(run.particles as i64),
             Cell::Int(run.steps as i64),
             Cell::sci(run.mean_dt, 3),
@@ -282,7 +336,9 @@ fn runs_table(runs: &[&Run]) -> Result<Table> {
 /// the same layout. Returns the Markdown (both tables and the fits).
 fn lag_by_dx_and_cfl(runs: &[Run], flow: Flow, dxs: &[f64], cfls: &[f64], dir: &Path) -> Result<String> {
     let find = |dx: f64, cfl: f64| {
-        runs.iter().find(|r| r.case.flow == flow && r.case.sweeps == 1 && r.case.dx == dx && r.case.cfl == cfl)
+        runs.iter().find(|r| {
+            r.case.flow == flow && r.case.pressure == Pressure::Sweeps(1) && r.case.dx == dx && r.case.cfl == cfl
+        })
     };
     let value = |dx: f64, cfl: f64, f: fn(&Late) -> f64| find(dx, cfl).and_then(|r| r.late()).map(|l| f(&l));
     let mut markdown = String::new();
@@ -367,7 +423,7 @@ fn lag_by_dx_and_cfl(runs: &[Run], flow: Flow, dxs: &[f64], cfls: &[f64], dir: &
     }
     let sizes: Vec<f64> = runs
         .iter()
-        .filter(|r| r.case.flow == flow && r.case.sweeps == 1)
+        .filter(|r| r.case.flow == flow && r.case.pressure == Pressure::Sweeps(1))
         .filter_map(|r| r.late().map(|l| l.relative_size))
         .collect();
     if !sizes.is_empty() {
@@ -404,22 +460,27 @@ fn sweeps_table(runs: &[Run], dir: &Path) -> Result<String> {
         "wall_s",
     ]);
     for flow in [Flow::Cavity, Flow::TaylorGreen] {
-        let Some(reference) =
-            runs.iter().filter(|r| r.case.flow == flow && r.case.sweeps > 1).map(|r| (r.case.dx, r.case.cfl)).next()
+        let Some(reference) = runs
+            .iter()
+            .filter(|r| r.case.flow == flow && matches!(r.case.pressure, Pressure::Sweeps(k) if k > 1))
+            .map(|r| (r.case.dx, r.case.cfl))
+            .next()
         else {
             continue;
         };
         let mut group: Vec<&Run> =
             runs.iter().filter(|r| r.case.flow == flow && (r.case.dx, r.case.cfl) == reference).collect();
-        group.sort_by_key(|r| if r.case.sweeps == 0 { usize::MAX } else { r.case.sweeps });
-        let base = group.iter().find(|r| r.case.sweeps == 1).and_then(|r| r.late()).map(|l| l.relative_l2);
+        group.retain(|r| r.case.pressure != Pressure::DeltaSph);
+        group.sort_by_key(|r| r.case.pressure.order());
+        let base =
+            group.iter().find(|r| r.case.pressure == Pressure::Sweeps(1)).and_then(|r| r.late()).map(|l| l.relative_l2);
         for run in &group {
             let late = run.late();
             table.push_row(vec![
                 Cell::text(flow.name()),
                 Cell::sig(run.case.dx, 4),
                 Cell::sig(run.case.cfl, 3),
-                Cell::text(run.case.pressure()),
+                Cell::text(run.case.pressure.label()),
                 Cell::opt(late.as_ref(), |l| Cell::sci(l.relative_l2, 3)),
                 Cell::opt(late.as_ref().zip(base), |(l, b)| Cell::fixed(l.relative_l2 / b, 3)),
                 Cell::opt(late.as_ref(), |l| Cell::sci(l.residual_explicit, 3)),
@@ -431,10 +492,10 @@ fn sweeps_table(runs: &[Run], dir: &Path) -> Result<String> {
         // The solved run's lag is round-off, or exactly 0, off a logarithmic axis.
         let series: Vec<XySeries> = group
             .iter()
-            .filter(|r| !r.series.is_empty() && r.case.sweeps > 0)
+            .filter(|r| !r.series.is_empty() && matches!(r.case.pressure, Pressure::Sweeps(_)))
             .map(|r| {
                 XySeries::new(
-                    format!("k = {}", r.case.sweeps),
+                    format!("k = {}", r.case.pressure.order()),
                     r.series.iter().map(|l| l.time).collect::<Vec<_>>(),
                     r.series.iter().map(|l| l.relative_l2).collect::<Vec<_>>(),
                 )
@@ -455,6 +516,105 @@ fn sweeps_table(runs: &[Run], dir: &Path) -> Result<String> {
     }
     table.write_csv(dir.join("sweeps_table.csv"))?;
     table.write_markdown(dir.join("sweeps_table.md"))?;
+    Ok(table.to_markdown())
+}
+
+/// The median of `values` (`None` when empty).
+fn median(mut values: Vec<f64>) -> Option<f64> {
+    if values.is_empty() {
+        return None;
+    }
+    values.sort_by(f64::total_cmp);
+    let mid = values.len() / 2;
+    Some(if values.len() % 2 == 1 { values[mid] } else { 0.5 * (values[mid - 1] + values[mid]) })
+}
+
+/// The divergence each scheme leaves, at the sweeps' Δx (the explicit scheme with each `k`,
+/// the semi-implicit one solved directly, δ-SPH): medians over the second half of the run of
+/// the RMS renormalised divergence and of the RMS Shepard density error
+/// ([`exisph::incompressibility`]), with a plot of the divergence over time per flow.
+/// Writes `divergence_table.{csv,md}`; returns the Markdown.
+fn divergence_table(runs: &[Run], dir: &Path) -> Result<String> {
+    let mut table = Table::new([
+        "flow",
+        "dx",
+        "scheme",
+        "cfl",
+        "late_divergence_rms_per_s",
+        "max_divergence_rms_per_s",
+        "late_difference_divergence_rms_per_s",
+        "late_density_error_rms",
+        "late_lag_l2",
+        "steps",
+        "wall_s",
+    ]);
+    for flow in [Flow::Cavity, Flow::TaylorGreen] {
+        let Some(dx) =
+            runs.iter().find(|r| r.case.flow == flow && r.case.pressure == Pressure::Solved).map(|r| r.case.dx)
+        else {
+            continue;
+        };
+        let mut group: Vec<&Run> = runs
+            .iter()
+            .filter(|r| {
+                r.case.flow == flow
+                    && r.case.dx == dx
+                    && (r.case.cfl == 0.1 || r.case.pressure == Pressure::DeltaSph)
+                    && !r.incompressibility.is_empty()
+            })
+            .collect();
+        group.sort_by_key(|r| r.case.pressure.order());
+        let name = |p: Pressure| match p {
+            Pressure::Sweeps(k) => format!("explicit ISPH, k = {k}"),
+            Pressure::Solved => "semi-implicit ISPH (direct)".to_string(),
+            Pressure::DeltaSph => "δ-SPH".to_string(),
+        };
+        for run in &group {
+            let late: Vec<&Incompressibility> =
+                run.incompressibility.iter().filter(|(t, _)| *t >= 0.5 * run.case.end).map(|(_, m)| m).collect();
+            let largest = run.incompressibility.iter().map(|(_, m)| m.divergence_rms).fold(0.0, f64::max);
+            table.push_row(vec![
+                Cell::text(flow.name()),
+                Cell::sig(dx, 4),
+                Cell::text(name(run.case.pressure)),
+                Cell::sig(run.case.cfl, 3),
+                Cell::opt(median(late.iter().map(|m| m.divergence_rms).collect()), |v| Cell::sci(v, 3)),
+                Cell::sci(largest, 3),
+                Cell::opt(median(late.iter().map(|m| m.difference_divergence_rms).collect()), |v| Cell::sci(v, 3)),
+                Cell::opt(median(late.iter().map(|m| m.density_error_rms).collect()), |v| Cell::sci(v, 3)),
+                Cell::opt(run.late(), |l| Cell::sci(l.relative_l2, 3)),
+                Cell::Int(run.steps as i64),
+                Cell::fixed(run.wall_seconds, 1),
+            ])?;
+        }
+        let series: Vec<XySeries> = group
+            .iter()
+            .map(|r| {
+                XySeries::new(
+                    name(r.case.pressure),
+                    r.incompressibility.iter().map(|(t, _)| *t).collect::<Vec<_>>(),
+                    r.incompressibility
+                        .iter()
+                        .map(|(_, m)| m.divergence_rms.max(f64::MIN_POSITIVE))
+                        .collect::<Vec<_>>(),
+                )
+            })
+            .collect();
+        line_plot(
+            dir.join("plots"),
+            &format!("{}_divergence_over_time", flow.name()),
+            &series,
+            &[],
+            &LinePlotOptions::new(
+                format!("{}: RMS of the renormalised ∇·u (Δx = {dx})", flow.title()),
+                "t [s]",
+                "RMS ∇·u [1/s]",
+            )
+            .log_y(true),
+        )?;
+    }
+    table.write_csv(dir.join("divergence_table.csv"))?;
+    table.write_markdown(dir.join("divergence_table.md"))?;
     Ok(table.to_markdown())
 }
 
@@ -498,7 +658,7 @@ fn series_csv(runs: &[Run], path: &Path) -> Result<()> {
 fn lag_over_time(runs: &[Run], flow: Flow, dir: &Path) -> Result<()> {
     let series: Vec<XySeries> = runs
         .iter()
-        .filter(|r| r.case.flow == flow && r.case.sweeps == 1 && !r.series.is_empty())
+        .filter(|r| r.case.flow == flow && r.case.pressure == Pressure::Sweeps(1) && !r.series.is_empty())
         .map(|r| {
             XySeries::new(
                 format!("Δx = {}, CFL {}", r.case.dx, r.case.cfl),
@@ -743,18 +903,22 @@ pub fn run(args: &SceneArgs) -> Result<()> {
     for (flow, dxs) in [(Flow::Cavity, &cavity_dx), (Flow::TaylorGreen, &tgv_dx)] {
         for &dx in dxs.iter() {
             for &cfl in &cfls {
-                cases.push(Case { flow, dx, cfl, sweeps: 1, end });
+                cases.push(Case { flow, dx, cfl, pressure: Pressure::Sweeps(1), end });
             }
         }
-        // Sweeps per step at the middle resolution (the coarser one in --quick), CFL 0.1, and
-        // the semi-implicit scheme solved directly there: the measure's floor.
+        // Sweeps per step at the middle resolution (the coarser one in --quick), CFL 0.1, the
+        // semi-implicit scheme solved directly there (the measure's floor) and δ-SPH at its
+        // acoustic CFL 0.2 (the divergence it leaves).
         let dx = dxs[(dxs.len() - 1) / 2];
-        cases.extend(sweeps.iter().chain([&0]).map(|&k| Case { flow, dx, cfl: 0.1, sweeps: k, end }));
+        cases.extend(sweeps.iter().map(|&k| Case { flow, dx, cfl: 0.1, pressure: Pressure::Sweeps(k), end }));
+        cases.push(Case { flow, dx, cfl: 0.1, pressure: Pressure::Solved, end });
+        cases.push(Case { flow, dx, cfl: DELTA_SPH_CFL, pressure: Pressure::DeltaSph, end });
     }
     let runs = cases.into_iter().map(|case| run_case(case, &args.sets)).collect::<Result<Vec<_>>>()?;
 
     // The explicit runs in `table`, the semi-implicit ones (the measure's floor) in `floor`.
-    let (solved, explicit): (Vec<&Run>, Vec<&Run>) = runs.iter().partition(|r| r.case.sweeps == 0);
+    let explicit: Vec<&Run> = runs.iter().filter(|r| matches!(r.case.pressure, Pressure::Sweeps(_))).collect();
+    let solved: Vec<&Run> = runs.iter().filter(|r| r.case.pressure == Pressure::Solved).collect();
     let table = runs_table(&explicit)?;
     table.write_csv(dir.join("table.csv"))?;
     table.write_markdown(dir.join("table.md"))?;
@@ -771,6 +935,12 @@ pub fn run(args: &SceneArgs) -> Result<()> {
     summary += &sweeps_table(&runs, &dir)?;
     summary += "\n### The measure's floor: semi-implicit ISPH solved directly\n\n";
     summary += &floor.to_markdown();
+    summary += "\n### The divergence each scheme leaves\n\n";
+    summary += "RMS over the fluid of the renormalised velocity divergence `Σ_j V_j (u_j − u_i)·(L_iᵀ ∇W_ij)` (exact for \
+                linear fields) at the end of a step, the same with the difference divergence `Σ_j V_j (u_j − u_i)·∇W_ij` \
+                (the PPE source's form, eq 13), and of the Shepard density error `Σ_j m_j W_ij/ρ0 − 1`; medians over \
+                the second half of each run (U = 1 m/s, L = 1 m in both flows).\n\n";
+    summary += &divergence_table(&runs, &dir)?;
     summary += "\n## Manufactured PPE with a Dirichlet layer\n\n";
     summary += &ppe_mms(args.common.quick, &dir)?;
     std::fs::write(dir.join("summary.md"), &summary)?;

@@ -7,7 +7,7 @@
 use std::path::{Path, PathBuf};
 
 /// The physics modules: files, or directories whose every file is part of the module.
-const PHYSICS: [&str; 16] = [
+const PHYSICS: [&str; 17] = [
     "boundary",
     "domain.rs",
     "kernel.rs",
@@ -17,6 +17,7 @@ const PHYSICS: [&str; 16] = [
     "parallel.rs",
     "operators.rs",
     "free_surface",
+    "incompressibility.rs",
     "stabilisation.rs",
     "schemes",
     "stages.rs",

@@ -1,11 +1,15 @@
 //! The Jacobi-lag measurement of the explicit scheme: its exact solution is the fixed point of
 //! the pinned sweeps (walls included), it is at round-off on the semi-implicit scheme solved
 //! directly and at the solver's tolerance solved by CG, switching it on leaves the run
-//! unchanged, and bad requests are errors.
+//! unchanged, and bad requests are errors; measuring how far a state is from incompressible
+//! (`exisph::incompressibility`) leaves a run unchanged too.
 
 use crate::repository_scene;
-use exisph::config::{ExplicitIsphConfig, FreeSurface, FreeSurfaceDetector, Scene, SchemeSpec, SemiImplicitIsphConfig};
+use exisph::config::{
+    ExplicitIsphConfig, FreeSurface, FreeSurfaceDetector, Scene, SchemeSpec, SemiImplicitIsphConfig, WcsphConfig,
+};
 use exisph::free_surface::SurfaceCondition;
+use exisph::incompressibility::IncompressibilityMeter;
 use exisph::ppe::{PpeBoundary, PpeSolver, PpeSource, PpeVariant, PressureSystem};
 use exisph::schemes::explicit_isph::{jacobi_sweep, ExplicitIsph};
 use exisph::schemes::jacobi_lag::JacobiLagError;
@@ -162,4 +166,49 @@ fn the_assembled_sweep_is_the_schemes_sweep() {
     let short = PpeSource::DivergenceFree { velocity: &velocity[..n], rho0: world.rho0, dt: info.dt };
     let error = system.assemble(&sph, short, PpeBoundary::of_ghosts(Some(ghosts), None), true).unwrap_err();
     assert!(error.to_string().contains("the velocity"), "{error}");
+}
+
+#[test]
+fn measuring_the_divergence_leaves_every_scheme_unchanged() {
+    // The measurement refreshes the ghosts as the next step would; the run must not notice.
+    // The cavity (walls, mirror ghosts), 20 × 20 particles, a measurement every other step.
+    let delta = SchemeSpec::Wcsph(WcsphConfig { density_diffusion: Some(0.1), ..WcsphConfig::default() });
+    let explicit = SchemeSpec::ExplicitIsph(ExplicitIsphConfig { jacobi_sweeps: 1, density_relaxation: None });
+    for scheme in [explicit, delta] {
+        let mut scene = small("cavity_re100.toml", 0.05, 1);
+        scene.scheme = scheme.clone();
+        let mut plain = Simulation::<2>::new(&scene).unwrap();
+        let mut measured = Simulation::<2>::new(&scene).unwrap();
+        let mut meter = IncompressibilityMeter::new();
+        let mut seen = Vec::new();
+        for step in 0..10 {
+            plain.advance().unwrap();
+            measured.advance().unwrap();
+            if step % 2 == 1 {
+                seen.push(meter.measure(&mut measured.world));
+            }
+        }
+        let (a, b) = (&plain.world.particles, &measured.world.particles);
+        assert_eq!(
+            a.position[..a.count(exisph::Kind::Fluid)],
+            b.position[..b.count(exisph::Kind::Fluid)],
+            "{scheme:?}"
+        );
+        assert_eq!(
+            a.velocity[..a.count(exisph::Kind::Fluid)],
+            b.velocity[..b.count(exisph::Kind::Fluid)],
+            "{scheme:?}"
+        );
+        assert_eq!(
+            a.pressure[..a.count(exisph::Kind::Fluid)],
+            b.pressure[..b.count(exisph::Kind::Fluid)],
+            "{scheme:?}"
+        );
+        for m in &seen {
+            // The lid drives a flow, so the divergence is not zero, and it stays far below U/Δx.
+            assert!(m.divergence_rms > 0.0 && m.divergence_rms < 2.0, "{scheme:?}: {m:?}");
+            assert!(m.difference_divergence_rms > 0.0 && m.density_error_rms < 0.05, "{scheme:?}: {m:?}");
+            assert_eq!(m.unrenormalised, 0, "{scheme:?}: a full cavity is renormalised everywhere");
+        }
+    }
 }
