@@ -519,6 +519,74 @@ fn sweeps_table(runs: &[Run], dir: &Path) -> Result<String> {
     Ok(table.to_markdown())
 }
 
+/// The late median of `f` over the second half of `run`'s incompressibility measurements.
+fn late_incompressibility(run: &Run, f: fn(&Incompressibility) -> f64) -> Option<f64> {
+    median(run.incompressibility.iter().filter(|(t, _)| *t >= 0.5 * run.case.end).map(|(_, m)| f(m)).collect())
+}
+
+/// The paragraph `summary.md` opens with, computed from the runs: what the lag is on each
+/// flow, that the measure passes on the exactly-solved scheme, and how the divergence the
+/// explicit scheme leaves compares with the exactly-solved scheme's and δ-SPH's.
+fn reading(runs: &[Run]) -> String {
+    let mut text = String::new();
+    for flow in [Flow::Cavity, Flow::TaylorGreen] {
+        let of = |p: Pressure| runs.iter().filter(move |r| r.case.flow == flow && r.case.pressure == p);
+        let one: Vec<f64> = of(Pressure::Sweeps(1)).filter_map(|r| r.late()).map(|l| l.relative_l2).collect();
+        if one.is_empty() {
+            continue;
+        }
+        let (lo, hi) = one.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &v| (a.min(v), b.max(v)));
+        let _ = write!(
+            text,
+            "**{}.** The late lag of one sweep per step is {lo:.2}–{hi:.2} over every Δx and CFL run",
+            flow.title()
+        );
+        let most = runs
+            .iter()
+            .filter(|r| r.case.flow == flow && matches!(r.case.pressure, Pressure::Sweeps(k) if k > 1))
+            .max_by_key(|r| r.case.pressure.order());
+        if let Some((k, lag)) = most.and_then(|r| r.late().map(|l| (r.case.pressure.order(), l.relative_l2))) {
+            let _ = write!(text, ", and {lag:.2} with {k} sweeps");
+        }
+        let solved = of(Pressure::Solved).next();
+        if let Some(floor) = solved.and_then(|r| r.late()).map(|l| l.relative_l2) {
+            let floor = if floor == 0.0 { "exactly 0".to_string() } else { format!("{floor:.1e}") };
+            let _ =
+                write!(text, ". The measure itself passes: on the semi-implicit scheme solved directly it is {floor}");
+        }
+        let reference = solved.map(|r| (r.case.dx, r.case.cfl));
+        let explicit =
+            reference.and_then(|(dx, cfl)| of(Pressure::Sweeps(1)).find(|r| r.case.dx == dx && r.case.cfl == cfl));
+        let divergence = |r: Option<&Run>| r.and_then(|r| late_incompressibility(r, |m| m.divergence_rms));
+        let delta = reference.and_then(|(dx, _)| of(Pressure::DeltaSph).find(|r| r.case.dx == dx));
+        if let (Some(e), Some(x), Some((dx, cfl))) = (divergence(explicit), divergence(solved), reference) {
+            let verdict = if e / x <= 1.25 {
+                "One sweep leaves about the divergence an exact solve leaves"
+            } else {
+                "One sweep leaves more divergence than an exact solve"
+            };
+            let _ = write!(
+                text,
+                ". {verdict}: at Δx = {dx}, CFL {cfl}, the RMS renormalised ∇·u is {e:.3} 1/s with one sweep \
+                 against {x:.3} 1/s solved exactly ({:.2} times)",
+                e / x
+            );
+            if let Some(d) = divergence(delta) {
+                let _ = write!(text, " and {d:.3} 1/s for δ-SPH");
+            }
+            if let Some(size) = explicit.and_then(|r| r.late()).map(|l| l.relative_size) {
+                let _ = write!(text, "; the explicit pressure's variation is {size:.2} of the exact one's");
+                if size < 0.5 && e / x <= 1.25 {
+                    text += ", so the part of the exact solution the sweep misses is not what holds the divergence \
+                             at the exact solve's level";
+                }
+            }
+        }
+        text += ".\n\n";
+    }
+    text
+}
+
 /// The median of `values` (`None` when empty).
 fn median(mut values: Vec<f64>) -> Option<f64> {
     if values.is_empty() {
@@ -927,6 +995,8 @@ pub fn run(args: &SceneArgs) -> Result<()> {
     floor.write_markdown(dir.join("floor.md"))?;
     series_csv(&runs, &dir.join("lag_series.csv"))?;
     let mut summary = String::from("# Jacobi lag of the explicit ISPH\n\n");
+    summary += &reading(&runs);
+    summary += "\n";
     for (flow, dxs) in [(Flow::Cavity, &cavity_dx), (Flow::TaylorGreen, &tgv_dx)] {
         summary += &lag_by_dx_and_cfl(&runs, flow, dxs, &cfls, &dir)?;
         lag_over_time(&runs, flow, &dir)?;
