@@ -171,24 +171,16 @@ impl Run {
         if late.is_empty() {
             return None;
         }
-        let median = |f: fn(&JacobiLag) -> f64| {
-            let mut values: Vec<f64> = late.iter().map(|l| f(l)).collect();
-            values.sort_by(f64::total_cmp);
-            let mid = values.len() / 2;
-            if values.len() % 2 == 1 {
-                values[mid]
-            } else {
-                0.5 * (values[mid - 1] + values[mid])
-            }
-        };
+        // `late` is not empty, so every median is a number.
+        let late_median = |f: fn(&JacobiLag) -> f64| median(late.iter().map(|l| f(l)).collect()).unwrap_or(f64::NAN);
         Some(Late {
-            relative_l2: median(|l| l.relative_l2),
-            relative_linf: median(|l| l.relative_linf),
-            relative_l2_start: median(|l| l.relative_l2_start),
-            relative_size: median(|l| l.relative_size),
-            residual_explicit: median(|l| l.residual_explicit),
+            relative_l2: late_median(|l| l.relative_l2),
+            relative_linf: late_median(|l| l.relative_linf),
+            relative_l2_start: late_median(|l| l.relative_l2_start),
+            relative_size: late_median(|l| l.relative_size),
+            residual_explicit: late_median(|l| l.residual_explicit),
             max_residual_exact: late.iter().map(|l| l.residual_exact).fold(0.0, f64::max),
-            consistency_change: median(|l| l.consistency_change),
+            consistency_change: late_median(|l| l.consistency_change),
         })
     }
 }
