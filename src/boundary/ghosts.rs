@@ -611,35 +611,48 @@ impl<const D: usize> GhostWalls<D> {
     /// reversed, because the hydrostatic pressure mirror already carries `∂p/∂n = ρ0 F · n`,
     /// and reversing it too would count the wall's reaction to `F` twice.
     pub fn update_velocities_with_offset(&mut self, velocity: &mut [Vector<D>], first: usize, offset: &Vector<D>) {
-        for (g, (&s, &mirror)) in self.sources.iter().zip(&self.mirrors).enumerate() {
-            let source = velocity[s as usize];
-            let (mut pressure_side, mut viscous_side) = (source - offset, source);
-            match mirror {
-                Mirror::Walls(mask) => {
-                    for (w, wall) in self.walls.iter().enumerate() {
-                        if mask & (1 << w) != 0 {
-                            wall.mirror_velocity(&mut pressure_side, self.pressure_condition(wall.condition));
-                            wall.mirror_velocity(&mut viscous_side, wall.condition);
-                        }
-                    }
-                }
-                Mirror::Body(b) => {
-                    let n = self.normals[g];
-                    let condition = self.bodies[b as usize].condition;
-                    pressure_side = mirror_velocity(&pressure_side, &n, self.pressure_condition(condition));
-                    viscous_side = mirror_velocity(&viscous_side, &n, condition);
-                }
-            }
-            velocity[first + g] = pressure_side + offset;
-            self.viscous_velocity[g] = viscous_side;
+        let mut viscous = std::mem::take(&mut self.viscous_velocity);
+        for (g, &s) in self.sources.iter().enumerate() {
+            viscous[g] = self.mirrored_velocity(g, velocity[s as usize], false);
         }
         let n_mirror = self.sources.len();
         for (k, ghost) in self.fixed.iter().enumerate() {
             let u = self.interpolate(k, Vector::<D>::zeros(), |j| velocity[j]);
-            let condition = self.fixed_condition(k);
-            velocity[first + n_mirror + k] =
-                Self::fixed_velocity(u - offset, ghost.reversed, self.pressure_condition(condition)) + offset;
-            self.viscous_velocity[n_mirror + k] = Self::fixed_velocity(u, ghost.reversed, condition);
+            viscous[n_mirror + k] = Self::fixed_velocity(u, ghost.reversed, self.fixed_condition(k));
+        }
+        self.viscous_velocity = viscous;
+        self.mirror_velocities(velocity, first, offset);
+    }
+
+    /// The PPE and pressure-gradient version of the ghost velocities alone, `velocity[first..]`
+    /// from the sources' `velocity` as [`GhostWalls::update_velocities_with_offset`] sets it,
+    /// with nothing else changed (a measurement mirrors a velocity field of its own this way).
+    pub fn mirror_velocities(&self, velocity: &mut [Vector<D>], first: usize, offset: &Vector<D>) {
+        for (g, &s) in self.sources.iter().enumerate() {
+            velocity[first + g] = self.mirrored_velocity(g, velocity[s as usize] - offset, true) + offset;
+        }
+        let n_mirror = self.sources.len();
+        for (k, ghost) in self.fixed.iter().enumerate() {
+            let u = self.interpolate(k, Vector::<D>::zeros(), |j| velocity[j]);
+            let condition = self.pressure_condition(self.fixed_condition(k));
+            velocity[first + n_mirror + k] = Self::fixed_velocity(u - offset, ghost.reversed, condition) + offset;
+        }
+    }
+
+    /// `u` mirrored across mirror ghost `g`'s walls (each in turn) or body by the velocity rule
+    /// of the pressure side (`pressure_side`, [`NoSlipTreatment`]) or of the viscous term.
+    fn mirrored_velocity(&self, g: usize, mut u: Vector<D>, pressure_side: bool) -> Vector<D> {
+        let rule = |condition| if pressure_side { self.pressure_condition(condition) } else { condition };
+        match self.mirrors[g] {
+            Mirror::Walls(mask) => {
+                for (w, wall) in self.walls.iter().enumerate() {
+                    if mask & (1 << w) != 0 {
+                        wall.mirror_velocity(&mut u, rule(wall.condition));
+                    }
+                }
+                u
+            }
+            Mirror::Body(b) => mirror_velocity(&u, &self.normals[g], rule(self.bodies[b as usize].condition)),
         }
     }
 

@@ -195,7 +195,7 @@ pub struct ExplicitIsph<const D: usize> {
     pressure_new: Vec<f64>,
     projection: Projection<D>,
     /// The Jacobi-lag measurement, when switched on (boxed: it holds a whole PPE system).
-    lag: Option<Box<LagMeter>>,
+    lag: Option<Box<LagMeter<D>>>,
 }
 
 impl<const D: usize> Steps<D> for ExplicitIsph<D> {

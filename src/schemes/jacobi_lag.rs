@@ -11,7 +11,15 @@
 //! weights ([`Consistency::Sweep`]), so that the exact solution pinned to the scheme's mean
 //! pressure is the fixed point the pinned sweeps converge to: both pressures are compared at
 //! the same level. The measurement reads the step's state and changes nothing in it.
+//!
+//! The exact solution removes all the divergence `u*` carries, the divergence the flow has
+//! accumulated over earlier steps as well as this step's prediction's. So the lag is also
+//! measured against the exact solution of the incremental problem, the same PPE with the
+//! source of this step's prediction only, `B_i = (ρ0/Δt) ∇·(u* − u^n)_i` (`u* − u^n` mirrored
+//! onto the ghosts as `u*` is): what the sweeps would have to reach if the flow carried no
+//! divergence into the step.
 
+use crate::domain::Vector;
 use crate::parallel::InOrder;
 use crate::ppe::PpeSolver;
 use crate::ppe::{Consistency, PpeBoundary, PpeSource, PressureSolveError, PressureSystem};
@@ -50,6 +58,12 @@ pub struct JacobiLag {
     pub residual_exact: f64,
     /// The consistency correction of the right-hand side, `‖λ w‖/‖g‖`.
     pub consistency_change: f64,
+    /// `‖p^{n+1} − p_incremental‖₂ / ‖p_incremental − p̄‖₂`: the lag behind the exact solution of
+    /// the incremental problem (this step's prediction only, see the module).
+    pub relative_l2_incremental: f64,
+    /// `‖p_incremental − p̄‖₂ / ‖p_exact − p̄‖₂`: the incremental solution's share of the exact
+    /// one's variation (small when the source is mostly accumulated divergence).
+    pub incremental_size: f64,
     /// Unknowns of the PPE (fluid particles).
     pub unknowns: usize,
 }
@@ -81,7 +95,7 @@ pub enum JacobiLagError {
 /// The measurement's state: its interval, the scheme's sweeps and mean pressure, the assembled
 /// system and work arrays, the last lag.
 #[derive(Debug, Clone)]
-pub struct LagMeter {
+pub struct LagMeter<const D: usize> {
     every: u64,
     sweeps: usize,
     /// How the measured scheme's PPE is made consistent: the exact solution compared is that of
@@ -94,10 +108,14 @@ pub struct LagMeter {
     start: Vec<f64>,
     /// The exact solution pinned to the scheme's mean [Pa].
     exact: Vec<f64>,
+    /// The incremental problem's source velocity `u* − u^n`, fluid then ghosts [m/s].
+    increment: Vec<Vector<D>>,
+    /// The incremental problem's exact solution pinned to the scheme's mean [Pa].
+    incremental: Vec<f64>,
     last: Option<JacobiLag>,
 }
 
-impl LagMeter {
+impl<const D: usize> LagMeter<D> {
     /// A measurement every `every` steps (steps `every`, `2 every`, …) of the explicit scheme
     /// with `sweeps` sweeps per step whose mean pressure is pinned at `mean_pressure` [Pa].
     pub fn new(every: u64, sweeps: usize, mean_pressure: f64) -> Result<Self, JacobiLagError> {
@@ -127,6 +145,8 @@ impl LagMeter {
             system: PressureSystem::new(),
             start: Vec::new(),
             exact: Vec::new(),
+            increment: Vec::new(),
+            incremental: Vec::new(),
             last: None,
         })
     }
@@ -144,7 +164,7 @@ impl LagMeter {
 
     /// Measures the lag of the fluid pressures now in `world` (after the PPE stage of step `step`,
     /// which ends at `time` [s]) against the exact solution of the PPE at the projection's `r*`.
-    pub fn measure<const D: usize>(
+    pub fn measure(
         &mut self,
         world: &World<D>,
         projection: &Projection<D>,
@@ -164,9 +184,30 @@ impl LagMeter {
         self.exact.extend_from_slice(self.system.solution());
         let volume = &world.particles.volume[..n];
         pin_mean_pressure(&mut self.exact, volume, mean_pressure);
+        let residual_explicit = self.system.relative_residual(explicit)?;
+        let residual_exact = self.system.relative_residual(&self.exact)?;
 
-        let exact = &self.exact;
+        // The incremental problem: the same system with the source of `u* − u^n` alone.
+        let (velocity_star, velocity_old) = (projection.velocity_star(), projection.velocity_old());
+        self.increment.clear();
+        self.increment.extend((0..n).map(|i| velocity_star[i] - velocity_old[i]));
+        self.increment.resize(velocity_star.len(), Vector::<D>::zeros());
+        if let Some(ghosts) = &world.ghosts {
+            let offset = world.body_force.map(|force| force * dt).unwrap_or_else(Vector::<D>::zeros);
+            ghosts.mirror_velocities(&mut self.increment, n, &offset);
+        }
+        let source = PpeSource::DivergenceFree { velocity: &self.increment, rho0: world.rho0, dt };
+        self.system.assemble(&sph, source, PpeBoundary::of_ghosts(world.ghosts.as_ref(), None), true)?;
+        self.system.make_consistent(self.consistency);
+        self.system.solve(&PpeSolver::Direct, explicit)?;
+        self.incremental.clear();
+        self.incremental.extend_from_slice(self.system.solution());
+        pin_mean_pressure(&mut self.incremental, volume, mean_pressure);
+
+        let (exact, incremental) = (&self.exact, &self.incremental);
         let (size_l2, size_linf) = weighted_norms(volume, |i| exact[i] - mean_pressure);
+        let (incremental_l2, _) = weighted_norms(volume, |i| incremental[i] - mean_pressure);
+        let (lag_incremental_l2, _) = weighted_norms(volume, |i| explicit[i] - incremental[i]);
         let (lag_l2, lag_linf) = weighted_norms(volume, |i| explicit[i] - exact[i]);
         let (explicit_l2, _) = weighted_norms(volume, |i| explicit[i] - mean_pressure);
         let (start_l2, _) = weighted_norms(volume, |i| self.start.get(i).map_or(f64::NAN, |p| p - exact[i]));
@@ -179,9 +220,11 @@ impl LagMeter {
             relative_linf: relative(lag_linf, size_linf),
             relative_size: relative(explicit_l2, size_l2),
             relative_l2_start: relative(start_l2, size_l2),
-            residual_explicit: self.system.relative_residual(explicit)?,
-            residual_exact: self.system.relative_residual(exact)?,
+            residual_explicit,
+            residual_exact,
             consistency_change,
+            relative_l2_incremental: relative(lag_incremental_l2, incremental_l2),
+            incremental_size: relative(incremental_l2, size_l2),
             unknowns: n,
         });
         Ok(())
@@ -189,7 +232,7 @@ impl LagMeter {
 
     /// The measurement stage of a scheme: on the steps it is due, [`LagMeter::measure`] of the
     /// step `context` describes (the pressure is that of `t^{n+1}`).
-    pub fn measure_step<const D: usize>(
+    pub fn measure_step(
         &mut self,
         world: &World<D>,
         projection: &Projection<D>,

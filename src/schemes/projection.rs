@@ -111,6 +111,11 @@ impl<const D: usize> Projection<D> {
         &self.velocity_star
     }
 
+    /// The fluid velocities `u^n` at the start of the last step [m/s].
+    pub fn velocity_old(&self) -> &[Vector<D>] {
+        &self.velocity_old
+    }
+
     /// The operator context at `r*`.
     pub fn at_star<'a>(&'a self, world: &'a World<D>) -> Sph<'a, D> {
         Sph {

@@ -80,7 +80,7 @@ pub struct SemiImplicitIsph<const D: usize> {
     system: Box<PressureSystem>,
     last: Option<SolveInfo>,
     /// The Jacobi-lag measurement, when switched on (boxed: it holds a whole PPE system).
-    lag: Option<Box<LagMeter>>,
+    lag: Option<Box<LagMeter<D>>>,
 }
 
 impl<const D: usize> Steps<D> for SemiImplicitIsph<D> {

@@ -163,6 +163,8 @@ struct Late {
     residual_explicit: f64,
     max_residual_exact: f64,
     consistency_change: f64,
+    relative_l2_incremental: f64,
+    incremental_size: f64,
 }
 
 impl Run {
@@ -181,6 +183,8 @@ impl Run {
             residual_explicit: late_median(|l| l.residual_explicit),
             max_residual_exact: late.iter().map(|l| l.residual_exact).fold(0.0, f64::max),
             consistency_change: late_median(|l| l.consistency_change),
+            relative_l2_incremental: late_median(|l| l.relative_l2_incremental),
+            incremental_size: late_median(|l| l.incremental_size),
         })
     }
 }
@@ -280,6 +284,8 @@ fn runs_table(runs: &[&Run]) -> Result<Table> {
         "measurements",
         "late_lag_l2",
         "late_lag_linf",
+        "late_lag_incremental_l2",
+        "late_incremental_size",
         "late_start_l2",
         "sweep_reduction",
         "late_relative_size",
@@ -308,6 +314,8 @@ fn runs_table(runs: &[&Run]) -> Result<Table> {
             Cell::Int(run.series.len() as i64),
             Cell::opt(late.as_ref(), |l| Cell::sci(l.relative_l2, 3)),
             Cell::opt(late.as_ref(), |l| Cell::sci(l.relative_linf, 3)),
+            Cell::opt(late.as_ref(), |l| Cell::sci(l.relative_l2_incremental, 3)),
+            Cell::opt(late.as_ref(), |l| Cell::sci(l.incremental_size, 3)),
             Cell::opt(late.as_ref(), |l| Cell::sci(l.relative_l2_start, 3)),
             Cell::opt(late.as_ref(), |l| Cell::fixed(l.relative_l2 / l.relative_l2_start, 4)),
             Cell::opt(late.as_ref(), |l| Cell::fixed(l.relative_size, 3)),
@@ -540,6 +548,22 @@ fn reading(runs: &[Run]) -> String {
         if let Some((k, lag)) = most.and_then(|r| r.late().map(|l| (r.case.pressure.order(), l.relative_l2))) {
             let _ = write!(text, ", and {lag:.2} with {k} sweeps");
         }
+        let incremental: Vec<(f64, f64)> = of(Pressure::Sweeps(1))
+            .filter_map(|r| r.late())
+            .map(|l| (l.incremental_size, l.relative_l2_incremental))
+            .collect();
+        if let Some(&(size, behind)) =
+            incremental.iter().max_by(|a, b| a.0.total_cmp(&b.0)).filter(|_| !incremental.is_empty())
+        {
+            let smallest = incremental.iter().map(|p| p.0).fold(f64::INFINITY, f64::min);
+            let _ = write!(
+                text,
+                ". This step's prediction alone (the incremental problem, source ∇·(u* − u^n)) asks for \
+                 {smallest:.3}–{size:.3} of the exact solution's variation; the rest answers the divergence of u^n \
+                 itself at r* (what the flow carried into the step, and what moving the particles to r* made of it). \
+                 Against the incremental solution the sweep's lag is {behind:.2} at the largest share"
+            );
+        }
         let solved = of(Pressure::Solved).next();
         if let Some(floor) = solved.and_then(|r| r.late()).map(|l| l.relative_l2) {
             let floor = if floor == 0.0 { "exactly 0".to_string() } else { format!("{floor:.1e}") };
@@ -692,6 +716,8 @@ fn series_csv(runs: &[Run], path: &Path) -> Result<()> {
         "residual_explicit",
         "residual_exact",
         "consistency_change",
+        "relative_l2_incremental",
+        "incremental_size",
     ]);
     for run in runs {
         for l in &run.series {
@@ -708,6 +734,8 @@ fn series_csv(runs: &[Run], path: &Path) -> Result<()> {
                 Cell::sci(l.residual_explicit, 6),
                 Cell::sci(l.residual_exact, 3),
                 Cell::sci(l.consistency_change, 4),
+                Cell::sci(l.relative_l2_incremental, 6),
+                Cell::sci(l.incremental_size, 6),
             ])?;
         }
     }

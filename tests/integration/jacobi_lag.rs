@@ -83,6 +83,29 @@ fn the_lag_of_the_semi_implicit_scheme_is_its_solvers_error() {
 }
 
 #[test]
+fn the_incremental_problem_of_a_taylor_green_step_is_its_viscous_share() {
+    // Taylor–Green in a periodic box (no ghosts), u = (sin kx cos ky, −cos kx sin ky) with
+    // k = 2π: ∇²u = −2k²u, so this step's prediction u* − u^n = Δt ν ∇²u^n = −2k²νΔt u^n, and the
+    // incremental problem's source is that multiple of the source of u^n. Its exact solution is
+    // then c = 2k²νΔt / (1 − 2k²νΔt) of the full one's size, to the error of Morris' Laplacian
+    // on the lattice.
+    let mut sim = Simulation::<2>::new(&small("taylor_green.toml", 0.05, 4000)).unwrap();
+    sim.measure_lag(Some(1)).unwrap();
+    sim.advance().unwrap();
+    let lag = *sim.scheme().last_lag().unwrap();
+    let k = 2.0 * std::f64::consts::PI;
+    let share = 2.0 * k * k * 0.01 * lag.dt;
+    let expected = share / (1.0 - share);
+    assert!(
+        (lag.incremental_size / expected - 1.0).abs() < 0.25,
+        "{} against {expected}: {lag:?}",
+        lag.incremental_size
+    );
+    // The sweeps converged to the full solution, far from the incremental one.
+    assert!(lag.relative_l2 < 1e-8 && lag.relative_l2_incremental > 10.0, "{lag:?}");
+}
+
+#[test]
 fn measuring_leaves_the_run_unchanged_and_reports_every_interval() {
     let scene = small("cavity_re100.toml", 0.05, 1);
     let mut plain = Simulation::<2>::new(&scene).unwrap();
