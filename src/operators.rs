@@ -375,23 +375,51 @@ mod tests {
         }
     }
 
+    /// A periodic unit square at Δx = 0.02 (cubic spline, h = 1.3 Δx), its lattice perturbed
+    /// by `perturbation` Δx, with its neighbour list: what the operators act on.
+    struct PerturbedLattice {
+        domain: Domain<2>,
+        kernel: Kernel<2>,
+        position: Vec<Vector<2>>,
+        volume: Vec<f64>,
+        neighbours: NeighbourList,
+    }
+
+    impl PerturbedLattice {
+        const DX: f64 = 0.02;
+
+        fn new(perturbation: f64) -> Self {
+            let dx = Self::DX;
+            let domain = Domain::<2>::new(Vector::<2>::zeros(), Vector::<2>::repeat(1.0), [true; 2]).unwrap();
+            let kernel = Kernel::<2>::new(KernelKind::CubicSpline, 1.3 * dx).unwrap();
+            let mut position = lattice::regular(domain.min(), domain.max(), dx);
+            lattice::perturb(&mut position, perturbation * dx, 7, &domain);
+            let n = position.len();
+            let mut neighbours = NeighbourList::new();
+            NeighbourSearch::new(&domain, kernel.support()).unwrap().build(&position, n, &mut neighbours).unwrap();
+            Self { domain, kernel, position, volume: vec![dx * dx; n], neighbours }
+        }
+
+        fn sph(&self) -> Sph<'_, 2> {
+            Sph {
+                domain: &self.domain,
+                kernel: &self.kernel,
+                neighbours: &self.neighbours,
+                position: &self.position,
+                volume: &self.volume,
+            }
+        }
+    }
+
     /// `∇p_i = Σ_j V_j (p_j + own_i) ∇W_ij` on a periodic lattice perturbed by `perturbation`
     /// Δx, with `p = level + 3 x + 2 y` [Pa]. The linear field jumps at the periodic seam, so
     /// only the particles within 0.2 m of the centre, whose supports stay clear of it, are
     /// returned. Without a background pressure the symmetric and difference pair terms are
     /// checked against [`Sph::gradient_symmetric`] and [`Sph::gradient_difference`].
     fn gradients(pairs: PressurePairs, level: f64, perturbation: f64) -> Vec<Vector<2>> {
-        let dx = 0.02;
-        let domain = Domain::<2>::new(Vector::<2>::zeros(), Vector::<2>::repeat(1.0), [true; 2]).unwrap();
-        let kernel = Kernel::<2>::new(KernelKind::CubicSpline, 1.3 * dx).unwrap();
-        let mut position = lattice::regular(domain.min(), domain.max(), dx);
-        lattice::perturb(&mut position, perturbation * dx, 7, &domain);
-        let n = position.len();
-        let volume = vec![dx * dx; n];
-        let mut neighbours = NeighbourList::new();
-        NeighbourSearch::new(&domain, kernel.support()).unwrap().build(&position, n, &mut neighbours).unwrap();
-        let sph =
-            Sph { domain: &domain, kernel: &kernel, neighbours: &neighbours, position: &position, volume: &volume };
+        let lattice = PerturbedLattice::new(perturbation);
+        let (sph, dx) = (lattice.sph(), PerturbedLattice::DX);
+        let (position, volume, n) = (&lattice.position, &lattice.volume, lattice.position.len());
         let pressure: Vec<f64> = position.iter().map(|x| level + 3.0 * x[0] + 2.0 * x[1]).collect();
         // Without a background pressure the two plain forms are the operators of this module.
         let mut operator = vec![Vector::<2>::zeros(); n];
@@ -421,17 +449,8 @@ mod tests {
         // u = (3x + y, 2x − 5y): ∇·u = −2 everywhere. On a lattice perturbed by 0.2 Δx the plain
         // difference divergence is off; the renormalised one is exact to rounding (particles
         // whose supports stay clear of the periodic seam, where the field jumps).
-        let dx = 0.02;
-        let domain = Domain::<2>::new(Vector::<2>::zeros(), Vector::<2>::repeat(1.0), [true; 2]).unwrap();
-        let kernel = Kernel::<2>::new(KernelKind::CubicSpline, 1.3 * dx).unwrap();
-        let mut position = lattice::regular(domain.min(), domain.max(), dx);
-        lattice::perturb(&mut position, 0.2 * dx, 7, &domain);
-        let n = position.len();
-        let volume = vec![dx * dx; n];
-        let mut neighbours = NeighbourList::new();
-        NeighbourSearch::new(&domain, kernel.support()).unwrap().build(&position, n, &mut neighbours).unwrap();
-        let sph =
-            Sph { domain: &domain, kernel: &kernel, neighbours: &neighbours, position: &position, volume: &volume };
+        let lattice = PerturbedLattice::new(0.2);
+        let (sph, position, n) = (lattice.sph(), &lattice.position, lattice.position.len());
         let velocity: Vec<Vector<2>> =
             position.iter().map(|x| Vector::<2>::new(3.0 * x[0] + x[1], 2.0 * x[0] - 5.0 * x[1])).collect();
         let mut correction = vec![Matrix::<2>::zeros(); n];
