@@ -2,8 +2,8 @@
 //! Jacobi-lag study's comparison of the divergence each scheme leaves):
 //!
 //! - the renormalised velocity divergence `∇·u_i = Σ_j V_j (u_j − u_i) · (L_iᵀ ∇W_ij)`
-//!   ([`Sph::divergence_renormalised`], exact for linear fields) [1/s];
-//! - the difference divergence `Σ_j V_j (u_j − u_i) · ∇W_ij` ([`Sph::divergence`]), the form
+//!   ([`crate::operators::Sph::divergence_renormalised`], exact for linear fields) [1/s];
+//! - the difference divergence `Σ_j V_j (u_j − u_i) · ∇W_ij` ([`crate::operators::Sph::divergence`]), the form
 //!   of the PPE's source (eq 13), which the semi-implicit scheme's projection zeroes at `r*`
 //!   [1/s];
 //! - the Shepard density error `ρ_i/ρ0 − 1` with `ρ_i = Σ_j m_j W_ij` the kernel sum of eq 6
@@ -16,7 +16,7 @@
 //! run goes on unchanged); the neighbour list is the one the step left, valid for these
 //! positions (the time loop refreshes it at the end of every step).
 
-use crate::operators::{Matrix, Sph};
+use crate::operators::Matrix;
 use crate::parallel::InOrder;
 use crate::world::World;
 use rayon::prelude::*;
@@ -56,14 +56,7 @@ impl<const D: usize> IncompressibilityMeter<D> {
         self.divergence.resize(rows, 0.0);
         self.difference_divergence.resize(rows, 0.0);
         self.density.resize(rows, 0.0);
-        let particles = &world.particles;
-        let sph = Sph {
-            domain: &world.domain,
-            kernel: &world.kernel,
-            neighbours: &world.neighbours,
-            position: &particles.position,
-            volume: &particles.volume,
-        };
+        let (particles, sph) = (&world.particles, world.sph());
         let unrenormalised = sph.renormalisation_matrix(&mut self.correction);
         sph.divergence_renormalised(&particles.velocity, &self.correction, &mut self.divergence);
         sph.divergence(&particles.velocity, &mut self.difference_divergence);
