@@ -23,8 +23,12 @@
 //! `taylor_green_lag_table.{csv,md}` (late lag by Δx and CFL, with the fitted exponents; the
 //! Markdown also holds the explicit residual, `*_residual_table.csv`),
 //! `sweeps_table.{csv,md}` (by `k`, and solved), `divergence_table.{csv,md}` (the divergence
-//! and density error each scheme leaves, δ-SPH included), `ppe_mms.{csv,md}` (the manufactured PPE),
+//! and density error each scheme leaves, δ-SPH included), `steady_pressure.{csv,md}` and
+//! `steady_pressure_runs.csv` (the explicit pressure against the semi-implicit one on the cavity
+//! at steady state, [`steady_pressure`]), `ppe_mms.{csv,md}` (the manufactured PPE),
 //! `lag_series.csv` (every measurement) and `plots/`.
+
+mod steady_pressure;
 
 use crate::common::{scene, Progress, SceneSets};
 use crate::SceneArgs;
@@ -47,6 +51,7 @@ use std::f64::consts::PI;
 use std::fmt::Write as _;
 use std::path::Path;
 use std::time::Instant;
+use steady_pressure::SteadyPressure;
 
 /// Measurements per run.
 const MEASUREMENTS: f64 = 30.0;
@@ -527,7 +532,7 @@ fn late_incompressibility(run: &Run, f: fn(&Incompressibility) -> f64) -> Option
 /// The paragraph `summary.md` opens with, computed from the runs: what the lag is on each
 /// flow, that the measure passes on the exactly-solved scheme, and how the divergence the
 /// explicit scheme leaves compares with the exactly-solved scheme's and δ-SPH's.
-fn reading(runs: &[Run]) -> String {
+fn reading(runs: &[Run], steady: &SteadyPressure) -> String {
     let mut text = String::new();
     for flow in [Flow::Cavity, Flow::TaylorGreen] {
         let of = |p: Pressure| runs.iter().filter(move |r| r.case.flow == flow && r.case.pressure == p);
@@ -600,6 +605,22 @@ fn reading(runs: &[Run]) -> String {
         }
         text += ".\n\n";
     }
+    let _ = write!(
+        text,
+        "**The flow's pressure.** Run to steady state on the cavity (Δx = {}, t = {} s), the explicit scheme's \
+         centre-line pressure differs from the semi-implicit scheme's by {:.3} ρU² (RMS of p − p̄ over both centre \
+         lines), {:.2} times the semi-implicit profile's own variation: ",
+        steady.dx,
+        steady.end,
+        steady.difference,
+        steady.difference / steady.semi_implicit_variation
+    );
+    text += if steady.difference <= 0.25 * steady.semi_implicit_variation {
+        "within a quarter of that variation, the one sweep per step gives the flow's pressure, and the lag measures the distance to a projection of the \
+         step's whole accumulated divergence, not an error of the pressure the flow feels.\n\n"
+    } else {
+        "more than a quarter of that variation, so the explicit pressure is not the semi-implicit one even when the flow has stopped changing.\n\n"
+    };
     text
 }
 
@@ -1014,8 +1035,9 @@ pub fn run(args: &SceneArgs) -> Result<()> {
     floor.write_csv(dir.join("floor.csv"))?;
     floor.write_markdown(dir.join("floor.md"))?;
     series_csv(&runs, &dir.join("lag_series.csv"))?;
+    let steady = steady_pressure::compare(args.common.quick, &args.sets, &dir)?;
     let mut summary = String::from("# Jacobi lag of the explicit ISPH\n\n");
-    summary += &reading(&runs);
+    summary += &reading(&runs, &steady);
     summary += "\n";
     for (flow, dxs) in [(Flow::Cavity, &cavity_dx), (Flow::TaylorGreen, &tgv_dx)] {
         summary += &lag_by_dx_and_cfl(&runs, flow, dxs, &cfls, &dir)?;
@@ -1031,6 +1053,8 @@ pub fn run(args: &SceneArgs) -> Result<()> {
                 (the PPE source's form, eq 13), and of the Shepard density error `Σ_j m_j W_ij/ρ0 − 1`; medians over \
                 the second half of each run (U = 1 m/s, L = 1 m in both flows).\n\n";
     summary += &divergence_table(&runs, &dir)?;
+    summary += "\n### The explicit pressure against the semi-implicit one at steady state\n\n";
+    summary += &steady.markdown;
     summary += "\n## Manufactured PPE with a Dirichlet layer\n\n";
     summary += &ppe_mms(args.common.quick, &dir)?;
     std::fs::write(dir.join("summary.md"), &summary)?;
