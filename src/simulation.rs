@@ -231,7 +231,17 @@ impl<const D: usize> Simulation<D> {
     }
 
     /// Advances one step (the last two steps are adjusted to end exactly at `time.end`).
+    ///
+    /// The step runs on a thread of rayon's pool: called from outside it (a test's thread, a
+    /// program's main thread), the step is handed to the pool once, instead of each of its
+    /// parallel loops being handed over and waited for (about twenty a step, each a wake-up of a
+    /// worker, which on a busy machine cost several times a small scene's arithmetic). Inside a
+    /// pool (`ThreadPool::install`, or a pool built with `use_current_thread`) it runs in place.
     pub fn advance(&mut self) -> Result<StepInfo, SimulationError> {
+        rayon::scope(|_| self.advance_in_pool())
+    }
+
+    fn advance_in_pool(&mut self) -> Result<StepInfo, SimulationError> {
         let step = self.step + 1;
         let start = std::time::Instant::now();
         let mut dt = self.time_step();

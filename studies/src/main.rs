@@ -225,12 +225,16 @@ fn main() -> Result<()> {
     let globals = Globals::from_arg_matches(&matches)?;
     common::choose_repository_root(globals.root);
     THREADS.set(globals.threads).ok();
-    if let Some(threads) = globals.threads {
-        if threads == 0 {
-            bail!("--threads 0: give at least one thread");
-        }
-        rayon::ThreadPoolBuilder::new().num_threads(threads).build_global().context("setting up --threads")?;
+    if globals.threads == Some(0) {
+        bail!("--threads 0: give at least one thread");
     }
+    // The main thread is one of the pool's workers, so that a run's parallel loops start
+    // without handing work to another thread and waiting for it.
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(globals.threads.unwrap_or(0))
+        .use_current_thread()
+        .build_global()
+        .context("setting up the worker threads (--threads)")?;
     let Some((name, options)) = matches.subcommand() else { bail!("give a study: `study list` lists them") };
     if name == "list" {
         for d in registry::DRIVERS {
