@@ -17,7 +17,7 @@ use std::time::Instant;
 const STEPS: usize = 100;
 
 fn cavity(dx: f64) -> Scene {
-    let text = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/studies/scenes/cavity_re100.toml"))
+    let text = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../studies/scenes/cavity_re100.toml"))
         .expect("cavity scene");
     let mut scene = Scene::from_toml(&text).expect("valid scene");
     scene.resolution.dx = dx;
