@@ -138,17 +138,26 @@ pub static DRIVERS: &[&dyn Driver] = &[
         headline: None,
         run: crate::run_scene_file,
     },
-    &Study::<SceneArgs> {
+    &Study::<taylor_green::TaylorGreenArgs> {
         name: "taylor-green",
-        description: "Taylor–Green vortex, Re = 100: decay and L2 error against the exact solution.",
+        description: "Taylor–Green vortex, Re = 100, to t = 2: decay, L2 and PySPH's L1 speed error against the exact solution, a series per scene.",
         report_files: &[],
-        rules: &[Rule::Extreme {
-            file: "table.csv",
-            column: "L2 rel error at t_end",
-            goal: Goal::Lowest,
-            by: &[],
-            label: &["case", "dx"],
-        }],
+        rules: &[
+            Rule::Extreme {
+                file: "table.csv",
+                column: "L2 rel error at t_end",
+                goal: Goal::Lowest,
+                by: &[],
+                label: &["case", "dx"],
+            },
+            Rule::Extreme {
+                file: "table.csv",
+                column: "l1_speed_error",
+                goal: Goal::Lowest,
+                by: &[],
+                label: &["case", "dx"],
+            },
+        ],
         headline: Some(Headline::Extreme {
             what: "lowest relative L2 velocity error at t_end",
             file: "table.csv",

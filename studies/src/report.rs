@@ -524,7 +524,7 @@ mod tests {
         put(&set, "table.csv", "scheme,detector,dx,meets_target\nexplicit,marrone,0.01,yes\n");
         let quick = results.join("taylor-green-quick");
         put(&quick, "table.md", "# Taylor–Green\n");
-        put(&quick, "table.csv", "case,dx,L2 rel error at t_end\nshifting_25x25,0.04,0.0307\n");
+        put(&quick, "table.csv", "case,dx,L2 rel error at t_end,l1_speed_error\nshifting_25x25,0.04,0.0307,0.0301\n");
         let sections = sections(&results).unwrap();
         std::fs::remove_dir_all(&results).unwrap();
         let names: Vec<&str> = sections.iter().map(|s| s.name.as_str()).collect();
@@ -571,7 +571,11 @@ mod tests {
         // Taylor–Green has no target; its table is wide.
         let wide: String = (0..40).map(|k| format!("| column_{k} ")).collect();
         put(&results, "taylor-green/table.md", &format!("{wide}|\n{}|\n", "| -: ".repeat(40)));
-        put(&results, "taylor-green/table.csv", "case,dx,L2 rel error at t_end\nshifting_25x25,0.04,0.0307\n");
+        put(
+            &results,
+            "taylor-green/table.csv",
+            "case,dx,L2 rel error at t_end,l1_speed_error\nshifting_25x25,0.04,0.0307,0.0301\n",
+        );
         // A study without a headline, with more plots than the page embeds.
         put(&results, "mystery/table.md", "- a list item with `code`\n- another\n");
         for k in 0..5 {
@@ -610,7 +614,8 @@ mod tests {
         assert!(
             taylor_green.contains(
                 "<li>In <code>table.csv</code>, <code>L2 rel error at t_end</code> is lowest (0.0307) at \
-                 <code>case</code> = shifting_25x25, <code>dx</code> = 0.04 (of 1 row).</li>"
+                 <code>case</code> = shifting_25x25, <code>dx</code> = 0.04 (of 1 row); <code>l1_speed_error</code> is \
+                 lowest (0.0301) at <code>case</code> = shifting_25x25, <code>dx</code> = 0.04 (of 1 row).</li>"
             ),
             "{taylor_green}"
         );

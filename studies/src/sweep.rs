@@ -799,7 +799,7 @@ fn richardson_table(fits: &[FitSpec], rows: &[(&Case, &CaseResult)]) -> Result<O
 
 /// The verdict on a three-grid sequence: clean, not clean (why), or not asymptotic when its
 /// observed order is outside `[q/2, 2q]` around the `expected` order `q`.
-fn richardson_note(
+pub(crate) fn richardson_note(
     grids: &exisph_analysis::Result<exisph_analysis::convergence::GridConvergence>,
     expected: Option<f64>,
 ) -> String {
