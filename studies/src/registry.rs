@@ -438,6 +438,11 @@ pub static DRIVERS: &[&dyn Driver] = &[
         headline: Some(Headline::swept_lowest("lowest Taylor–Green L2 error", "tg_l2_error")),
     },
     &SpecStudy {
+        name: "taylor-green-h-growing",
+        description: "Taylor–Green Re = 100 to t = 2, Wendland C2, h/Δx growing ×4/3 a halving of Δx: order and GCI.",
+        headline: Some(Headline::swept_lowest("lowest Taylor–Green L2 error", "tg_l2_error")),
+    },
+    &SpecStudy {
         name: "convergence",
         description: "Resolution sweeps on Taylor–Green, Poiseuille and the cavity: orders, Richardson, GCI.",
         headline: Some(Headline::Extreme {
