@@ -44,28 +44,30 @@ pub enum Series {
     /// `taylor_green.toml`: the paper's cubic spline at h/Δx = 1.3 with shifting A = 6, and one
     /// case without shifting.
     Paper,
-    /// `taylor_green_converging.toml`: the configuration that converges (issue 33).
-    Converging,
+    /// `taylor_green_wendland.toml`: Wendland C2 at h/Δx = 1.5, the lowest error at 50² of
+    /// issue 33's candidates (a cancellation of errors, not a converging configuration:
+    /// `docs/taylor-green.md`).
+    Wendland,
 }
 
 impl Series {
     fn scene_file(self) -> &'static str {
         match self {
             Series::Paper => "taylor_green.toml",
-            Series::Converging => "taylor_green_converging.toml",
+            Series::Wendland => "taylor_green_wendland.toml",
         }
     }
     fn name(self) -> &'static str {
         match self {
             Series::Paper => "paper",
-            Series::Converging => "converging",
+            Series::Wendland => "wendland",
         }
     }
     /// The label prefix of its shifted cases (the paper's keeps the study's old names).
     fn prefix(self) -> &'static str {
         match self {
             Series::Paper => "shifting",
-            Series::Converging => "converging",
+            Series::Wendland => "wendland",
         }
     }
 }
@@ -209,7 +211,7 @@ fn order_text(fit: &Option<OrderFit>) -> String {
 /// Runs the study; with `--set`/`--unset` into `taylor-green_<changes>/` ([`SceneSets`]).
 pub fn run(args: &TaylorGreenArgs) -> Result<()> {
     let dir = args.sets.study_dir(&args.common.results, "taylor-green")?;
-    let series = if args.series.is_empty() { vec![Series::Paper, Series::Converging] } else { args.series.clone() };
+    let series = if args.series.is_empty() { vec![Series::Paper, Series::Wendland] } else { args.series.clone() };
     let levels: Vec<usize> = if !args.cells.is_empty() {
         args.cells.clone()
     } else if args.common.quick {
