@@ -605,21 +605,25 @@ fn reading(runs: &[Run], steady: &SteadyPressure) -> String {
         }
         text += ".\n\n";
     }
+    let share = steady.difference / steady.semi_implicit_variation;
     let _ = write!(
         text,
         "**The flow's pressure.** Run to steady state on the cavity (Δx = {}, t = {} s), the explicit scheme's \
-         centre-line pressure differs from the semi-implicit scheme's by {:.3} ρU² (RMS of p − p̄ over both centre \
-         lines), {:.2} times the semi-implicit profile's own variation: ",
+         centre-line pressure differs from the semi-implicit scheme's by {:.4} ρU² (RMS of p − p̄ over both centre \
+         lines), {share:.2} of the semi-implicit profile's own variation; the explicit profile's variation is {:.2} of \
+         the semi-implicit one's. ",
         steady.dx,
         steady.end,
         steady.difference,
-        steady.difference / steady.semi_implicit_variation
+        steady.explicit_variation / steady.semi_implicit_variation
     );
-    text += if steady.difference <= 0.25 * steady.semi_implicit_variation {
-        "within a quarter of that variation, the one sweep per step gives the flow's pressure, and the lag measures the distance to a projection of the \
-         step's whole accumulated divergence, not an error of the pressure the flow feels.\n\n"
+    text += if share <= 0.5 {
+        "A lag of 1 would be a difference of the whole variation: the lag measured during the run is the distance to a \
+         projection of the step's whole accumulated divergence, at least twice the error of the pressure the flow \
+         settles to.\n\n"
     } else {
-        "more than a quarter of that variation, so the explicit pressure is not the semi-implicit one even when the flow has stopped changing.\n\n"
+        "The explicit pressure is not the semi-implicit one even when the flow has stopped changing: the lag is, in \
+         large part, an error of the pressure the flow feels.\n\n"
     };
     text
 }

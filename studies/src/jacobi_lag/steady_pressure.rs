@@ -71,6 +71,8 @@ pub struct SteadyPressure {
     pub difference: f64,
     /// `RMS(p_s − p̄_s) / (ρ U²)` over both lines.
     pub semi_implicit_variation: f64,
+    /// `RMS(p_e − p̄_e) / (ρ U²)` over both lines.
+    pub explicit_variation: f64,
     pub markdown: String,
 }
 
@@ -199,5 +201,12 @@ pub fn compare(quick: bool, sets: &SceneSets, dir: &Path) -> Result<SteadyPressu
     markdown += "\n";
     markdown += &runs_table.to_markdown();
     std::fs::write(dir.join("steady_pressure.md"), &markdown)?;
-    Ok(SteadyPressure { dx, end, difference: both, semi_implicit_variation: scale, markdown })
+    Ok(SteadyPressure {
+        dx,
+        end,
+        difference: both,
+        semi_implicit_variation: scale,
+        explicit_variation: size(&p_explicit, 0..n),
+        markdown,
+    })
 }
