@@ -776,25 +776,31 @@ fn richardson_table(fits: &[FitSpec], rows: &[(&Case, &CaseResult)]) -> Result<O
                 ])?;
                 continue;
             }
-            let (h, f) = ([x[0], x[1], x[2]], [y[0], y[1], y[2]]);
-            let gc = richardson_three_grids(h, f);
-            let ok = gc.as_ref().ok();
-            table.push_row(vec![
-                Cell::text(label),
-                Cell::text(&fit.y),
-                Cell::sig(h[0], 4),
-                Cell::sig(f[0], 5),
-                Cell::sig(f[1], 5),
-                Cell::sig(f[2], 5),
-                Cell::opt(ok, |g| Cell::fixed(g.observed_order, 3)),
-                Cell::opt(ok, |g| Cell::sig(g.extrapolated, 5)),
-                Cell::opt(ok.and_then(|g| g.gci_fine), |v| Cell::sci(v, 3)),
-                Cell::opt(ok.and_then(|g| g.asymptotic_ratio), |v| Cell::fixed(v, 3)),
-                Cell::text(richardson_note(&gc, fit.expected_order)),
-            ])?;
+            let mut row = vec![Cell::text(label), Cell::text(&fit.y)];
+            row.extend(richardson_cells([x[0], x[1], x[2]], [y[0], y[1], y[2]], fit.expected_order));
+            table.push_row(row)?;
         }
     }
     Ok(Some(table))
+}
+
+/// The cells `h_fine, f_fine, f_medium, f_coarse, observed_order, extrapolated, gci_fine,
+/// asymptotic_ratio, note` of Richardson extrapolation on the levels `h` (finest first) with
+/// values `f`, the note judged against the `expected` order ([`richardson_note`]).
+pub(crate) fn richardson_cells(h: [f64; 3], f: [f64; 3], expected: Option<f64>) -> Vec<Cell> {
+    let grids = richardson_three_grids(h, f);
+    let ok = grids.as_ref().ok();
+    vec![
+        Cell::sig(h[0], 4),
+        Cell::sig(f[0], 5),
+        Cell::sig(f[1], 5),
+        Cell::sig(f[2], 5),
+        Cell::opt(ok, |g| Cell::fixed(g.observed_order, 3)),
+        Cell::opt(ok, |g| Cell::sig(g.extrapolated, 5)),
+        Cell::opt(ok.and_then(|g| g.gci_fine), |v| Cell::sci(v, 3)),
+        Cell::opt(ok.and_then(|g| g.asymptotic_ratio), |v| Cell::fixed(v, 3)),
+        Cell::text(richardson_note(&grids, expected)),
+    ]
 }
 
 /// The verdict on a three-grid sequence: clean, not clean (why), or not asymptotic when its

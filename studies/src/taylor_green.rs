@@ -4,14 +4,14 @@
 //! against resolution with their fitted orders, one series per scene (`--series`).
 
 use crate::common::{run_scene, scene, SceneSets};
-use crate::sweep::richardson_note;
+use crate::sweep::richardson_cells;
 use crate::CommonArgs;
 use anyhow::Result;
 use exisph::config::Scene;
 use exisph::output::probes::ProbeSet;
 use exisph::runner::Observer;
 use exisph::simulation::Simulation;
-use exisph_analysis::convergence::{fit_order, richardson_three_grids, OrderFit};
+use exisph_analysis::convergence::{fit_order, OrderFit};
 use exisph_analysis::plot::{
     line_plot, loglog_convergence, ConvergencePlotOptions, ConvergenceSeries, LinePlotOptions, XySeries,
 };
@@ -169,27 +169,19 @@ impl Errors {
     /// Richardson extrapolation and GCI of `u_max / exact` on the three finest levels (as the
     /// `convergence` study takes them), with its verdict against the expected order 2; `None`
     /// with fewer than three levels.
-    fn richardson_row(&self, series: Series) -> Result<Option<Vec<Cell>>> {
+    fn richardson_row(&self, series: Series) -> Option<Vec<Cell>> {
         let mut levels: Vec<(f64, f64)> = self.dx.iter().copied().zip(self.max_speed_ratio.iter().copied()).collect();
         if levels.len() < 3 {
-            return Ok(None);
+            return None;
         }
         levels.sort_by(|a, b| a.0.total_cmp(&b.0));
-        let (h, f) = ([levels[0].0, levels[1].0, levels[2].0], [levels[0].1, levels[1].1, levels[2].1]);
-        let grids = richardson_three_grids(h, f);
-        let ok = grids.as_ref().ok();
-        Ok(Some(vec![
-            Cell::text(series.name()),
-            Cell::sig(h[0], 4),
-            Cell::sig(f[0], 5),
-            Cell::sig(f[1], 5),
-            Cell::sig(f[2], 5),
-            Cell::opt(ok, |g| Cell::fixed(g.observed_order, 3)),
-            Cell::opt(ok, |g| Cell::sig(g.extrapolated, 5)),
-            Cell::opt(ok.and_then(|g| g.gci_fine), |v| Cell::sci(v, 3)),
-            Cell::opt(ok.and_then(|g| g.asymptotic_ratio), |v| Cell::fixed(v, 3)),
-            Cell::text(richardson_note(&grids, Some(2.0))),
-        ]))
+        let mut row = vec![Cell::text(series.name())];
+        row.extend(richardson_cells(
+            [levels[0].0, levels[1].0, levels[2].0],
+            [levels[0].1, levels[1].1, levels[2].1],
+            Some(2.0),
+        ));
+        Some(row)
     }
 }
 
@@ -308,7 +300,7 @@ pub fn run(args: &TaylorGreenArgs) -> Result<()> {
         "note",
     ]);
     for (s, errors) in &by_series {
-        if let Some(row) = errors.richardson_row(*s)? {
+        if let Some(row) = errors.richardson_row(*s) {
             richardson.push_row(row)?;
         }
     }
