@@ -741,19 +741,7 @@ fn richardson_table(fits: &[FitSpec], rows: &[(&Case, &CaseResult)]) -> Result<O
     if fits.is_empty() {
         return Ok(None);
     }
-    let mut table = Table::new([
-        "group",
-        "quantity",
-        "h_fine",
-        "f_fine",
-        "f_medium",
-        "f_coarse",
-        "observed_order",
-        "extrapolated",
-        "gci_fine",
-        "asymptotic_ratio",
-        "note",
-    ]);
+    let mut table = Table::new(["group", "quantity"].into_iter().chain(RICHARDSON_COLUMNS));
     for fit in fits {
         for (label, group) in groups(rows, &fit.by) {
             let (x, y) = points(&group, &fit.x, &fit.y);
@@ -784,9 +772,21 @@ fn richardson_table(fits: &[FitSpec], rows: &[(&Case, &CaseResult)]) -> Result<O
     Ok(Some(table))
 }
 
-/// The cells `h_fine, f_fine, f_medium, f_coarse, observed_order, extrapolated, gci_fine,
-/// asymptotic_ratio, note` of Richardson extrapolation on the levels `h` (finest first) with
-/// values `f`, the note judged against the `expected` order ([`richardson_note`]).
+/// The columns of [`richardson_cells`], after a table's own leading columns.
+pub(crate) const RICHARDSON_COLUMNS: [&str; 9] = [
+    "h_fine",
+    "f_fine",
+    "f_medium",
+    "f_coarse",
+    "observed_order",
+    "extrapolated",
+    "gci_fine",
+    "asymptotic_ratio",
+    "note",
+];
+
+/// The cells ([`RICHARDSON_COLUMNS`]) of Richardson extrapolation on the levels `h` (finest
+/// first) with values `f`, the note judged against the `expected` order ([`richardson_note`]).
 pub(crate) fn richardson_cells(h: [f64; 3], f: [f64; 3], expected: Option<f64>) -> Vec<Cell> {
     let grids = richardson_three_grids(h, f);
     let ok = grids.as_ref().ok();

@@ -4,7 +4,7 @@
 //! against resolution with their fitted orders, one series per scene (`--series`).
 
 use crate::common::{run_scene, scene, SceneSets};
-use crate::sweep::richardson_cells;
+use crate::sweep::{richardson_cells, RICHARDSON_COLUMNS};
 use crate::CommonArgs;
 use anyhow::Result;
 use exisph::config::Scene;
@@ -287,18 +287,7 @@ pub fn run(args: &TaylorGreenArgs) -> Result<()> {
     }
     table.write_csv(dir.join("table.csv"))?;
     let mut markdown = table.to_markdown();
-    let mut richardson = Table::new([
-        "series",
-        "h_fine",
-        "f_fine",
-        "f_medium",
-        "f_coarse",
-        "observed_order",
-        "extrapolated",
-        "gci_fine",
-        "asymptotic_ratio",
-        "note",
-    ]);
+    let mut richardson = Table::new(["series"].into_iter().chain(RICHARDSON_COLUMNS));
     for (s, errors) in &by_series {
         if let Some(row) = errors.richardson_row(*s) {
             richardson.push_row(row)?;
