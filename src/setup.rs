@@ -3,10 +3,12 @@
 //! neighbour list — and into the scheme its `[scheme]` declares.
 
 use crate::boundary::{Body, BodySpec, GhostWalls, PlanarWall, Shape};
-use crate::config::{Block, InitialPressure, InitialVelocity, Scene, SceneError, ShiftCorrection, WallGhosts};
+use crate::config::{InitialPressure, InitialVelocity, Scene, SceneError, ShiftCorrection, WallGhosts};
 use crate::domain::{Domain, Vector};
 use crate::error::invalid;
+use crate::expression::Expression;
 use crate::free_surface::Treatment;
+use crate::geometry::Solid;
 use crate::kernel::Kernel;
 use crate::lattice;
 use crate::neighbours::{NeighbourList, NeighbourSearch};
@@ -54,20 +56,24 @@ pub fn fluid<const D: usize>(scene: &Scene) -> Result<Setup<D>, SceneError> {
             (0.5 - 1e-9) * dx
         }
     };
-    let in_block = |x: &Vector<D>, Block::Box { min, max }: &Block| (0..D).all(|a| x[a] >= min[a] && x[a] < max[a]);
+    let fields = InitialFields::parse(scene)?;
     for (b, block) in scene.fluid.blocks.iter().enumerate() {
-        let Block::Box { min, max } = block;
-        let mut points = lattice::regular(&to_vector(min), &to_vector(max), dx);
-        points.retain(|x| bodies.iter().all(|body| body.signed_distance(x) > lattice_from(body)));
+        let solid = block.solid::<D>();
+        let (min, max) = solid.bounds();
+        let mut points = lattice::regular(&min, &max, dx);
+        // A box's lattice is its own points (the last row may sit on `max` when the length is
+        // an odd number of half spacings); any other solid keeps the points inside it.
+        let in_solid = |x: &Vector<D>| matches!(solid, Solid::Box { .. }) || solid.contains(x);
+        points.retain(|x| in_solid(x) && bodies.iter().all(|body| body.signed_distance(x) > lattice_from(body)));
         for body in &bodies {
             let fitted = body.fitted_layers(dx, BODY_FITTED_LAYERS);
-            points.extend(fitted.into_iter().filter(|x| in_block(x, block)));
+            points.extend(fitted.into_iter().filter(|x| solid.contains(x)));
         }
         if points.is_empty() {
             return Err(invalid(format!("fluid.blocks[{b}]"), format!("holds no particle at dx = {dx}")));
         }
         for position in points {
-            let (velocity, pressure) = initial_state(scene, &position, &to_vector);
+            let (velocity, pressure) = initial_state(scene, &fields, &position, &to_vector)?;
             let init = ParticleInit { position, velocity, mass, density: rho0, pressure };
             particles.push(Kind::Fluid, init).map_err(|e| invalid(format!("fluid.blocks[{b}]"), e.to_string()))?;
         }
@@ -76,11 +82,43 @@ pub fn fluid<const D: usize>(scene: &Scene) -> Result<Setup<D>, SceneError> {
 }
 
 /// Velocity [m/s] and pressure [Pa] at `x` at t = 0.
+/// The initial fields a scene writes as expressions, parsed once.
+struct InitialFields {
+    velocity: Option<Vec<Expression>>,
+    pressure: Option<Expression>,
+}
+
+impl InitialFields {
+    fn parse(scene: &Scene) -> Result<Self, SceneError> {
+        let variables = scene.position_variables();
+        let velocity = match &scene.fluid.initial_velocity {
+            InitialVelocity::Expression { u } => Some(
+                u.iter()
+                    .enumerate()
+                    .map(|(a, text)| {
+                        Expression::parse(text, variables)
+                            .map_err(|e| invalid(format!("fluid.initial_velocity.u[{a}]"), e))
+                    })
+                    .collect::<Result<Vec<_>, _>>()?,
+            ),
+            _ => None,
+        };
+        let pressure = match &scene.fluid.initial_pressure {
+            InitialPressure::Expression { p } => {
+                Some(Expression::parse(p, variables).map_err(|e| invalid("fluid.initial_pressure.p", e))?)
+            }
+            _ => None,
+        };
+        Ok(Self { velocity, pressure })
+    }
+}
+
 fn initial_state<const D: usize>(
     scene: &Scene,
+    fields: &InitialFields,
     x: &Vector<D>,
     to_vector: &dyn Fn(&[f64]) -> Vector<D>,
-) -> (Vector<D>, f64) {
+) -> Result<(Vector<D>, f64), SceneError> {
     let rho0 = scene.fluid.density;
     let length = scene.domain.max[0] - scene.domain.min[0];
     let k = 2.0 * std::f64::consts::PI / length;
@@ -92,6 +130,15 @@ fn initial_state<const D: usize>(
             let mut u = Vector::<D>::zeros();
             u[0] = -amplitude * (k * xs).cos() * (k * ys).sin();
             u[1] = amplitude * (k * xs).sin() * (k * ys).cos();
+            u
+        }
+        InitialVelocity::Expression { .. } => {
+            let mut u = Vector::<D>::zeros();
+            for (a, expression) in fields.velocity.iter().flatten().enumerate() {
+                u[a] = expression
+                    .eval(x.as_slice())
+                    .map_err(|e| invalid(format!("fluid.initial_velocity.u[{a}]"), format!("{e} (at x = {x:?})")))?;
+            }
             u
         }
     };
@@ -108,8 +155,14 @@ fn initial_state<const D: usize>(
             };
             -rho0 * amplitude * amplitude / 4.0 * ((2.0 * k * xs).cos() + (2.0 * k * ys).cos())
         }
+        InitialPressure::Expression { .. } => match &fields.pressure {
+            Some(expression) => expression
+                .eval(x.as_slice())
+                .map_err(|e| invalid("fluid.initial_pressure.p", format!("{e} (at x = {x:?})")))?,
+            None => 0.0,
+        },
     };
-    (velocity, pressure)
+    Ok((velocity, pressure))
 }
 
 /// Body `spec` in `D` dimensions, in `scene` (a box's faces on its walls closed).

@@ -163,6 +163,9 @@ pub enum InitialVelocity {
     /// The 2D Taylor–Green vortex `u = −U cos(2πx/L) sin(2πy/L)`, `v = U sin(2πx/L) cos(2πy/L)`,
     /// with `L` the domain's x length and `U` the amplitude [m/s].
     TaylorGreen { amplitude: f64 },
+    /// One expression of `x`, `y` (and `z` in 3D) per component [m/s], e.g.
+    /// `u = ["-100 * x", "100 * y"]`.
+    Expression { u: Vec<String> },
 }
 
 /// The pressure field at t = 0.
@@ -177,6 +180,8 @@ pub enum InitialPressure {
     /// The Taylor–Green pressure `p = −ρ0 U²/4 [cos(4πx/L) + cos(4πy/L)]`
     /// (needs the Taylor–Green initial velocity).
     TaylorGreen,
+    /// An expression of `x`, `y` (and `z` in 3D) [Pa], e.g. `p = "1000 * (1 - x^2 - y^2)"`.
+    Expression { p: String },
 }
 
 /// One wall on a face of the domain.
@@ -428,12 +433,57 @@ impl Probe {
     }
 }
 
-/// A region filled with particles on a cell-centred lattice of spacing Δx.
+/// A region filled with particles: the points of a cell-centred lattice of spacing Δx over the
+/// box that bounds it, from that box's lower corner, that lie inside it
+/// ([`crate::geometry::Solid`]). Lengths in m.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "shape", rename_all = "snake_case", deny_unknown_fields)]
 pub enum Block {
-    /// An axis-aligned box `[min, max)` [m].
+    /// An axis-aligned box `[min, max)`.
     Box { min: Vec<f64>, max: Vec<f64> },
+    /// A disc (2D).
+    Disc { centre: Vec<f64>, radius: f64 },
+    /// A sphere (3D).
+    Sphere { centre: Vec<f64>, radius: f64 },
+    /// A circular cylinder with flat ends, its axis from `from` to `to` (3D).
+    Cylinder { from: Vec<f64>, to: Vec<f64>, radius: f64 },
+    /// A simple polygon (2D): at least three `[x, y]` vertices in order, closed implicitly.
+    Polygon { vertices: Vec<Vec<f64>> },
+    /// `of` without the blocks `minus` (fluid with a hole); its lattice is `of`'s.
+    Difference { of: std::boxed::Box<Block>, minus: Vec<Block> },
+}
+
+impl Block {
+    /// The box `(min, max)` that bounds the block in a scene of `dimension` 2 or 3 [m].
+    pub fn bounds(&self, dimension: usize) -> (Vec<f64>, Vec<f64>) {
+        fn plain<const D: usize>(
+            (lo, hi): (crate::domain::Vector<D>, crate::domain::Vector<D>),
+        ) -> (Vec<f64>, Vec<f64>) {
+            (lo.iter().copied().collect(), hi.iter().copied().collect())
+        }
+        match dimension {
+            2 => plain(self.solid::<2>().bounds()),
+            _ => plain(self.solid::<3>().bounds()),
+        }
+    }
+
+    /// The solid this block fills, in `D` dimensions (the block is assumed validated).
+    pub fn solid<const D: usize>(&self) -> crate::geometry::Solid<D> {
+        use crate::geometry::Solid;
+        let v = |c: &[f64]| crate::domain::Vector::<D>::from_fn(|a, _| c[a]);
+        match self {
+            Block::Box { min, max } => Solid::Box { min: v(min), max: v(max) },
+            Block::Disc { centre, radius } | Block::Sphere { centre, radius } => {
+                Solid::Ball { centre: v(centre), radius: *radius }
+            }
+            Block::Cylinder { from, to, radius } => Solid::Cylinder { from: v(from), to: v(to), radius: *radius },
+            Block::Polygon { vertices } => Solid::Polygon { vertices: vertices.iter().map(|p| v(p)).collect() },
+            Block::Difference { of, minus } => Solid::Difference {
+                of: std::boxed::Box::new(of.solid()),
+                minus: minus.iter().map(Block::solid).collect(),
+            },
+        }
+    }
 }
 
 /// The effects a scene declares.
@@ -473,6 +523,15 @@ impl Scene {
     }
 
     /// Checks that `values` has one finite component per dimension.
+    /// The variables of a field written as an expression of position: `x`, `y` (and `z`).
+    pub fn position_variables(&self) -> &'static [&'static str] {
+        if self.dimension == 2 {
+            &["x", "y"]
+        } else {
+            &["x", "y", "z"]
+        }
+    }
+
     pub(crate) fn check_vector(&self, key: &str, values: &[f64]) -> Result<(), SceneError> {
         let dim = self.dimension;
         if values.len() != dim {

@@ -1,6 +1,7 @@
 //! Validation of a whole scene: every value and every combination, each error naming its key.
 
 use super::*;
+use crate::expression::Expression;
 
 impl Scene {
     /// Checks every value and combination; the first problem found is returned.
@@ -67,25 +68,29 @@ impl Scene {
             return Err(invalid("fluid.blocks", "needs at least one block"));
         }
         for (b, block) in self.fluid.blocks.iter().enumerate() {
-            let Block::Box { min, max } = block;
             let key = format!("fluid.blocks[{b}]");
-            self.check_vector(&format!("{key}.min"), min)?;
-            self.check_vector(&format!("{key}.max"), max)?;
+            self.validate_block(&key, block)?;
+            let (lo_block, hi_block) = block.bounds(dim);
             for a in 0..dim {
-                if max[a] <= min[a] {
-                    return Err(invalid(
-                        format!("{key}.max[{a}]"),
-                        format!("must be greater than min[{a}] = {}", min[a]),
-                    ));
-                }
                 let (lo, hi) = (self.domain.min[a], self.domain.max[a]);
-                for (end, value) in [("min", min[a]), ("max", max[a])] {
-                    if value < lo || value > hi {
-                        return Err(invalid(
-                            format!("{key}.{end}[{a}]"),
-                            format!("{value} is outside the domain [{lo}, {hi}] on axis {a}"),
-                        ));
+                if let Block::Box { min, max } = block {
+                    for (end, value) in [("min", min[a]), ("max", max[a])] {
+                        if value < lo || value > hi {
+                            return Err(invalid(
+                                format!("{key}.{end}[{a}]"),
+                                format!("{value} is outside the domain [{lo}, {hi}] on axis {a}"),
+                            ));
+                        }
                     }
+                }
+                if lo_block[a] < lo || hi_block[a] > hi {
+                    return Err(invalid(
+                        key,
+                        format!(
+                            "reaches [{}, {}] on axis {a}, outside the domain [{lo}, {hi}]",
+                            lo_block[a], hi_block[a]
+                        ),
+                    ));
                 }
             }
         }
@@ -129,6 +134,77 @@ impl Scene {
         self.validate_output()
     }
 
+    /// One block's own values (its extent against the domain is checked by the caller).
+    fn validate_block(&self, key: &str, block: &Block) -> Result<(), SceneError> {
+        let dim = self.dimension;
+        let only_in = |shape: &str, wanted: usize| {
+            if dim == wanted {
+                Ok(())
+            } else {
+                Err(invalid(key, format!("a {shape} is a {wanted}D block, and the scene has dimension = {dim}")))
+            }
+        };
+        match block {
+            Block::Box { min, max } => {
+                self.check_vector(&format!("{key}.min"), min)?;
+                self.check_vector(&format!("{key}.max"), max)?;
+                if let Some(a) = (0..dim).find(|&a| max[a] <= min[a]) {
+                    return Err(invalid(
+                        format!("{key}.max[{a}]"),
+                        format!("must be greater than min[{a}] = {}", min[a]),
+                    ));
+                }
+            }
+            Block::Disc { centre, radius } | Block::Sphere { centre, radius } => {
+                let shape = if matches!(block, Block::Disc { .. }) { "disc" } else { "sphere" };
+                only_in(shape, if shape == "disc" { 2 } else { 3 })?;
+                self.check_vector(&format!("{key}.centre"), centre)?;
+                positive(&format!("{key}.radius"), *radius)?;
+            }
+            Block::Cylinder { from, to, radius } => {
+                only_in("cylinder", 3)?;
+                self.check_vector(&format!("{key}.from"), from)?;
+                self.check_vector(&format!("{key}.to"), to)?;
+                positive(&format!("{key}.radius"), *radius)?;
+                if from == to {
+                    return Err(invalid(format!("{key}.to"), "must differ from `from` (the axis has no length)"));
+                }
+            }
+            Block::Polygon { vertices } => {
+                only_in("polygon", 2)?;
+                if vertices.len() < 3 {
+                    return Err(invalid(
+                        format!("{key}.vertices"),
+                        format!("needs at least 3 vertices, got {}", vertices.len()),
+                    ));
+                }
+                for (k, vertex) in vertices.iter().enumerate() {
+                    self.check_vector(&format!("{key}.vertices[{k}]"), vertex)?;
+                }
+                let points: Vec<_> = vertices.iter().map(|v| nalgebra::Vector2::new(v[0], v[1])).collect();
+                if let Some((e, f)) = crate::geometry::polygon_self_intersection(&points) {
+                    return Err(invalid(
+                        format!("{key}.vertices"),
+                        format!("cross themselves: the edge from vertex {e} meets the edge from vertex {f}"),
+                    ));
+                }
+                if crate::geometry::polygon_area(&points) == 0.0 {
+                    return Err(invalid(format!("{key}.vertices"), "enclose no area"));
+                }
+            }
+            Block::Difference { of, minus } => {
+                self.validate_block(&format!("{key}.of"), of)?;
+                if minus.is_empty() {
+                    return Err(invalid(format!("{key}.minus"), "needs at least one block"));
+                }
+                for (m, block) in minus.iter().enumerate() {
+                    self.validate_block(&format!("{key}.minus[{m}]"), block)?;
+                }
+            }
+        }
+        Ok(())
+    }
+
     fn validate_initial_state(&self) -> Result<(), SceneError> {
         match &self.fluid.initial_velocity {
             InitialVelocity::Rest => {}
@@ -144,6 +220,18 @@ impl Scene {
                     ));
                 }
             }
+            InitialVelocity::Expression { u } => {
+                if u.len() != self.dimension {
+                    return Err(invalid(
+                        "fluid.initial_velocity.u",
+                        format!("needs {0} expressions (dimension = {0}), got {1}", self.dimension, u.len()),
+                    ));
+                }
+                for (a, text) in u.iter().enumerate() {
+                    Expression::parse(text, self.position_variables())
+                        .map_err(|e| invalid(format!("fluid.initial_velocity.u[{a}]"), e))?;
+                }
+            }
         }
         match &self.fluid.initial_pressure {
             InitialPressure::Zero => {}
@@ -152,6 +240,9 @@ impl Scene {
                 if self.physics.body_force.is_none() {
                     return Err(invalid("fluid.initial_pressure", "hydrostatic needs physics.body_force"));
                 }
+            }
+            InitialPressure::Expression { p } => {
+                Expression::parse(p, self.position_variables()).map_err(|e| invalid("fluid.initial_pressure.p", e))?;
             }
             InitialPressure::TaylorGreen => {
                 if !matches!(self.fluid.initial_velocity, InitialVelocity::TaylorGreen { .. }) {
@@ -225,10 +316,19 @@ impl Scene {
             .collect()
     }
 
-    /// Whether the fluid blocks fill the domain (sum of their volumes; blocks do not overlap).
+    /// Whether the fluid blocks fill the domain (sum of their volumes; blocks do not overlap, and
+    /// a difference's volume is exact when what it removes lies inside it).
     pub fn fluid_fills_domain(&self) -> bool {
         let volume = |min: &[f64], max: &[f64]| min.iter().zip(max).map(|(lo, hi)| hi - lo).product::<f64>();
-        let fluid: f64 = self.fluid.blocks.iter().map(|Block::Box { min, max }| volume(min, max)).sum();
+        let fluid: f64 = self
+            .fluid
+            .blocks
+            .iter()
+            .map(|block| match self.dimension {
+                2 => block.solid::<2>().volume(),
+                _ => block.solid::<3>().volume(),
+            })
+            .sum();
         fluid >= (1.0 - 1e-9) * volume(&self.domain.min, &self.domain.max)
     }
 

@@ -444,7 +444,7 @@ fn case_scene(args: &CylinderArgs, reynolds: u32) -> Result<Scene> {
         // Every y coordinate of the cylinder scenes moves with the mid-height.
         let (bottom, middle) = (s.domain.min[1], 0.5 * (s.domain.min[1] + s.domain.max[1]));
         let shift = bottom + 0.5 * height - middle;
-        extend_and_move_body(&mut s, 1, bottom + height, shift);
+        extend_and_move_body(&mut s, 1, bottom + height, shift)?;
     }
     if let Some(upstream) = args.upstream {
         let Some(centre) = s.bodies.first().map(|body| body.centre()[0]) else {
@@ -452,7 +452,7 @@ fn case_scene(args: &CylinderArgs, reynolds: u32) -> Result<Scene> {
         };
         let shift = upstream - (centre - s.domain.min[0]);
         let end = s.domain.max[0] + shift;
-        extend_and_move_body(&mut s, 0, end, shift);
+        extend_and_move_body(&mut s, 0, end, shift)?;
         if let Some(zone) = &mut s.damping_zone {
             zone.from += shift;
             zone.to += shift;
@@ -470,15 +470,19 @@ fn case_scene(args: &CylinderArgs, reynolds: u32) -> Result<Scene> {
 
 /// Sets the domain's (and the fluid blocks') upper end along `axis` to `end` [m], and moves the
 /// bodies and the probes by `shift` [m] along it.
-fn extend_and_move_body(s: &mut Scene, axis: usize, end: f64, shift: f64) {
+fn extend_and_move_body(s: &mut Scene, axis: usize, end: f64, shift: f64) -> Result<()> {
     s.domain.max[axis] = end;
-    for Block::Box { max, .. } in &mut s.fluid.blocks {
+    for block in &mut s.fluid.blocks {
+        let Block::Box { max, .. } = block else {
+            bail!("the cylinder's domain is stretched with its fluid, which must be boxes");
+        };
         max[axis] = end;
     }
     for body in &mut s.bodies {
         body.translate(axis, shift);
     }
     move_probes(&mut s.output.probes, axis, shift);
+    Ok(())
 }
 
 /// Moves every probe by `shift` [m] along `axis`.

@@ -791,7 +791,9 @@ fn surge_front(
         s.name = Some("surge-front".into());
         s.resolution.dx = dx;
         s.free_surface = Some(FreeSurface { detector });
-        let exisph::config::Block::Box { min, max } = &mut s.fluid.blocks[0];
+        let exisph::config::Block::Box { min, max } = &mut s.fluid.blocks[0] else {
+            anyhow::bail!("the surge front needs the scene's first fluid block to be a box (the column)");
+        };
         max[0] = min[0] + FRONT_COLUMN;
         s.time.end = FRONT_END / time_scale;
         s.output.snapshot_interval = None;
@@ -958,9 +960,7 @@ fn tank_at_rest(dir: &Path, args: &DamBreakArgs) -> Result<()> {
     let quick = args.common.quick;
     let base = scene("tank_at_rest.toml")?;
     let (g, rho) = (GRAVITY, base.fluid.density);
-    let depth = match &base.fluid.blocks[0] {
-        exisph::config::Block::Box { max, .. } => max[1],
-    };
+    let depth = base.fluid.blocks[0].bounds(base.dimension).1[1];
     let mut table = Table::new([
         "detector",
         "density_relaxation",

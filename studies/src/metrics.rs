@@ -9,7 +9,7 @@ use crate::channel_flows::Flow;
 use crate::common::read_line_samples;
 use crate::dam_break;
 use anyhow::{bail, Context, Result};
-use exisph::config::{Block, InitialVelocity, Probe, Scene};
+use exisph::config::{InitialVelocity, Probe, Scene};
 use exisph::particles::Kind;
 use exisph::simulation::Simulation;
 use exisph::stages::Stage;
@@ -353,8 +353,9 @@ fn gravity_and_depth(scene: &Scene) -> Result<(f64, f64), String> {
 /// The lowest bottom and the highest top of the fluid blocks along the last axis.
 fn fluid_extent(scene: &Scene) -> (f64, f64) {
     let last = scene.dimension - 1;
-    scene.fluid.blocks.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), block| match block {
-        Block::Box { min, max } => (lo.min(min[last]), hi.max(max[last])),
+    scene.fluid.blocks.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), block| {
+        let (min, max) = block.bounds(scene.dimension);
+        (lo.min(min[last]), hi.max(max[last]))
     })
 }
 
