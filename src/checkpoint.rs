@@ -1,7 +1,7 @@
 //! Restart checkpoints: the state a run needs to continue as if it had not been interrupted.
 //!
 //! A checkpoint holds the fluid particles (positions, velocities, masses, densities, volumes,
-//! pressures, flags, in storage order), the positions the neighbour list was last built at,
+//! pressures, flags and ids, in storage order), the positions the neighbour list was last built at,
 //! the clock and the run's counters, and the resolved scene it was written for. Ghosts and the
 //! neighbour list are not stored: they are rebuilt from the stored positions, exactly as the
 //! interrupted run built them, so that a restarted run repeats the uninterrupted one bit for
@@ -21,7 +21,7 @@ use thiserror::Error;
 /// The first eight bytes of every checkpoint file.
 pub const MAGIC: &[u8; 8] = b"EXISPHCK";
 /// The format version this build writes and reads.
-pub const FORMAT_VERSION: u32 = 2;
+pub const FORMAT_VERSION: u32 = 3;
 /// Magic, version, body length and checksum.
 const HEADER_LEN: usize = 8 + 4 + 8 + 4;
 
@@ -61,6 +61,8 @@ pub struct FluidState {
     pub pressure: Vec<f64>,
     /// Flag bits.
     pub flags: Vec<u8>,
+    /// Stable ids ([`crate::particles::Particles::id`]).
+    pub id: Vec<u32>,
 }
 
 /// The run's clock and counters.
@@ -198,6 +200,7 @@ mod tests {
                 volume: vec![1e-5, 1e-5],
                 pressure: vec![12.0, -3.0],
                 flags: vec![0, 1],
+                id: vec![1, 0],
             },
             position_at_build: vec![0.1, 0.2, 0.3, 0.4],
         }

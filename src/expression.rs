@@ -21,6 +21,12 @@ impl Expression {
     /// or a variable not among them is an error that says which.
     pub fn parse(text: &str, variables: &[&str]) -> Result<Self, String> {
         assert!(variables.len() <= MAX_VARIABLES, "at most {MAX_VARIABLES} variables");
+        if let Some(at) = negated_power(text) {
+            return Err(format!(
+                "`{text}`: the power after the minus sign at character {at} is ambiguous (exmex reads `-x^2` as \
+                 `(-x)^2`); write `-(x^2)` or `(-x)^2`"
+            ));
+        }
         let expr = FlatEx::<f64>::parse(text).map_err(|e| format!("`{text}` does not parse: {e}"))?;
         let slots = expr
             .var_names()
@@ -50,6 +56,78 @@ impl Expression {
     }
 }
 
+/// The position (from 1) of a unary minus whose operand is raised to a power, as in `-x^2` or
+/// `exp(-(t/2)^2)`, if any. exmex gives unary operators precedence over `^`, so it reads
+/// `-x^2` as `(-x)^2` where every convention of mathematics (and Python, and Fortran) reads
+/// `-(x^2)`; such an expression is refused rather than silently evaluated the other way.
+fn negated_power(text: &str) -> Option<usize> {
+    let chars: Vec<char> = text.chars().collect();
+    let next_non_space = |mut k: usize| {
+        while k < chars.len() && chars[k].is_whitespace() {
+            k += 1;
+        }
+        k
+    };
+    // The end (exclusive) of the group opened at `open`.
+    let close_of = |open: usize| {
+        let mut depth = 0;
+        for (k, &c) in chars.iter().enumerate().skip(open) {
+            match c {
+                '(' => depth += 1,
+                ')' => {
+                    depth -= 1;
+                    if depth == 0 {
+                        return k + 1;
+                    }
+                }
+                _ => {}
+            }
+        }
+        chars.len()
+    };
+    let mut previous: Option<char> = None;
+    for (k, &c) in chars.iter().enumerate() {
+        if c.is_whitespace() {
+            continue;
+        }
+        let unary = c == '-' && previous.is_none_or(|p| "(,+-*/^".contains(p));
+        previous = Some(c);
+        if !unary {
+            continue;
+        }
+        // The operand: a number, a name (with its call's parentheses), or a group.
+        let mut end = next_non_space(k + 1);
+        if end < chars.len() && chars[end] == '(' {
+            end = close_of(end);
+        } else {
+            while end < chars.len() && (chars[end].is_alphanumeric() || chars[end] == '_' || chars[end] == '.') {
+                end += 1;
+            }
+            let call = next_non_space(end);
+            if call < chars.len() && chars[call] == '(' {
+                end = close_of(call);
+            }
+        }
+        let after = next_non_space(end);
+        if after < chars.len() && chars[after] == '^' {
+            return Some(k + 1);
+        }
+    }
+    None
+}
+
+/// A vector field of one expression per component, evaluated at `values` [units of the field].
+pub fn vector_at<const D: usize>(
+    components: &[Expression],
+    values: &[f64],
+) -> Result<crate::domain::Vector<D>, String> {
+    let mut v = crate::domain::Vector::<D>::zeros();
+    for (a, component) in components.iter().enumerate().take(D) {
+        v[a] = component.eval(values).map_err(|e| format!("component {a}: {e}"))?;
+    }
+    Ok(v)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -67,6 +145,15 @@ mod tests {
         let e = Expression::parse("x + w", &["x", "y"]).unwrap_err();
         assert!(e.contains("`w`") && e.contains("x, y"), "{e}");
         assert!(Expression::parse("x +* (", &["x"]).unwrap_err().contains("does not parse"));
+        for ambiguous in ["-x^2", "exp(-(x / 2)^2)", "1 + -sin(x)^2", "2 * - x ^ 2"] {
+            let e = Expression::parse(ambiguous, &["x"]).unwrap_err();
+            assert!(e.contains("ambiguous") && e.contains("-(x^2)"), "{ambiguous}: {e}");
+        }
+        for fine in ["-(x^2)", "(-x)^2", "1 - x^2", "-x * 2", "x^-2", "2^(-x)"] {
+            assert!(Expression::parse(fine, &["x"]).is_ok(), "{fine}");
+        }
+        assert_eq!(Expression::parse("-(x^2)", &["x"]).unwrap().eval(&[2.0]).unwrap(), -4.0);
+        assert_eq!(Expression::parse("1 - x^2", &["x"]).unwrap().eval(&[2.0]).unwrap(), -3.0);
         let log = Expression::parse("log(x)", &["x"]).unwrap();
         assert!(log.eval(&[-1.0]).unwrap_err().contains("NaN"));
     }

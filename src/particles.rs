@@ -88,6 +88,8 @@ pub enum ParticleError {
     BadValue { index: usize, kind: Kind, field: &'static str, value: f64 },
     #[error("permutation of the {kind:?} range has length {got}, expected {expected}")]
     BadPermutation { kind: Kind, got: usize, expected: usize },
+    #[error("particle {index}: a store holds at most 2³² particles (their ids are 32-bit)")]
+    TooMany { index: usize },
 }
 
 /// Struct-of-arrays particle storage in `D` dimensions.
@@ -107,6 +109,10 @@ pub struct Particles<const D: usize> {
     pub pressure: Vec<f64>,
     /// Flags (free surface, isolated, …).
     pub flags: Vec<Flags>,
+    /// A stable identity: the storage index at which the particle was pushed, kept through
+    /// every reordering and through a checkpoint (ParaView's particle tracking reads it).
+    /// Ghosts are pushed anew each step, so theirs change.
+    pub id: Vec<u32>,
     /// End (exclusive) of each kind's range, in storage order.
     ends: [usize; 4],
     scratch: Scratch<D>,
@@ -167,6 +173,7 @@ impl<const D: usize> Particles<D> {
         self.volume.push(init.mass / init.density);
         self.pressure.push(init.pressure);
         self.flags.push(Flags::empty());
+        self.id.push(u32::try_from(index).map_err(|_| ParticleError::TooMany { index })?);
         for end in &mut self.ends[kind as usize..] {
             *end = index + 1;
         }
@@ -183,6 +190,7 @@ impl<const D: usize> Particles<D> {
         self.volume.truncate(keep);
         self.pressure.truncate(keep);
         self.flags.truncate(keep);
+        self.id.truncate(keep);
         self.ends[3] = keep;
     }
 
@@ -201,7 +209,7 @@ impl<const D: usize> Particles<D> {
                 *new = scratch[from as usize];
             }
         }
-        let Scratch { vectors, scalars, flags } = &mut self.scratch;
+        let Scratch { vectors, scalars, flags, ids } = &mut self.scratch;
         let r = range;
         apply(&mut self.position[r.clone()], permutation, vectors);
         apply(&mut self.velocity[r.clone()], permutation, vectors);
@@ -209,7 +217,8 @@ impl<const D: usize> Particles<D> {
         apply(&mut self.density[r.clone()], permutation, scalars);
         apply(&mut self.volume[r.clone()], permutation, scalars);
         apply(&mut self.pressure[r.clone()], permutation, scalars);
-        apply(&mut self.flags[r], permutation, flags);
+        apply(&mut self.flags[r.clone()], permutation, flags);
+        apply(&mut self.id[r], permutation, ids);
         Ok(())
     }
 }
@@ -220,6 +229,7 @@ struct Scratch<const D: usize> {
     vectors: Vec<Vector<D>>,
     scalars: Vec<f64>,
     flags: Vec<Flags>,
+    ids: Vec<u32>,
 }
 
 #[cfg(test)]
@@ -278,6 +288,7 @@ mod tests {
         assert_eq!(p.position[0][0], 2.0);
         assert_eq!(p.pressure[0], 7.0);
         assert_eq!(p.position[2][0], 1.0);
+        assert_eq!(p.id, [2, 0, 1]);
         assert!(p.permute(Kind::Fluid, &[0]).is_err());
     }
 }

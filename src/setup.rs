@@ -145,7 +145,7 @@ fn initial_state<const D: usize>(
     let pressure = match &scene.fluid.initial_pressure {
         InitialPressure::Zero => 0.0,
         InitialPressure::Hydrostatic { reference } => {
-            let force = to_vector(scene.physics.body_force.as_deref().unwrap_or(&[]));
+            let force = to_vector(scene.body_force_at_start().as_deref().unwrap_or(&[]));
             rho0 * force.dot(&(x - to_vector(reference)))
         }
         InitialPressure::TaylorGreen => {
@@ -207,7 +207,7 @@ pub fn world<const D: usize>(scene: &Scene) -> Result<World<D>, SimulationError>
         }
     }
     let rho0 = scene.fluid.density;
-    let body_force = scene.physics.body_force.as_deref().map(to_vector);
+    let body_force = scene.body_force_at_start().as_deref().map(to_vector);
     let bodies: Vec<_> = scene.bodies.iter().map(|b| body::<D>(b, scene)).collect();
     wall_names.extend((0..bodies.len()).map(|k| format!("bodies[{k}]")));
     let ghosts = (!walls.is_empty() || !bodies.is_empty()).then(|| {

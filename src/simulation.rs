@@ -5,6 +5,7 @@ use crate::boundary::{DampingZone, Load};
 use crate::checkpoint::{Checkpoint, CheckpointError, Counters, FluidState};
 use crate::config::Scene;
 use crate::domain::Vector;
+use crate::expression::{vector_at, Expression};
 use crate::particles::Kind;
 use crate::schemes::jacobi_lag::JacobiLagError;
 use crate::schemes::{Planned, StepContext, Steps};
@@ -81,6 +82,8 @@ pub struct Simulation<const D: usize> {
     /// The rate of momentum the damping zone gave the fluid in the last step [N] (per unit
     /// depth in 2D): in a steady stream past a body, the body's drag.
     pub damping_force: Vector<D>,
+    /// `physics.body_force_of_t`, parsed: the body force is set from it before each step.
+    body_force_of_t: Option<Vec<Expression>>,
 }
 
 impl<const D: usize> Simulation<D> {
@@ -139,6 +142,16 @@ impl<const D: usize> Simulation<D> {
                 message: "the fluid starts at rest with no wall speed, body force or viscosity: give time.velocity_floor or time.dt".into(),
             });
         }
+        let body_force_of_t = match &scene.physics.body_force_of_t {
+            Some(components) => Some(
+                components
+                    .iter()
+                    .map(|text| Expression::parse(text, &["t"]))
+                    .collect::<Result<Vec<_>, _>>()
+                    .map_err(|message| SimulationError::Setup { key: "physics.body_force_of_t", message })?,
+            ),
+            None => None,
+        };
         let fluid_mass: f64 = world.particles.mass[world.particles.range(Kind::Fluid)].iter().sum();
         let energy_bound = velocity_floor.map(|u| scene.guards.kinetic_energy_factor * 0.5 * fluid_mass * u * u);
         let speed_bound = velocity_floor.map(|u| scene.guards.speed_factor * u);
@@ -162,6 +175,7 @@ impl<const D: usize> Simulation<D> {
             damping_zone,
             loads: Vec::new(),
             damping_force: Vector::<D>::zeros(),
+            body_force_of_t,
         })
     }
 
@@ -244,6 +258,17 @@ impl<const D: usize> Simulation<D> {
     fn advance_in_pool(&mut self) -> Result<StepInfo, SimulationError> {
         let step = self.step + 1;
         let start = std::time::Instant::now();
+        if let Some(components) = &self.body_force_of_t {
+            let force = vector_at::<D>(components, &[self.time]).map_err(|message| SimulationError::BodyForce {
+                step,
+                time: self.time,
+                message,
+            })?;
+            self.world.body_force = Some(force);
+            if let Some(ghosts) = &mut self.world.ghosts {
+                ghosts.set_hydrostatic_gradient(Some(force * self.world.rho0));
+            }
+        }
         let mut dt = self.time_step();
         self.timer.add(Stage::TimeStep, start.elapsed().as_secs_f64());
         // The run ends exactly at `time.end`. A remainder between one and two steps is split
@@ -362,7 +387,8 @@ impl<const D: usize> Simulation<D> {
                 density: p.density[fluid.clone()].to_vec(),
                 volume: p.volume[fluid.clone()].to_vec(),
                 pressure: p.pressure[fluid.clone()].to_vec(),
-                flags: p.flags[fluid].iter().map(|f| f.bits()).collect(),
+                flags: p.flags[fluid.clone()].iter().map(|f| f.bits()).collect(),
+                id: p.id[fluid].to_vec(),
             },
             position_at_build: flatten(&self.world.position_at_build),
         }

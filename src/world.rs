@@ -52,6 +52,8 @@ pub enum SimulationError {
     SpeedBound { step: u64, time: f64, particle: usize, speed: f64, bound: f64, position: Vec<f64> },
     #[error("`{key}`: {message}")]
     Setup { key: &'static str, message: String },
+    #[error("step {step} (t = {time:.6} s): `physics.body_force_of_t` {message}")]
+    BodyForce { step: u64, time: f64, message: String },
     #[error(transparent)]
     Checkpoint(#[from] CheckpointError),
     #[error("step {step} (t = {time:.6} s): pressure Poisson solve failed: {source}")]
@@ -234,6 +236,7 @@ impl<const D: usize> World<D> {
             fluid.volume.len(),
             fluid.pressure.len(),
             fluid.flags.len(),
+            fluid.id.len(),
             position_at_build.len() / D,
         ];
         if lengths.iter().any(|&n| n != n_fluid) || fluid.position.len() % D != 0 {
@@ -253,6 +256,7 @@ impl<const D: usize> World<D> {
         for (flags, &bits) in p.flags[..n_fluid].iter_mut().zip(&fluid.flags) {
             *flags = Flags::from_bits(bits);
         }
+        p.id[..n_fluid].copy_from_slice(&fluid.id);
         let mut at_build = vectors(position_at_build);
         if let Some(ghosts) = &mut self.ghosts {
             ghosts.select(&at_build, self.kernel.support() + self.skin);

@@ -319,6 +319,12 @@ impl<const D: usize> GhostWalls<D> {
         Coupling { mirror_sources: &self.sources, fixed: self.fixed_stencils(), hydrostatic: self.pressure_gradient }
     }
 
+    /// Sets `ρ0 F` [Pa/m], the body force's hydrostatic correction, for a force that changes
+    /// in time (`physics.body_force_of_t`).
+    pub fn set_hydrostatic_gradient(&mut self, gradient: Option<Vector<D>>) {
+        self.pressure_gradient = gradient;
+    }
+
     /// `ρ0 F` [Pa/m] when a body force acts: a ghost's pressure is its source's plus
     /// `ρ0 F · (x_g − x_s)` (see [`GhostWalls::update_pressures`]).
     pub fn hydrostatic_gradient(&self) -> Option<Vector<D>> {

@@ -496,6 +496,11 @@ pub struct Physics {
     /// A uniform body force per unit mass F [m/s²]; absent for none.
     #[serde(default)]
     pub body_force: Option<Vec<f64>>,
+    /// A uniform body force per unit mass that changes in time, one expression of `t` [s] per
+    /// component [m/s²], e.g. `["0.5 * sin(4.4 * t)", "-9.81"]` for a tank shaken sideways, in
+    /// its own frame; evaluated at the start of each step. In place of `body_force`.
+    #[serde(default)]
+    pub body_force_of_t: Option<Vec<String>>,
     /// The Laplacian of the viscous term `ν ∇²u` (eq 7) in the ISPH schemes: `"morris"` (eq 9,
     /// the default) or `"consistent"` (Fatehi & Manzari's, exact for quadratic fields; two
     /// passes over the neighbours in place of one).
@@ -523,6 +528,21 @@ impl Scene {
     }
 
     /// Checks that `values` has one finite component per dimension.
+    /// The body force per unit mass at t = 0 [m/s²]: `physics.body_force`, or
+    /// `physics.body_force_of_t` evaluated at 0 (none if it does not evaluate; validation
+    /// reports that).
+    pub fn body_force_at_start(&self) -> Option<Vec<f64>> {
+        match (&self.physics.body_force, &self.physics.body_force_of_t) {
+            (Some(force), _) => Some(force.clone()),
+            (None, Some(components)) => components
+                .iter()
+                .map(|text| crate::expression::Expression::parse(text, &["t"]).and_then(|e| e.eval(&[0.0])))
+                .collect::<Result<Vec<f64>, _>>()
+                .ok(),
+            (None, None) => None,
+        }
+    }
+
     /// The variables of a field written as an expression of position: `x`, `y` (and `z`).
     pub fn position_variables(&self) -> &'static [&'static str] {
         if self.dimension == 2 {

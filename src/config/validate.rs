@@ -114,6 +114,23 @@ impl Scene {
                 ));
             }
         }
+        if let Some(components) = &self.physics.body_force_of_t {
+            let key = "physics.body_force_of_t";
+            if self.physics.body_force.is_some() {
+                return Err(invalid(key, "replaces physics.body_force: give one of them"));
+            }
+            if components.len() != dim {
+                return Err(invalid(
+                    key,
+                    format!("needs {dim} expressions (dimension = {dim}), got {}", components.len()),
+                ));
+            }
+            for (a, text) in components.iter().enumerate() {
+                Expression::parse(text, &["t"])
+                    .and_then(|e| e.eval(&[0.0]))
+                    .map_err(|e| invalid(format!("{key}[{a}]"), e))?;
+            }
+        }
         if let Some(force) = &self.physics.body_force {
             self.check_vector("physics.body_force", force)?;
             if force.iter().all(|&f| f == 0.0) {
@@ -237,7 +254,7 @@ impl Scene {
             InitialPressure::Zero => {}
             InitialPressure::Hydrostatic { reference } => {
                 self.check_vector("fluid.initial_pressure.reference", reference)?;
-                if self.physics.body_force.is_none() {
+                if self.body_force_at_start().is_none() {
                     return Err(invalid("fluid.initial_pressure", "hydrostatic needs physics.body_force"));
                 }
             }

@@ -65,6 +65,8 @@ fn write_vtu_to<const D: usize>(w: &mut impl Write, particles: &Particles<D>, ti
     data_array(w, "Int32", "kind", None, None, &kind)?;
     let flags: Vec<u8> = particles.flags.iter().map(|f| f.bits()).collect();
     data_array(w, "UInt8", "flags", None, None, &flags)?;
+    let ids: Vec<u8> = particles.id.iter().flat_map(|id| id.to_le_bytes()).collect();
+    data_array(w, "UInt32", "id", None, None, &ids)?;
     writeln!(w, "      </PointData>")?;
 
     writeln!(w, "      <Points>")?;
@@ -273,7 +275,10 @@ mod tests {
         write_vtu(&path, &p, 0.25).unwrap();
         let xml = std::fs::read_to_string(&path).unwrap();
         assert!(xml.contains(r#"<Piece NumberOfPoints="4" NumberOfCells="4">"#), "{xml}");
-        assert_eq!(xml.matches("<DataArray").count(), 1 + 7 + 1 + 3);
+        assert_eq!(xml.matches("<DataArray").count(), 1 + 8 + 1 + 3);
+        let ids: Vec<u32> =
+            array_bytes(&xml, "id").chunks(4).map(|c| u32::from_le_bytes(c.try_into().unwrap())).collect();
+        assert_eq!(ids, [0, 1, 2, 3]);
 
         let f64s = |name| -> Vec<f64> {
             array_bytes(&xml, name).chunks(8).map(|c| f64::from_le_bytes(c.try_into().unwrap())).collect()

@@ -39,14 +39,15 @@ const DELTA_SPH: SchemeSpec = SchemeSpec::Wcsph(WcsphConfig {
     density_diffusion: Some(0.1),
 });
 
-/// The fluid state as bits: positions, velocities, pressures, densities (in storage order).
+/// The fluid state as bits: positions, velocities, pressures, densities and ids (in storage
+/// order).
 fn state_bits(simulation: &Simulation<2>) -> Vec<u64> {
     let p = &simulation.world.particles;
     let fluid = p.range(exisph::particles::Kind::Fluid);
     let mut bits = Vec::new();
     for i in fluid {
         bits.extend(p.position[i].iter().chain(p.velocity[i].iter()).map(|v| v.to_bits()));
-        bits.extend([p.pressure[i].to_bits(), p.density[i].to_bits(), simulation.time.to_bits()]);
+        bits.extend([p.pressure[i].to_bits(), p.density[i].to_bits(), simulation.time.to_bits(), u64::from(p.id[i])]);
     }
     bits
 }
@@ -181,4 +182,33 @@ fn a_checkpoint_of_another_scene_or_dimension_is_refused_by_name() {
     let error = Checkpoint::read(&path).unwrap_err().to_string();
     assert!(error.contains("not an exisph checkpoint"), "{error}");
     std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn ids_follow_the_particles_through_every_reordering() {
+    let mut sim = Simulation::<2>::new(&dam_break(EXPLICIT)).unwrap();
+    let fluid = sim.world.particles.range(exisph::particles::Kind::Fluid);
+    let by_id = |sim: &Simulation<2>| {
+        let p = &sim.world.particles;
+        let mut positions = vec![None; fluid.len()];
+        for i in fluid.clone() {
+            assert!(positions[p.id[i] as usize].replace(p.position[i]).is_none(), "id {} twice", p.id[i]);
+        }
+        positions.into_iter().map(Option::unwrap).collect::<Vec<_>>()
+    };
+    let mut last = by_id(&sim);
+    let mut reordered = 0;
+    for _ in 0..60 {
+        let (rebuilds, time) = (sim.world.rebuilds, sim.time);
+        sim.advance().unwrap();
+        let now = by_id(&sim);
+        let reach = sim.max_speed() * (sim.time - time) * 1.5 + 1e-12;
+        for (k, (a, b)) in last.iter().zip(&now).enumerate() {
+            assert!((a - b).norm() <= reach, "id {k} jumped {} m in a step (reach {reach})", (a - b).norm());
+        }
+        reordered += usize::from(sim.world.rebuilds > rebuilds);
+        last = now;
+    }
+    let p = &sim.world.particles;
+    assert!(reordered > 0 && p.id[fluid.clone()].iter().enumerate().any(|(i, &id)| id as usize != i), "no reordering");
 }
