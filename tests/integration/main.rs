@@ -5,6 +5,7 @@
 mod architecture;
 mod bodies;
 mod box_body;
+mod examples;
 mod explicit_isph;
 mod free_surface;
 mod free_surface_detectors;
