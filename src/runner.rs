@@ -92,19 +92,48 @@ pub fn run<const D: usize>(
     options: &RunOptions,
     observer: &mut dyn Observer<D>,
 ) -> Result<RunOutcome<D>, RunError> {
-    let dir = &options.out_dir;
-    std::fs::create_dir_all(dir).map_err(|source| RunError::Io { path: dir.clone(), source })?;
-    let resolved = toml::to_string(scene).unwrap_or_else(|e| format!("# could not serialise the scene: {e}\n"));
-    write_text(&dir.join("scene.toml"), &resolved)?;
-
+    write_scene(scene, options)?;
     let start = Instant::now();
-    let (mut simulation, earlier_wall_seconds) = match &options.restart {
+    let (simulation, earlier_wall_seconds) = match &options.restart {
         Some(path) => {
             let checkpoint = Checkpoint::read(path).map_err(SimulationError::from)?;
             (Simulation::<D>::restore(scene, &checkpoint)?, checkpoint.counters.wall_seconds)
         }
         None => (Simulation::<D>::new(scene)?, 0.0),
     };
+    run_built(scene, simulation, start, earlier_wall_seconds, options, observer)
+}
+
+/// Runs `simulation`, built by the caller (e.g. [`Simulation::from_particles`]), as [`run`]
+/// runs a scene: the same files in `options.out_dir` and the same observer calls
+/// (`options.restart` is not read).
+pub fn run_simulation<const D: usize>(
+    simulation: Simulation<D>,
+    options: &RunOptions,
+    observer: &mut dyn Observer<D>,
+) -> Result<RunOutcome<D>, RunError> {
+    let scene = simulation.scene.clone();
+    write_scene(&scene, options)?;
+    run_built(&scene, simulation, Instant::now(), 0.0, options, observer)
+}
+
+/// Creates the run directory and writes the resolved scene into it.
+fn write_scene(scene: &Scene, options: &RunOptions) -> Result<(), RunError> {
+    let dir = &options.out_dir;
+    std::fs::create_dir_all(dir).map_err(|source| RunError::Io { path: dir.clone(), source })?;
+    let resolved = toml::to_string(scene).unwrap_or_else(|e| format!("# could not serialise the scene: {e}\n"));
+    write_text(&dir.join("scene.toml"), &resolved)
+}
+
+fn run_built<const D: usize>(
+    scene: &Scene,
+    mut simulation: Simulation<D>,
+    start: Instant,
+    earlier_wall_seconds: f64,
+    options: &RunOptions,
+    observer: &mut dyn Observer<D>,
+) -> Result<RunOutcome<D>, RunError> {
+    let dir = &options.out_dir;
     let checkpoint_dir = dir.join("checkpoints");
     let (mut kept_checkpoints, mut checkpoints_written): (Vec<PathBuf>, u64) = (Vec::new(), 0);
     let mut next_checkpoint = scene.output.checkpoint_interval.map(|interval| next_output(simulation.time, interval));

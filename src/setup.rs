@@ -29,9 +29,8 @@ pub struct Setup<const D: usize> {
     pub particles: Particles<D>,
 }
 
-/// Builds the box, kernel and initial fluid particles in `D` dimensions
-/// (`D` must equal `dimension`).
-pub fn fluid<const D: usize>(scene: &Scene) -> Result<Setup<D>, SceneError> {
+/// The box and kernel of `scene` in `D` dimensions (`D` must equal `dimension`), no particles.
+fn empty_fluid<const D: usize>(scene: &Scene) -> Result<Setup<D>, SceneError> {
     if D != scene.dimension {
         return Err(invalid("dimension", format!("scene is {}D but was built as {D}D", scene.dimension)));
     }
@@ -41,6 +40,21 @@ pub fn fluid<const D: usize>(scene: &Scene) -> Result<Setup<D>, SceneError> {
         Domain::new(to_vector(&scene.domain.min), to_vector(&scene.domain.max), std::array::from_fn(|a| periodic[a]))
             .map_err(|e| invalid("domain", e.to_string()))?;
     let kernel = Kernel::new(scene.kernel, scene.h()).map_err(|e| invalid("resolution", e.to_string()))?;
+    Ok(Setup { domain, kernel, particles: Particles::new() })
+}
+
+/// Builds the box, kernel and initial fluid particles in `D` dimensions
+/// (`D` must equal `dimension`).
+pub fn fluid<const D: usize>(scene: &Scene) -> Result<Setup<D>, SceneError> {
+    if scene.fluid.blocks.is_empty() {
+        return Err(invalid(
+            "fluid.blocks",
+            "needs at least one block (a scene without blocks is for particles made in code: \
+             Simulation::from_particles)",
+        ));
+    }
+    let Setup { domain, kernel, .. } = empty_fluid(scene)?;
+    let to_vector = |v: &[f64]| Vector::<D>::from_iterator(v.iter().copied());
     let dx = scene.resolution.dx;
     let rho0 = scene.fluid.density;
     let mass = rho0 * dx.powi(D as i32);
@@ -187,7 +201,66 @@ pub fn body<const D: usize>(spec: &BodySpec, scene: &Scene) -> Body<D> {
 }
 /// The world of a validated scene: its fluid, walls, ghosts and first neighbour list.
 pub fn world<const D: usize>(scene: &Scene) -> Result<World<D>, SimulationError> {
-    let setup = fluid::<D>(scene)?;
+    world_from(scene, fluid::<D>(scene)?)
+}
+
+/// Fluid particles made in code, for [`crate::simulation::Simulation::from_particles`]: one
+/// entry per particle in each field. Masses are `ρ0 V` with `ρ0 = fluid.density`.
+#[derive(Debug, Clone, Default)]
+pub struct FluidParticles<const D: usize> {
+    /// Positions [m], inside the domain.
+    pub position: Vec<Vector<D>>,
+    /// Velocities [m/s].
+    pub velocity: Vec<Vector<D>>,
+    /// Volumes [m^D], positive (a lattice of spacing Δx: Δx^D).
+    pub volume: Vec<f64>,
+    /// Pressures [Pa]; empty for zero.
+    pub pressure: Vec<f64>,
+}
+
+/// The box, kernel and the fluid particles `fluid` made in code (checked: one value per
+/// particle in every field, finite, inside the domain, positive volumes; an error names the
+/// field and the particle).
+pub fn fluid_from_particles<const D: usize>(scene: &Scene, fluid: &FluidParticles<D>) -> Result<Setup<D>, SceneError> {
+    let Setup { domain, kernel, .. } = empty_fluid(scene)?;
+    let n = fluid.position.len();
+    let field = |name: &str, k: usize| format!("particles.{name}[{k}]");
+    for (name, len) in [("velocity", fluid.velocity.len()), ("volume", fluid.volume.len())] {
+        if len != n {
+            return Err(invalid(format!("particles.{name}"), format!("has {len} values for {n} positions")));
+        }
+    }
+    if !fluid.pressure.is_empty() && fluid.pressure.len() != n {
+        return Err(invalid("particles.pressure", format!("has {} values for {n} positions", fluid.pressure.len())));
+    }
+    if n == 0 {
+        return Err(invalid("particles.position", "holds no particle"));
+    }
+    let rho0 = scene.fluid.density;
+    let mut particles = Particles::new();
+    for k in 0..n {
+        let (position, velocity, volume) = (fluid.position[k], fluid.velocity[k], fluid.volume[k]);
+        let pressure = fluid.pressure.get(k).copied().unwrap_or(0.0);
+        if !position.iter().all(|c| c.is_finite()) || !domain.contains(&position) {
+            return Err(invalid(field("position", k), format!("{position:?} is not inside the domain")));
+        }
+        if !velocity.iter().all(|c| c.is_finite()) {
+            return Err(invalid(field("velocity", k), format!("{velocity:?} is not finite")));
+        }
+        if !(volume.is_finite() && volume > 0.0) {
+            return Err(invalid(field("volume", k), format!("must be positive, got {volume}")));
+        }
+        if !pressure.is_finite() {
+            return Err(invalid(field("pressure", k), format!("must be finite, got {pressure}")));
+        }
+        let init = ParticleInit { position, velocity, mass: rho0 * volume, density: rho0, pressure };
+        particles.push(Kind::Fluid, init).map_err(|e| invalid(field("position", k), e.to_string()))?;
+    }
+    Ok(Setup { domain, kernel, particles })
+}
+
+/// The world of `scene` around the fluid of `setup` (walls, ghosts, neighbour list).
+pub fn world_from<const D: usize>(scene: &Scene, setup: Setup<D>) -> Result<World<D>, SimulationError> {
     let to_vector = |v: &[f64]| Vector::<D>::from_iterator(v.iter().copied());
     let support = setup.kernel.support();
     let skin = SKIN_FRACTION * support;

@@ -3,7 +3,7 @@
 
 use crate::boundary::{DampingZone, Load};
 use crate::checkpoint::{Checkpoint, CheckpointError, Counters, FluidState};
-use crate::config::Scene;
+use crate::config::{FluidSource, Scene};
 use crate::domain::Vector;
 use crate::expression::{vector_at, Expression};
 use crate::particles::Kind;
@@ -89,7 +89,20 @@ pub struct Simulation<const D: usize> {
 impl<const D: usize> Simulation<D> {
     /// Builds the particles, walls, neighbour list and scheme of a validated scene.
     pub fn new(scene: &Scene) -> Result<Self, SimulationError> {
-        Self::build(scene, |world, velocity_floor| setup::scheme(scene, world, velocity_floor))
+        scene.validate()?;
+        let world = setup::world::<D>(scene)?;
+        Self::build(scene, world, |world, velocity_floor| setup::scheme(scene, world, velocity_floor))
+    }
+
+    /// The simulation of `scene` with the fluid particles `fluid` made in code in place of
+    /// `fluid.blocks` (which must be `[]`): the scene gives the domain, walls, kernel, physics
+    /// and scheme, `fluid.density` the particles' density (and so, with their volumes, their
+    /// masses). Whether the fluid fills the domain, and so has a free surface, is judged from
+    /// the particles' total volume.
+    pub fn from_particles(scene: &Scene, fluid: &setup::FluidParticles<D>) -> Result<Self, SimulationError> {
+        scene.validate_for(FluidSource::Particles { volume: fluid.volume.iter().sum() })?;
+        let world = setup::world_from(scene, setup::fluid_from_particles(scene, fluid)?)?;
+        Self::build(scene, world, |world, velocity_floor| setup::scheme(scene, world, velocity_floor))
     }
 
     /// The simulation of `scene` stepped by a scheme of the caller's own: `state` builds its
@@ -99,18 +112,20 @@ impl<const D: usize> Simulation<D> {
         scene: &Scene,
         state: impl FnOnce(&mut World<D>) -> S,
     ) -> Result<Self, SimulationError> {
-        Self::build(scene, |world, _| {
+        scene.validate()?;
+        let world = setup::world::<D>(scene)?;
+        Self::build(scene, world, |world, _| {
             let state = state(world);
             Ok(Box::new(Planned::new(state, world)))
         })
     }
 
+    /// The simulation around `world` (built from the validated `scene`).
     fn build(
         scene: &Scene,
+        mut world: World<D>,
         scheme: impl FnOnce(&mut World<D>, Option<f64>) -> Result<Box<dyn crate::schemes::Scheme<D>>, SimulationError>,
     ) -> Result<Self, SimulationError> {
-        scene.validate()?;
-        let mut world = setup::world::<D>(scene)?;
         let velocity_floor = scene.time.velocity_floor.or_else(|| {
             let initial = world.particles.velocity[world.particles.range(Kind::Fluid)]
                 .iter()

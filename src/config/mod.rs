@@ -37,6 +37,8 @@
 
 mod validate;
 
+pub use validate::FluidSource;
+
 use crate::boundary::bodies::BodySpec;
 use crate::boundary::damping::DampingZoneSpec;
 pub use crate::boundary::ghosts::{NoSlipTreatment, WallCondition};

@@ -3,9 +3,23 @@
 use super::*;
 use crate::expression::Expression;
 
+/// Where a scene's fluid comes from, as validation sees it: its `fluid.blocks`, or particles
+/// made in code ([`crate::simulation::Simulation::from_particles`]) of total volume `volume`
+/// [m^D], which then decides whether the fluid fills the domain.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum FluidSource {
+    Blocks,
+    Particles { volume: f64 },
+}
+
 impl Scene {
     /// Checks every value and combination; the first problem found is returned.
     pub fn validate(&self) -> Result<(), SceneError> {
+        self.validate_for(FluidSource::Blocks)
+    }
+
+    /// [`validate`](Self::validate) for a fluid from `source`.
+    pub fn validate_for(&self, source: FluidSource) -> Result<(), SceneError> {
         let dim = self.dimension;
         if dim != 2 && dim != 3 {
             return Err(invalid("dimension", format!("must be 2 or 3, got {dim}")));
@@ -64,8 +78,17 @@ impl Scene {
         if !(self.fluid.density.is_finite() && self.fluid.density > 0.0) {
             return Err(invalid("fluid.density", format!("must be positive, got {}", self.fluid.density)));
         }
-        if self.fluid.blocks.is_empty() {
-            return Err(invalid("fluid.blocks", "needs at least one block"));
+        // A scene without blocks is one for particles made in code: whether its fluid fills the
+        // domain is known only with them, so the checks that need it wait for them.
+        let source = match source {
+            FluidSource::Blocks if self.fluid.blocks.is_empty() => None,
+            source => Some(source),
+        };
+        if matches!(source, Some(FluidSource::Particles { .. })) && !self.fluid.blocks.is_empty() {
+            return Err(invalid(
+                "fluid.blocks",
+                "must be empty (`blocks = []`) when the fluid is given as particles made in code",
+            ));
         }
         for (b, block) in self.fluid.blocks.iter().enumerate() {
             let key = format!("fluid.blocks[{b}]");
@@ -139,8 +162,8 @@ impl Scene {
         }
         self.validate_initial_state()?;
         self.validate_walls()?;
-        self.validate_free_surface()?;
-        self.validate_numerics()?;
+        self.validate_free_surface(source)?;
+        self.validate_numerics(source)?;
         let layer = search_radius;
         for (k, body) in self.bodies.iter().enumerate() {
             self.validate_body(body, k, layer)?;
@@ -336,23 +359,34 @@ impl Scene {
     /// Whether the fluid blocks fill the domain (sum of their volumes; blocks do not overlap, and
     /// a difference's volume is exact when what it removes lies inside it).
     pub fn fluid_fills_domain(&self) -> bool {
+        self.fluid_fills_domain_for(FluidSource::Blocks)
+    }
+
+    fn fluid_fills_domain_for(&self, source: FluidSource) -> bool {
         let volume = |min: &[f64], max: &[f64]| min.iter().zip(max).map(|(lo, hi)| hi - lo).product::<f64>();
-        let fluid: f64 = self
-            .fluid
-            .blocks
-            .iter()
-            .map(|block| match self.dimension {
-                2 => block.solid::<2>().volume(),
-                _ => block.solid::<3>().volume(),
-            })
-            .sum();
+        let fluid: f64 = match source {
+            FluidSource::Blocks => self
+                .fluid
+                .blocks
+                .iter()
+                .map(|block| match self.dimension {
+                    2 => block.solid::<2>().volume(),
+                    _ => block.solid::<3>().volume(),
+                })
+                .sum(),
+            FluidSource::Particles { volume } => volume,
+        };
         fluid >= (1.0 - 1e-9) * volume(&self.domain.min, &self.domain.max)
     }
 
     /// Whether the scene has a free surface: an open face, or fluid that leaves part of the
     /// domain empty.
     pub fn has_free_surface(&self) -> bool {
-        !self.open_faces().is_empty() || !self.fluid_fills_domain()
+        self.has_free_surface_for(FluidSource::Blocks)
+    }
+
+    fn has_free_surface_for(&self, source: FluidSource) -> bool {
+        !self.open_faces().is_empty() || !self.fluid_fills_domain_for(source)
     }
 
     /// The `kind` of a weakly-compressible scheme (density by the continuity equation, no
@@ -386,11 +420,12 @@ impl Scene {
         Ok(())
     }
 
-    fn validate_free_surface(&self) -> Result<(), SceneError> {
+    fn validate_free_surface(&self, source: Option<FluidSource>) -> Result<(), SceneError> {
+        let Some(source) = source else { return Ok(()) };
         let open = self.open_faces();
         let compressible = self.weakly_compressible_kind();
         let isph = compressible.is_none();
-        match (&self.free_surface, self.has_free_surface()) {
+        match (&self.free_surface, self.has_free_surface_for(source)) {
             (Some(_), false) => {
                 return Err(invalid(
                     "free_surface",
@@ -478,7 +513,7 @@ impl Scene {
         Ok(())
     }
 
-    fn validate_numerics(&self) -> Result<(), SceneError> {
+    fn validate_numerics(&self, source: Option<FluidSource>) -> Result<(), SceneError> {
         if let Some(eps) = self.stabilisation.xsph_eps {
             if !(eps.is_finite() && eps > 0.0 && eps <= 1.0) {
                 return Err(invalid(
@@ -492,7 +527,8 @@ impl Scene {
         }
         if let Some(a) = self.stabilisation.shifting {
             positive("stabilisation.shifting", a)?;
-            if let Some(kind) = self.weakly_compressible_kind().filter(|_| self.has_free_surface()) {
+            let surface = source.is_some_and(|source| self.has_free_surface_for(source));
+            if let Some(kind) = self.weakly_compressible_kind().filter(|_| surface) {
                 return Err(invalid(
                     "stabilisation.shifting",
                     format!(
