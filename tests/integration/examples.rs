@@ -280,3 +280,39 @@ fn a_shaken_tank_sloshes_and_a_held_sideways_force_tilts_its_surface_by_f_over_g
     );
     assert!((slope + 0.2).abs() < 0.02, "surface slope {slope:.4}, hydrostatics −0.2");
 }
+
+#[test]
+fn particles_made_in_code_are_checked_field_by_field() {
+    use exisph::setup::FluidParticles;
+    let text = tank_of(r#"{ shape = "box", min = [0.0, 0.0], max = [1.0, 1.0] }"#, "");
+    let without_blocks =
+        text.replace(r#"blocks = [{ shape = "box", min = [0.0, 0.0], max = [1.0, 1.0] }]"#, "blocks = []");
+    let scene = Scene::from_toml(&without_blocks).unwrap();
+    let e = Simulation::<2>::new(&scene).unwrap_err().to_string();
+    assert!(e.contains("fluid.blocks") && e.contains("from_particles"), "{e}");
+    let column = || {
+        let mut fluid = FluidParticles::<2>::default();
+        for k in 0..100 {
+            fluid.position.push(nalgebra::Vector2::new(0.025 + 0.05 * (k % 10) as f64, 0.025 + 0.05 * (k / 10) as f64));
+            fluid.velocity.push(nalgebra::Vector2::zeros());
+            fluid.volume.push(0.0025);
+        }
+        fluid
+    };
+    let sim = Simulation::<2>::from_particles(&scene, &column()).unwrap();
+    assert_eq!(sim.world.particles.count(Kind::Fluid), 100);
+    let message = |fluid: &FluidParticles<2>, scene: &Scene| {
+        Simulation::<2>::from_particles(scene, fluid).unwrap_err().to_string()
+    };
+    let mut short = column();
+    short.velocity.pop();
+    assert!(message(&short, &scene).contains("`particles.velocity`"));
+    let mut outside = column();
+    outside.position[7][0] = 2.5;
+    assert!(message(&outside, &scene).contains("`particles.position[7]`"));
+    let mut empty = column();
+    empty.volume[3] = 0.0;
+    assert!(message(&empty, &scene).contains("`particles.volume[3]`"));
+    let with_blocks = Scene::from_toml(&text).unwrap();
+    assert!(message(&column(), &with_blocks).contains("`fluid.blocks`"));
+}
