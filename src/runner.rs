@@ -11,7 +11,7 @@ use crate::checkpoint::Checkpoint;
 use crate::config::Scene;
 use crate::output::probes::ProbeSet;
 use crate::output::summary::{RunStatus, RunSummary, StageTiming};
-use crate::output::vtk::SnapshotWriter;
+use crate::output::vtk::{SnapshotOptions, SnapshotWriter};
 use crate::output::OutputError;
 use crate::particles::Kind;
 use crate::simulation::{Simulation, StepInfo};
@@ -117,6 +117,12 @@ pub fn run_simulation<const D: usize>(
     run_built(&scene, simulation, Instant::now(), 0.0, options, observer)
 }
 
+/// What the scene's snapshots hold and how they are written (`output.snapshot_ghosts`,
+/// `output.snapshot_compress`).
+fn snapshot_options(scene: &Scene) -> SnapshotOptions {
+    SnapshotOptions { ghosts: scene.output.snapshot_ghosts, compress: scene.output.snapshot_compress }
+}
+
 /// Creates the run directory and writes the resolved scene into it.
 fn write_scene(scene: &Scene, options: &RunOptions) -> Result<(), RunError> {
     let dir = &options.out_dir;
@@ -138,7 +144,7 @@ fn run_built<const D: usize>(
     let (mut kept_checkpoints, mut checkpoints_written): (Vec<PathBuf>, u64) = (Vec::new(), 0);
     let mut next_checkpoint = scene.output.checkpoint_interval.map(|interval| next_output(simulation.time, interval));
     let mut snapshots = match scene.output.snapshot_interval {
-        Some(_) => Some(SnapshotWriter::new(&dir.join("snapshots"))?),
+        Some(_) => Some(SnapshotWriter::new(&dir.join("snapshots"))?.with_options(snapshot_options(scene))),
         None => None,
     };
     let mut probes = ProbeSet::<D>::new(&scene.output.probes, &dir.join("probes"))?;
@@ -192,7 +198,8 @@ fn run_built<const D: usize>(
                 // The state the run failed in, whether or not the scene asked for snapshots.
                 let writer = match &mut snapshots {
                     Some(writer) => writer,
-                    None => snapshots.insert(SnapshotWriter::new(&dir.join("snapshots"))?),
+                    None => snapshots
+                        .insert(SnapshotWriter::new(&dir.join("snapshots"))?.with_options(snapshot_options(scene))),
                 };
                 writer.write(&simulation.world.particles, simulation.time)?;
                 failure = Some(error);

@@ -332,6 +332,14 @@ pub struct Time {
     pub velocity_floor: Option<f64>,
 }
 
+fn default_true() -> bool {
+    true
+}
+
+fn is_true(value: &bool) -> bool {
+    *value
+}
+
 fn default_end() -> f64 {
     1.0
 }
@@ -359,12 +367,19 @@ impl Default for Time {
 }
 
 /// Snapshots and probes.
-#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Output {
     /// Interval between VTK snapshots [s]; absent for none.
     #[serde(default)]
     pub snapshot_interval: Option<f64>,
+    /// Whether snapshots hold the ghost particles (default true; written out only when false,
+    /// so a resolved scene without the key reads as before).
+    #[serde(default = "default_true", skip_serializing_if = "is_true")]
+    pub snapshot_ghosts: bool,
+    /// Whether snapshots are zlib-compressed (default false; VTK, ParaView and meshio read both).
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub snapshot_compress: bool,
     /// Interval between probe samples [s] (default: every 1/100 of the run).
     #[serde(default)]
     pub probe_interval: Option<f64>,
@@ -373,6 +388,19 @@ pub struct Output {
     /// Interval between restart checkpoints [s]; absent for none.
     #[serde(default)]
     pub checkpoint_interval: Option<f64>,
+}
+
+impl Default for Output {
+    fn default() -> Self {
+        Self {
+            snapshot_interval: None,
+            snapshot_ghosts: true,
+            snapshot_compress: false,
+            probe_interval: None,
+            probes: Vec::new(),
+            checkpoint_interval: None,
+        }
+    }
 }
 
 /// The bounds of the health check run after every step (see

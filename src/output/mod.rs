@@ -19,7 +19,7 @@ pub mod vtk;
 
 pub use probes::{interpolate, LineSample, ProbeSample, ProbeSet};
 pub use summary::{Machine, RunStatus, RunSummary, StageTiming};
-pub use vtk::{write_vtu, PvdCollection, SnapshotWriter};
+pub use vtk::{write_vtu, write_vtu_with, PvdCollection, SnapshotOptions, SnapshotWriter};
 
 use std::ffi::OsString;
 use std::fs::File;

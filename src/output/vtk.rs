@@ -10,8 +10,11 @@
 //! | `pressure`, `density`, `volume`, `mass` | Float64 | 1 |
 //! | `kind` | Int32 | 1: `Kind as u8` (0 fluid, 1 wall, 2 buffer, 3 ghost) |
 //! | `flags` | UInt8 | 1: the [`Flags`](crate::particles::Flags) bits |
+//! | `id` | UInt32 | 1: the particle's stable id ([`Particles::id`]) |
 //!
-//! with the simulated time as the field-data array `TIME`.
+//! with the simulated time as the field-data array `TIME`. [`SnapshotOptions`] leaves the
+//! ghosts out and compresses the arrays with zlib (`compressor="vtkZLibDataCompressor"`, one
+//! block per array, its header `[1, n, n, compressed n]` encoded on its own as VTK does).
 //!
 //! Arrays are written inline as base64-encoded little-endian binary (`format="binary"`,
 //! `header_type="UInt64"`, the byte-count header encoded separately from the data, as VTK
@@ -28,17 +31,54 @@ use std::path::{Path, PathBuf};
 /// `VTK_VERTEX`, the cell type of a single point.
 const VTK_VERTEX: u8 = 1;
 
-/// Writes `particles` at simulated time `time` [s] as a VTK XML UnstructuredGrid.
-pub fn write_vtu<const D: usize>(path: &Path, particles: &Particles<D>, time: f64) -> Result<(), OutputError> {
-    write_file_atomically(path, |w| write_vtu_to(w, particles, time))
+/// What a snapshot holds and how it is encoded.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct SnapshotOptions {
+    /// Whether the ghost particles are written (they are rebuilt every step from the fluid).
+    pub ghosts: bool,
+    /// Whether the arrays are zlib-compressed.
+    pub compress: bool,
 }
 
-fn write_vtu_to<const D: usize>(w: &mut impl Write, particles: &Particles<D>, time: f64) -> io::Result<()> {
-    let n = particles.len();
+impl Default for SnapshotOptions {
+    fn default() -> Self {
+        Self { ghosts: true, compress: false }
+    }
+}
+
+/// Writes `particles` at simulated time `time` [s] as a VTK XML UnstructuredGrid.
+pub fn write_vtu<const D: usize>(path: &Path, particles: &Particles<D>, time: f64) -> Result<(), OutputError> {
+    write_vtu_with(path, particles, time, SnapshotOptions::default())
+}
+
+/// [`write_vtu`] with `options`.
+pub fn write_vtu_with<const D: usize>(
+    path: &Path,
+    particles: &Particles<D>,
+    time: f64,
+    options: SnapshotOptions,
+) -> Result<(), OutputError> {
+    write_file_atomically(path, |w| write_vtu_to(w, particles, time, options))
+}
+
+fn write_vtu_to<const D: usize>(
+    w: &mut impl Write,
+    particles: &Particles<D>,
+    time: f64,
+    options: SnapshotOptions,
+) -> io::Result<()> {
+    let n = if options.ghosts { particles.len() } else { particles.range(Kind::Ghost).start };
+    let data_array = |w: &mut _, t: &str, name: &str, c: Option<usize>, tuples: Option<usize>, bytes: &[u8]| {
+        data_array(w, t, name, c, tuples, bytes, options.compress)
+    };
     let padded = |v: &crate::domain::Vector<D>| -> [f64; 3] { std::array::from_fn(|a| if a < D { v[a] } else { 0.0 }) };
 
     writeln!(w, r#"<?xml version="1.0"?>"#)?;
-    writeln!(w, r#"<VTKFile type="UnstructuredGrid" version="1.0" byte_order="LittleEndian" header_type="UInt64">"#)?;
+    let compressor = if options.compress { r#" compressor="vtkZLibDataCompressor""# } else { "" };
+    writeln!(
+        w,
+        r#"<VTKFile type="UnstructuredGrid" version="1.0" byte_order="LittleEndian" header_type="UInt64"{compressor}>"#
+    )?;
     writeln!(w, "  <UnstructuredGrid>")?;
     writeln!(w, "    <FieldData>")?;
     data_array(w, "Float64", "TIME", None, Some(1), &time.to_le_bytes())?;
@@ -46,7 +86,7 @@ fn write_vtu_to<const D: usize>(w: &mut impl Write, particles: &Particles<D>, ti
     writeln!(w, r#"    <Piece NumberOfPoints="{n}" NumberOfCells="{n}">"#)?;
 
     writeln!(w, r#"      <PointData Scalars="pressure" Vectors="velocity">"#)?;
-    let velocity = f64_bytes(particles.velocity.iter().flat_map(padded));
+    let velocity = f64_bytes(particles.velocity[..n].iter().flat_map(padded));
     data_array(w, "Float64", "velocity", Some(3), None, &velocity)?;
     for (name, values) in [
         ("pressure", &particles.pressure),
@@ -54,23 +94,23 @@ fn write_vtu_to<const D: usize>(w: &mut impl Write, particles: &Particles<D>, ti
         ("volume", &particles.volume),
         ("mass", &particles.mass),
     ] {
-        data_array(w, "Float64", name, None, None, &f64_bytes(values.iter().copied()))?;
+        data_array(w, "Float64", name, None, None, &f64_bytes(values[..n].iter().copied()))?;
     }
     let mut kind = Vec::with_capacity(4 * n);
     for k in Kind::ALL {
-        for _ in particles.range(k) {
+        for _ in particles.range(k).take_while(|&i| i < n) {
             kind.extend_from_slice(&i32::from(k as u8).to_le_bytes());
         }
     }
     data_array(w, "Int32", "kind", None, None, &kind)?;
-    let flags: Vec<u8> = particles.flags.iter().map(|f| f.bits()).collect();
+    let flags: Vec<u8> = particles.flags[..n].iter().map(|f| f.bits()).collect();
     data_array(w, "UInt8", "flags", None, None, &flags)?;
-    let ids: Vec<u8> = particles.id.iter().flat_map(|id| id.to_le_bytes()).collect();
+    let ids: Vec<u8> = particles.id[..n].iter().flat_map(|id| id.to_le_bytes()).collect();
     data_array(w, "UInt32", "id", None, None, &ids)?;
     writeln!(w, "      </PointData>")?;
 
     writeln!(w, "      <Points>")?;
-    let points = f64_bytes(particles.position.iter().flat_map(padded));
+    let points = f64_bytes(particles.position[..n].iter().flat_map(padded));
     data_array(w, "Float64", "Points", Some(3), None, &points)?;
     writeln!(w, "      </Points>")?;
 
@@ -92,7 +132,8 @@ fn f64_bytes(values: impl Iterator<Item = f64>) -> Vec<u8> {
 }
 
 /// One inline binary `DataArray`: the UInt64 byte count and the little-endian data, each
-/// base64-encoded on its own.
+/// base64-encoded on its own; compressed, the header `[1, n, n, compressed n]` and the zlib
+/// stream of the data.
 fn data_array(
     w: &mut impl Write,
     vtk_type: &str,
@@ -100,6 +141,7 @@ fn data_array(
     components: Option<usize>,
     tuples: Option<usize>,
     bytes: &[u8],
+    compress: bool,
 ) -> io::Result<()> {
     write!(w, r#"        <DataArray type="{vtk_type}" Name="{name}""#)?;
     if let Some(c) = components {
@@ -109,8 +151,16 @@ fn data_array(
         write!(w, r#" NumberOfTuples="{t}""#)?;
     }
     write!(w, r#" format="binary">"#)?;
-    let mut encoded = STANDARD.encode((bytes.len() as u64).to_le_bytes());
-    encoded.push_str(&STANDARD.encode(bytes));
+    let encoded = if compress {
+        let mut zlib = flate2::write::ZlibEncoder::new(Vec::new(), flate2::Compression::default());
+        zlib.write_all(bytes)?;
+        let compressed = zlib.finish()?;
+        let n = bytes.len() as u64;
+        let header: Vec<u8> = [1, n, n, compressed.len() as u64].iter().flat_map(|v| v.to_le_bytes()).collect();
+        STANDARD.encode(header) + &STANDARD.encode(compressed)
+    } else {
+        STANDARD.encode((bytes.len() as u64).to_le_bytes()) + &STANDARD.encode(bytes)
+    };
     w.write_all(encoded.as_bytes())?;
     writeln!(w, "</DataArray>")
 }
@@ -180,6 +230,7 @@ impl PvdCollection {
 pub struct SnapshotWriter {
     dir: PathBuf,
     collection: PvdCollection,
+    options: SnapshotOptions,
 }
 
 impl SnapshotWriter {
@@ -191,7 +242,12 @@ impl SnapshotWriter {
         create_dir(dir)?;
         let collection = PvdCollection::new(dir.join(Self::COLLECTION));
         collection.write()?;
-        Ok(Self { dir: dir.to_path_buf(), collection })
+        Ok(Self { dir: dir.to_path_buf(), collection, options: SnapshotOptions::default() })
+    }
+
+    /// The same writer with `options` for its snapshots.
+    pub fn with_options(self, options: SnapshotOptions) -> Self {
+        Self { options, ..self }
     }
 
     /// The directory written to.
@@ -219,7 +275,7 @@ impl SnapshotWriter {
     pub fn write<const D: usize>(&mut self, particles: &Particles<D>, time: f64) -> Result<PathBuf, OutputError> {
         let name = format!("snapshot_{:06}.vtu", self.count());
         let path = self.dir.join(&name);
-        write_vtu(&path, particles, time)?;
+        write_vtu_with(&path, particles, time, self.options)?;
         self.collection.push(time, name);
         self.collection.write()?;
         Ok(path)

@@ -6,7 +6,7 @@
 //! unless `EXISPH_REQUIRE_MESHIO=1`, when it fails. `EXISPH_PYTHON` names the Python
 //! interpreter (default `python3`).
 
-use exisph::output::{write_vtu, SnapshotWriter};
+use exisph::output::{write_vtu, write_vtu_with, SnapshotOptions, SnapshotWriter};
 use exisph::particles::{Flags, Kind, ParticleInit, Particles};
 use exisph::Vector;
 use serde_json::Value;
@@ -283,5 +283,31 @@ fn meshio_reads_3d_and_empty_snapshots() {
     let path = dir.join("empty.vtu");
     write_vtu(&path, &empty, 0.0).expect("empty snapshot");
     check_with_vtk(&path, &empty, 0.0);
+    remove(&dir);
+}
+
+#[test]
+fn meshio_reads_compressed_snapshots_and_snapshots_without_ghosts() {
+    if !meshio_available() {
+        return;
+    }
+    let dir = unique_dir("options");
+    let particles = particle_set::<2>(6);
+    let mut without_ghosts = particles.clone();
+    without_ghosts.clear_ghosts();
+    for (label, options, expected) in [
+        ("compressed", SnapshotOptions { ghosts: true, compress: true }, &particles),
+        ("no_ghosts", SnapshotOptions { ghosts: false, compress: false }, &without_ghosts),
+        ("both", SnapshotOptions { ghosts: false, compress: true }, &without_ghosts),
+    ] {
+        let path = dir.join(format!("{label}.vtu"));
+        write_vtu_with(&path, &particles, 0.5, options).expect("snapshot");
+        let read = run_script(MESHIO_SCRIPT, &path);
+        assert_meshio_matches(&read, expected, 0.5);
+        check_with_vtk(&path, expected, 0.5);
+    }
+    let plain = std::fs::metadata(dir.join("no_ghosts.vtu")).unwrap().len();
+    let compressed = std::fs::metadata(dir.join("both.vtu")).unwrap().len();
+    assert!(compressed < plain, "compressed {compressed} bytes, plain {plain}");
     remove(&dir);
 }
