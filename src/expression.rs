@@ -40,6 +40,12 @@ impl Expression {
         Ok(Self { expr, slots })
     }
 
+    /// Each of `texts` parsed as by [`parse`](Self::parse); an error gives the index of the
+    /// first text that does not parse and why.
+    pub fn parse_each(texts: &[String], variables: &[&str]) -> Result<Vec<Self>, (usize, String)> {
+        texts.iter().enumerate().map(|(k, text)| Self::parse(text, variables).map_err(|e| (k, e))).collect()
+    }
+
     /// The value at `values` (one per allowed variable, in the order they were given to
     /// [`parse`](Self::parse)); a non-finite result is an error.
     pub fn eval(&self, values: &[f64]) -> Result<f64, String> {

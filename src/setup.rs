@@ -6,7 +6,7 @@ use crate::boundary::{Body, BodySpec, GhostWalls, PlanarWall, Shape};
 use crate::config::{InitialPressure, InitialVelocity, Scene, SceneError, ShiftCorrection, WallGhosts};
 use crate::domain::{Domain, Vector};
 use crate::error::invalid;
-use crate::expression::Expression;
+use crate::expression::{vector_at, Expression};
 use crate::free_surface::Treatment;
 use crate::geometry::Solid;
 use crate::kernel::Kernel;
@@ -95,11 +95,12 @@ pub fn fluid<const D: usize>(scene: &Scene) -> Result<Setup<D>, SceneError> {
     Ok(Setup { domain, kernel, particles })
 }
 
-/// Velocity [m/s] and pressure [Pa] at `x` at t = 0.
-/// The initial fields a scene writes as expressions, parsed once.
+/// What the initial state needs beyond the scene, worked out once for all particles: the
+/// fields a scene writes as expressions, parsed, and the body force at t = 0 [m/s²].
 struct InitialFields {
     velocity: Option<Vec<Expression>>,
     pressure: Option<Expression>,
+    body_force: Vec<f64>,
 }
 
 impl InitialFields {
@@ -107,13 +108,8 @@ impl InitialFields {
         let variables = scene.position_variables();
         let velocity = match &scene.fluid.initial_velocity {
             InitialVelocity::Expression { u } => Some(
-                u.iter()
-                    .enumerate()
-                    .map(|(a, text)| {
-                        Expression::parse(text, variables)
-                            .map_err(|e| invalid(format!("fluid.initial_velocity.u[{a}]"), e))
-                    })
-                    .collect::<Result<Vec<_>, _>>()?,
+                Expression::parse_each(u, variables)
+                    .map_err(|(a, e)| invalid(format!("fluid.initial_velocity.u[{a}]"), e))?,
             ),
             _ => None,
         };
@@ -123,10 +119,11 @@ impl InitialFields {
             }
             _ => None,
         };
-        Ok(Self { velocity, pressure })
+        Ok(Self { velocity, pressure, body_force: scene.body_force_at_start().unwrap_or_default() })
     }
 }
 
+/// Velocity [m/s] and pressure [Pa] at `x` at t = 0.
 fn initial_state<const D: usize>(
     scene: &Scene,
     fields: &InitialFields,
@@ -147,19 +144,14 @@ fn initial_state<const D: usize>(
             u
         }
         InitialVelocity::Expression { .. } => {
-            let mut u = Vector::<D>::zeros();
-            for (a, expression) in fields.velocity.iter().flatten().enumerate() {
-                u[a] = expression
-                    .eval(x.as_slice())
-                    .map_err(|e| invalid(format!("fluid.initial_velocity.u[{a}]"), format!("{e} (at x = {x:?})")))?;
-            }
-            u
+            vector_at::<D>(fields.velocity.as_deref().unwrap_or(&[]), x.as_slice())
+                .map_err(|e| invalid("fluid.initial_velocity.u", format!("{e} (at x = {x:?})")))?
         }
     };
     let pressure = match &scene.fluid.initial_pressure {
         InitialPressure::Zero => 0.0,
         InitialPressure::Hydrostatic { reference } => {
-            let force = to_vector(scene.body_force_at_start().as_deref().unwrap_or(&[]));
+            let force = to_vector(&fields.body_force);
             rho0 * force.dot(&(x - to_vector(reference)))
         }
         InitialPressure::TaylorGreen => {

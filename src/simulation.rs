@@ -159,11 +159,8 @@ impl<const D: usize> Simulation<D> {
         }
         let body_force_of_t = match &scene.physics.body_force_of_t {
             Some(components) => Some(
-                components
-                    .iter()
-                    .map(|text| Expression::parse(text, &["t"]))
-                    .collect::<Result<Vec<_>, _>>()
-                    .map_err(|message| SimulationError::Setup { key: "physics.body_force_of_t", message })?,
+                Expression::parse_each(components, &["t"])
+                    .map_err(|(_, message)| SimulationError::Setup { key: "physics.body_force_of_t", message })?,
             ),
             None => None,
         };

@@ -557,18 +557,16 @@ impl Scene {
         Ok(scene)
     }
 
-    /// Checks that `values` has one finite component per dimension.
     /// The body force per unit mass at t = 0 [m/s²]: `physics.body_force`, or
     /// `physics.body_force_of_t` evaluated at 0 (none if it does not evaluate; validation
     /// reports that).
     pub fn body_force_at_start(&self) -> Option<Vec<f64>> {
         match (&self.physics.body_force, &self.physics.body_force_of_t) {
             (Some(force), _) => Some(force.clone()),
-            (None, Some(components)) => components
-                .iter()
-                .map(|text| crate::expression::Expression::parse(text, &["t"]).and_then(|e| e.eval(&[0.0])))
-                .collect::<Result<Vec<f64>, _>>()
-                .ok(),
+            (None, Some(components)) => {
+                let parsed = crate::expression::Expression::parse_each(components, &["t"]).ok()?;
+                parsed.iter().map(|e| e.eval(&[0.0])).collect::<Result<Vec<f64>, _>>().ok()
+            }
             (None, None) => None,
         }
     }
@@ -582,6 +580,7 @@ impl Scene {
         }
     }
 
+    /// Checks that `values` has one finite component per dimension.
     pub(crate) fn check_vector(&self, key: &str, values: &[f64]) -> Result<(), SceneError> {
         let dim = self.dimension;
         if values.len() != dim {

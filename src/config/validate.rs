@@ -148,10 +148,10 @@ impl Scene {
                     format!("needs {dim} expressions (dimension = {dim}), got {}", components.len()),
                 ));
             }
-            for (a, text) in components.iter().enumerate() {
-                Expression::parse(text, &["t"])
-                    .and_then(|e| e.eval(&[0.0]))
-                    .map_err(|e| invalid(format!("{key}[{a}]"), e))?;
+            let parsed =
+                Expression::parse_each(components, &["t"]).map_err(|(a, e)| invalid(format!("{key}[{a}]"), e))?;
+            for (a, expression) in parsed.iter().enumerate() {
+                expression.eval(&[0.0]).map_err(|e| invalid(format!("{key}[{a}]"), format!("at t = 0: {e}")))?;
             }
         }
         if let Some(force) = &self.physics.body_force {
@@ -267,10 +267,8 @@ impl Scene {
                         format!("needs {0} expressions (dimension = {0}), got {1}", self.dimension, u.len()),
                     ));
                 }
-                for (a, text) in u.iter().enumerate() {
-                    Expression::parse(text, self.position_variables())
-                        .map_err(|e| invalid(format!("fluid.initial_velocity.u[{a}]"), e))?;
-                }
+                Expression::parse_each(u, self.position_variables())
+                    .map_err(|(a, e)| invalid(format!("fluid.initial_velocity.u[{a}]"), e))?;
             }
         }
         match &self.fluid.initial_pressure {
