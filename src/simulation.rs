@@ -436,7 +436,22 @@ impl<const D: usize> Simulation<D> {
                 differing.join(", ")
             )));
         }
-        let mut simulation = Self::new(scene)?;
+        // A run of particles made in code (no blocks) is rebuilt from the checkpoint's own
+        // particles, with the volumes they started with (`m/ρ0`); the restore then sets every
+        // field as it was.
+        let mut simulation = if scene.fluid.blocks.is_empty() {
+            let f = &checkpoint.fluid;
+            let vectors = |values: &[f64]| values.chunks_exact(D).map(Vector::<D>::from_column_slice).collect();
+            let fluid = setup::FluidParticles {
+                position: vectors(&f.position),
+                velocity: vectors(&f.velocity),
+                volume: f.mass.iter().map(|m| m / scene.fluid.density).collect(),
+                pressure: f.pressure.clone(),
+            };
+            Self::from_particles(scene, &fluid)?
+        } else {
+            Self::new(scene)?
+        };
         simulation.world.restore(&checkpoint.fluid, &checkpoint.position_at_build)?;
         let c = &checkpoint.counters;
         simulation.step = c.step;

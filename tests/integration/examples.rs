@@ -316,3 +316,41 @@ fn particles_made_in_code_are_checked_field_by_field() {
     let with_blocks = Scene::from_toml(&text).unwrap();
     assert!(message(&column(), &with_blocks).contains("`fluid.blocks`"));
 }
+
+#[test]
+fn a_run_of_particles_made_in_code_restarts_bit_for_bit() {
+    use exisph::checkpoint::Checkpoint;
+    use exisph::setup::FluidParticles;
+    let scene = Scene::from_toml(&tank_of("", "")).unwrap();
+    let mut fluid = FluidParticles::<2>::default();
+    for k in 0..200 {
+        fluid.position.push(nalgebra::Vector2::new(0.025 + 0.05 * (k % 10) as f64, 0.025 + 0.05 * (k / 10) as f64));
+        fluid.velocity.push(nalgebra::Vector2::zeros());
+        fluid.volume.push(0.0025);
+        fluid.pressure.push(1000.0 * 9.81 * (1.0 - 0.05 * (k / 10) as f64 - 0.025));
+    }
+    let state = |sim: &Simulation<2>| {
+        let p = &sim.world.particles;
+        p.range(Kind::Fluid)
+            .flat_map(|i| [p.position[i][0], p.position[i][1], p.velocity[i][0], p.pressure[i], f64::from(p.id[i])])
+            .map(f64::to_bits)
+            .collect::<Vec<_>>()
+    };
+    let mut whole = Simulation::<2>::from_particles(&scene, &fluid).unwrap();
+    let mut before = Simulation::<2>::from_particles(&scene, &fluid).unwrap();
+    for _ in 0..30 {
+        whole.advance().unwrap();
+    }
+    for _ in 0..12 {
+        before.advance().unwrap();
+    }
+    let path = std::env::temp_dir().join(format!("exisph-particles-restart-{}.exck", std::process::id()));
+    before.checkpoint(0.0).write(&path).unwrap();
+    let checkpoint = Checkpoint::read(&path).unwrap();
+    let _ = std::fs::remove_file(&path);
+    let mut after = Simulation::<2>::restore(&scene, &checkpoint).unwrap();
+    for _ in 12..30 {
+        after.advance().unwrap();
+    }
+    assert_eq!(state(&whole), state(&after));
+}
