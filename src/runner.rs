@@ -9,6 +9,7 @@
 
 use crate::checkpoint::Checkpoint;
 use crate::config::Scene;
+use crate::output::loads::LoadsCsv;
 use crate::output::probes::ProbeSet;
 use crate::output::summary::{RunStatus, RunSummary, StageTiming};
 use crate::output::vtk::{SnapshotOptions, SnapshotWriter};
@@ -149,7 +150,8 @@ fn run_built<const D: usize>(
     };
     let mut probes = ProbeSet::<D>::new(&scene.output.probes, &dir.join("probes"))?;
     let probe_interval = scene.output.probe_interval.unwrap_or(scene.time.end / 100.0);
-    let (mut next_snapshot, mut next_probe) = (0.0, 0.0);
+    let mut loads = if scene.bodies.is_empty() { None } else { Some(LoadsCsv::create(&dir.join("loads.csv"), D)?) };
+    let (mut next_snapshot, mut next_probe, mut next_loads) = (0.0, 0.0, 0.0);
     observer.start(&simulation);
 
     let mut failure = None;
@@ -157,7 +159,9 @@ fn run_built<const D: usize>(
         let time = simulation.time;
         let due_snapshot = snapshots.is_some() && time >= next_snapshot * (1.0 - 1e-12);
         let due_probe = !probes.is_empty() && time >= next_probe * (1.0 - 1e-12);
-        if due_snapshot || due_probe || simulation.finished() {
+        // Loads exist from the first step on, and are sampled at the probes' interval.
+        let due_loads = loads.is_some() && !simulation.loads.is_empty() && time >= next_loads * (1.0 - 1e-12);
+        if due_snapshot || due_probe || due_loads || simulation.finished() {
             let output_start = Instant::now();
             let world = &simulation.world;
             if let (Some(writer), true) = (&mut snapshots, due_snapshot || simulation.finished()) {
@@ -168,6 +172,10 @@ fn run_built<const D: usize>(
                 probes.sample(time, &world.particles, &world.domain, &world.kernel)?;
                 next_probe = next_output(time, probe_interval);
                 observer.sample(&simulation, &probes);
+            }
+            if let (Some(csv), true) = (&mut loads, due_loads) {
+                csv.append(time, &simulation.loads)?;
+                next_loads = next_output(time, probe_interval);
             }
             simulation.timer.add(Stage::Output, output_start.elapsed().as_secs_f64());
         }

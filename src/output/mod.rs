@@ -5,6 +5,7 @@
 //!   collection listing them with their times, rewritten after each snapshot;
 //! - [`probes`]: velocity and pressure sampled at points and along lines by
 //!   Shepard-normalised SPH interpolation, appended to one CSV file per probe;
+//! - [`loads`]: the force on every body at each probe sample, appended to `loads.csv`;
 //! - [`summary`]: the resolved scene, timings and machine of a run, as pretty JSON.
 //!
 //! Every file is written through a buffered writer, and whole files (snapshots, the
@@ -13,6 +14,7 @@
 //! failures are returned as [`OutputError`], naming the file and what failed; nothing
 //! here panics on them.
 
+pub mod loads;
 pub mod probes;
 pub mod summary;
 pub mod vtk;

@@ -354,3 +354,34 @@ fn a_run_of_particles_made_in_code_restarts_bit_for_bit() {
     }
     assert_eq!(state(&whole), state(&after));
 }
+
+#[test]
+fn study_run_writes_every_bodys_loads() {
+    use exisph::runner::{self, RunOptions, Silent};
+    // A column released beside a box standing on the floor, a disc above the box.
+    let column = r#"{ shape = "box", min = [0.0, 0.0], max = [1.0, 1.0] }"#;
+    let bodies = r#"bodies = [{ shape = "circle", centre = [1.5, 1.1], radius = 0.15, condition = "free_slip" },
+                               { shape = "box", min = [1.2, 0.0], max = [1.6, 0.4], condition = "free_slip" }]
+"#;
+    let mut scene = Scene::from_toml(&format!("{bodies}{}", tank_of(column, ""))).unwrap();
+    scene.time.end = 0.05;
+    scene.output.probe_interval = Some(0.01);
+    let dir = std::env::temp_dir().join(format!("exisph-loads-{}", std::process::id()));
+    let options = RunOptions { out_dir: dir.clone(), git_revision: None, restart: None };
+    let outcome = runner::run::<2>(&scene, &options, &mut Silent).unwrap();
+    assert!(outcome.completed());
+    let text = std::fs::read_to_string(dir.join("loads.csv")).unwrap();
+    let mut lines = text.lines();
+    assert_eq!(lines.next(), Some("t,body,fx_pressure,fy_pressure,fx_viscous,fy_viscous,fx,fy"));
+    let rows: Vec<Vec<f64>> = lines.map(|l| l.split(',').map(|v| v.parse().unwrap()).collect()).collect();
+    // Both bodies at every sample from the first step on (five or six samples to 0.05 s).
+    assert!(rows.len() >= 10 && rows.len() % 2 == 0, "{} rows", rows.len());
+    assert!(rows.chunks(2).all(|pair| pair[0][1] == 0.0 && pair[1][1] == 1.0 && pair[0][0] == pair[1][0]));
+    let last = &outcome.simulation.loads;
+    let tail = &rows[rows.len() - 2..];
+    for (body, row) in tail.iter().enumerate() {
+        assert_eq!(row[6], last[body].total()[0], "body {body}: fx as the simulation has it");
+        assert!(row.iter().all(|v| v.is_finite()));
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
