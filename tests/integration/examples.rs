@@ -281,27 +281,34 @@ fn a_shaken_tank_sloshes_and_a_held_sideways_force_tilts_its_surface_by_f_over_g
     assert!((slope + 0.2).abs() < 0.02, "surface slope {slope:.4}, hydrostatics −0.2");
 }
 
+/// A column of water made in code: 10 particles wide and `rows` high at Δx = 0.05 from the
+/// origin, at rest, with the hydrostatic pressure below a surface at `surface` [m] if given.
+fn column_of_particles(rows: usize, surface: Option<f64>) -> exisph::setup::FluidParticles<2> {
+    let mut fluid = exisph::setup::FluidParticles::<2>::default();
+    for k in 0..10 * rows {
+        let x = nalgebra::Vector2::new(0.025 + 0.05 * (k % 10) as f64, 0.025 + 0.05 * (k / 10) as f64);
+        fluid.position.push(x);
+        fluid.velocity.push(nalgebra::Vector2::zeros());
+        fluid.volume.push(0.0025);
+        if let Some(top) = surface {
+            fluid.pressure.push(1000.0 * 9.81 * (top - x[1]));
+        }
+    }
+    fluid
+}
+
 #[test]
 fn particles_made_in_code_are_checked_field_by_field() {
-    use exisph::setup::FluidParticles;
     let text = tank_of(r#"{ shape = "box", min = [0.0, 0.0], max = [1.0, 1.0] }"#, "");
     let without_blocks =
         text.replace(r#"blocks = [{ shape = "box", min = [0.0, 0.0], max = [1.0, 1.0] }]"#, "blocks = []");
     let scene = Scene::from_toml(&without_blocks).unwrap();
     let e = Simulation::<2>::new(&scene).unwrap_err().to_string();
     assert!(e.contains("fluid.blocks") && e.contains("from_particles"), "{e}");
-    let column = || {
-        let mut fluid = FluidParticles::<2>::default();
-        for k in 0..100 {
-            fluid.position.push(nalgebra::Vector2::new(0.025 + 0.05 * (k % 10) as f64, 0.025 + 0.05 * (k / 10) as f64));
-            fluid.velocity.push(nalgebra::Vector2::zeros());
-            fluid.volume.push(0.0025);
-        }
-        fluid
-    };
+    let column = || column_of_particles(10, None);
     let sim = Simulation::<2>::from_particles(&scene, &column()).unwrap();
     assert_eq!(sim.world.particles.count(Kind::Fluid), 100);
-    let message = |fluid: &FluidParticles<2>, scene: &Scene| {
+    let message = |fluid: &exisph::setup::FluidParticles<2>, scene: &Scene| {
         Simulation::<2>::from_particles(scene, fluid).unwrap_err().to_string()
     };
     let mut short = column();
@@ -320,15 +327,8 @@ fn particles_made_in_code_are_checked_field_by_field() {
 #[test]
 fn a_run_of_particles_made_in_code_restarts_bit_for_bit() {
     use exisph::checkpoint::Checkpoint;
-    use exisph::setup::FluidParticles;
     let scene = Scene::from_toml(&tank_of("", "")).unwrap();
-    let mut fluid = FluidParticles::<2>::default();
-    for k in 0..200 {
-        fluid.position.push(nalgebra::Vector2::new(0.025 + 0.05 * (k % 10) as f64, 0.025 + 0.05 * (k / 10) as f64));
-        fluid.velocity.push(nalgebra::Vector2::zeros());
-        fluid.volume.push(0.0025);
-        fluid.pressure.push(1000.0 * 9.81 * (1.0 - 0.05 * (k / 10) as f64 - 0.025));
-    }
+    let fluid = column_of_particles(20, Some(1.0));
     let state = |sim: &Simulation<2>| {
         let p = &sim.world.particles;
         p.range(Kind::Fluid)
