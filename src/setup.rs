@@ -8,6 +8,7 @@ use crate::domain::{Domain, Vector};
 use crate::error::invalid;
 use crate::expression::{vector_at, Expression};
 use crate::free_surface::Treatment;
+use crate::geometry::surface::Surface;
 use crate::geometry::Solid;
 use crate::kernel::Kernel;
 use crate::lattice;
@@ -16,10 +17,15 @@ use crate::particles::{Kind, ParticleInit, Particles};
 use crate::schemes::Shared;
 use crate::stabilisation::Shifting;
 use crate::world::{SimulationError, World, SKIN_FRACTION};
+use std::sync::Arc;
 
 /// Layers of fluid particles fitted to a body's surface at t = 0 (they cover the ghost layer,
 /// kernel support plus skin, about 3 Δx at h = 1.3 Δx); see [`crate::boundary::bodies::Shape::fitted_layers`].
 pub const BODY_FITTED_LAYERS: usize = 4;
+
+/// How far from a polygon's or mesh's bounding box its signed distance is exact, in smoothing
+/// lengths: beyond every kernel support and ghost layer (at most 3 h plus the skin).
+const BODY_EXACT_REACH: f64 = 6.0;
 
 /// What a scene builds: the box, the kernel and the initial particles.
 #[derive(Debug, Clone)]
@@ -62,13 +68,12 @@ pub fn fluid<const D: usize>(scene: &Scene) -> Result<Setup<D>, SceneError> {
     // Next to a body the fluid starts on layers fitted to its surface, the lattice beyond.
     let bodies: Vec<_> = scene.bodies.iter().map(|b| body::<D>(b, scene).shape).collect();
     // A box has no fitted layers: the lattice is kept to its points half a spacing or more
-    // off the faces, as next to a planar wall.
-    let lattice_from = |body: &Shape<D>| {
-        if body.has_mirror_ghosts() {
-            (BODY_FITTED_LAYERS as f64 + 0.25) * dx
-        } else {
-            (0.5 - 1e-9) * dx
-        }
+    // off the faces, as next to a planar wall. A polygon's or mesh's fixed ghosts continue the
+    // fluid's lattice inside it, so the fluid keeps every point outside.
+    let lattice_from = |body: &Shape<D>| match body {
+        Shape::Ball { .. } => (BODY_FITTED_LAYERS as f64 + 0.25) * dx,
+        Shape::Cuboid { .. } => (0.5 - 1e-9) * dx,
+        Shape::Surface { .. } => 0.0,
     };
     let fields = InitialFields::parse(scene)?;
     for (b, block) in scene.fluid.blocks.iter().enumerate() {
@@ -171,23 +176,32 @@ fn initial_state<const D: usize>(
     Ok((velocity, pressure))
 }
 
-/// Body `spec` in `D` dimensions, in `scene` (a box's faces on its walls closed).
+/// Body `spec` in `D` dimensions, in `scene` (a box's faces and a polygon's edges on its walls
+/// closed).
 pub fn body<const D: usize>(spec: &BodySpec, scene: &Scene) -> Body<D> {
     let to_vector = |v: &[f64]| Vector::<D>::from_iterator(v.iter().copied());
+    let faces = scene.walls.faces();
+    let on_wall = |a: usize, is_max: bool, value: f64| {
+        let tolerance = 1e-9 * (scene.domain.max[a] - scene.domain.min[a]);
+        let face = if is_max { scene.domain.max[a] } else { scene.domain.min[a] };
+        (value - face).abs() <= tolerance && faces.iter().any(|&(axis, m, _, _)| axis == a && m == is_max)
+    };
     match spec {
         BodySpec::Circle { centre, radius, condition } | BodySpec::Sphere { centre, radius, condition } => {
             Body { shape: Shape::Ball { centre: to_vector(centre), radius: *radius }, condition: *condition }
         }
         BodySpec::Box { min, max, condition } => {
-            let faces = scene.walls.faces();
-            let closed = std::array::from_fn(|a| {
-                let tolerance = 1e-9 * (scene.domain.max[a] - scene.domain.min[a]);
-                let on = |is_max: bool, value: f64, face: f64| {
-                    (value - face).abs() <= tolerance && faces.iter().any(|&(axis, m, _, _)| axis == a && m == is_max)
-                };
-                [on(false, min[a], scene.domain.min[a]), on(true, max[a], scene.domain.max[a])]
-            });
+            let closed = std::array::from_fn(|a| [on_wall(a, false, min[a]), on_wall(a, true, max[a])]);
             Body { shape: Shape::Cuboid { min: to_vector(min), max: to_vector(max), closed }, condition: *condition }
+        }
+        BodySpec::Polygon { vertices, condition } => {
+            let vertices: Vec<_> = vertices.iter().map(|v| to_vector(v)).collect();
+            let surface = Surface::polygon(&vertices).closing(|facet| {
+                (0..D).any(|a| [false, true].into_iter().any(|m| facet.iter().all(|v| on_wall(a, m, v[a]))))
+            });
+            let reach = BODY_EXACT_REACH * scene.h();
+            let origin = to_vector(&scene.domain.min);
+            Body { shape: Shape::Surface { surface: Arc::new(surface), reach, origin }, condition: *condition }
         }
     }
 }

@@ -44,7 +44,9 @@
 
 use super::ghosts::WallCondition;
 use crate::domain::Vector;
+use crate::geometry::surface::Surface;
 use serde::{Deserialize, Serialize};
+use std::sync::Arc;
 
 /// A body as a scene declares it (`bodies = [{ shape = "circle", … }]`): fixed, with mirror
 /// ghosts (circle, sphere) or fixed ghosts (box).
@@ -59,6 +61,10 @@ pub enum BodySpec {
     /// stand on a wall (a face on a walled domain face is closed); its other faces keep two
     /// ghost layers off the domain's faces.
     Box { min: Vec<f64>, max: Vec<f64>, condition: WallCondition },
+    /// A simple polygon in a 2D scene, its vertices [m] in order (either orientation): a sloped
+    /// beach, a step, the inner wall of an L-shaped tank. Its edges on a walled domain face are
+    /// closed; it has fixed ghosts inside it along its other edges.
+    Polygon { vertices: Vec<Vec<f64>>, condition: WallCondition },
 }
 
 impl BodySpec {
@@ -75,6 +81,7 @@ impl BodySpec {
                 min[axis] += shift;
                 max[axis] += shift;
             }
+            BodySpec::Polygon { vertices, .. } => vertices.iter_mut().for_each(|v| v[axis] += shift),
         }
     }
 
@@ -84,10 +91,15 @@ impl BodySpec {
             BodySpec::Circle { centre, radius, .. } | BodySpec::Sphere { centre, radius, .. } => {
                 (centre.clone(), *radius)
             }
-            BodySpec::Box { min, max, .. } => {
-                let centre = min.iter().zip(max).map(|(a, b)| 0.5 * (a + b)).collect();
-                let half_diagonal = 0.5 * min.iter().zip(max).map(|(a, b)| (b - a) * (b - a)).sum::<f64>().sqrt();
-                (centre, half_diagonal)
+            BodySpec::Box { min, max, .. } => bounding_ball_of_box(min, max),
+            BodySpec::Polygon { vertices, .. } => {
+                let first = vertices.first().cloned().unwrap_or_default();
+                let (min, max) = vertices.iter().fold((first.clone(), first), |(lo, hi), v| {
+                    let lo = lo.iter().zip(v).map(|(a, b)| a.min(*b)).collect();
+                    let hi = hi.iter().zip(v).map(|(a, b)| a.max(*b)).collect();
+                    (lo, hi)
+                });
+                bounding_ball_of_box(&min, &max)
             }
         }
     }
@@ -97,12 +109,20 @@ impl BodySpec {
             BodySpec::Circle { .. } => "circle",
             BodySpec::Sphere { .. } => "sphere",
             BodySpec::Box { .. } => "box",
+            BodySpec::Polygon { .. } => "polygon",
         }
     }
 }
 
+/// The ball through the corners of the box `min`–`max`: (centre, radius) [m].
+fn bounding_ball_of_box(min: &[f64], max: &[f64]) -> (Vec<f64>, f64) {
+    let centre = min.iter().zip(max).map(|(a, b)| 0.5 * (a + b)).collect();
+    let half_diagonal = 0.5 * min.iter().zip(max).map(|(a, b)| (b - a) * (b - a)).sum::<f64>().sqrt();
+    (centre, half_diagonal)
+}
+
 /// The geometry of a body.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, PartialEq)]
 pub enum Shape<const D: usize> {
     /// A disc in 2D (the cross-section of an infinitely long cylinder), a ball in 3D.
     Ball {
@@ -120,6 +140,20 @@ pub enum Shape<const D: usize> {
         /// Per axis, whether the min and the max face lie on a wall (no fluid beyond them).
         closed: [[bool; 2]; D],
     },
+    /// A polygon (2D) or a closed triangle mesh (3D), with fixed ghosts: a lattice inside it
+    /// within the ghost layer of its open facets (those not on a wall), each mirrored across
+    /// the closest point of them.
+    Surface {
+        surface: Arc<Surface<D>>,
+        /// Within this distance of the surface's bounding box the signed distance is exact;
+        /// beyond it, the distance to the box, a lower bound (so that a particle far from the
+        /// body costs no search of its facets) [m].
+        reach: f64,
+        /// The fluid lattice's origin: the fixed ghosts are the points `origin + (k + ½) Δx` of
+        /// the fluid's own lattice inside the body, so that fluid and ghosts start as one
+        /// lattice however the surface cuts it [m].
+        origin: Vector<D>,
+    },
 }
 
 /// A fixed ghost of a box, or of a wall with fixed ghosts: a particle at a fixed place inside
@@ -131,14 +165,43 @@ pub struct FixedGhost<const D: usize> {
     pub position: Vector<D>,
     /// Its mirror image in the fluid, where the state is interpolated [m].
     pub image: Vector<D>,
-    /// Bit `a` set: the image is mirrored along axis `a` (the velocity's component along it is
-    /// reversed by the free-slip rule).
-    pub reversed: u8,
+    /// How the image is mirrored, so how vectors (the velocity by the free-slip rule) are.
+    pub reflection: Reflection<D>,
     /// Whether it lies past a wall (one the box stands on, or a wall's own ghost): it then stands
     /// for that wall, not for a box, in the box's load.
     pub past_wall: bool,
     /// Volume of its lattice cell [m^D].
     pub volume: f64,
+}
+
+/// How a fixed ghost's image is mirrored, and so how a vector at the image is carried to the
+/// ghost.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Reflection<const D: usize> {
+    /// Across the planes normal to the axes whose bits are set (a box's faces, the walls): those
+    /// components reversed.
+    Axes(u8),
+    /// Across the plane through the closest surface point with this unit normal (a facet of a
+    /// polygon or mesh, or the direction from an edge or vertex): `v − 2 (v · n) n`.
+    Across(Vector<D>),
+}
+
+impl<const D: usize> Reflection<D> {
+    /// `v` mirrored.
+    #[inline]
+    pub fn apply(&self, mut v: Vector<D>) -> Vector<D> {
+        match self {
+            Reflection::Axes(mask) => {
+                for a in 0..D {
+                    if mask & (1 << a) != 0 {
+                        v[a] = -v[a];
+                    }
+                }
+                v
+            }
+            Reflection::Across(n) => reflect(&v, n),
+        }
+    }
 }
 
 impl<const D: usize> Shape<D> {
@@ -154,6 +217,16 @@ impl<const D: usize> Shape<D> {
                     outside
                 } else {
                     -self.nearest_open_face(x).map_or(0.0, |(_, _, depth)| depth)
+                }
+            }
+            Shape::Surface { surface, reach, .. } => {
+                let outside_box = surface.distance_to_bounds(x);
+                if outside_box > *reach {
+                    outside_box
+                } else if surface.contains(x) {
+                    -surface.closest(x, true).map_or(0.0, |c| c.distance)
+                } else {
+                    surface.closest(x, false).map_or(outside_box, |c| c.distance)
                 }
             }
         }
@@ -209,6 +282,14 @@ impl<const D: usize> Shape<D> {
                     None => first_axis(),
                 }
             }
+            Shape::Surface { surface, .. } => {
+                let inside = surface.contains(x);
+                match surface.closest(x, inside) {
+                    Some(c) if c.distance > 0.0 => (x - c.point) / if inside { -c.distance } else { c.distance },
+                    Some(c) => surface.normal(c.facet),
+                    None => first_axis(),
+                }
+            }
         }
     }
 
@@ -229,7 +310,7 @@ impl<const D: usize> Shape<D> {
                 let phi = self.signed_distance(x);
                 ((radius - phi) / (radius + phi)).max(0.0).powi(D as i32 - 1)
             }
-            Shape::Cuboid { .. } => 1.0,
+            Shape::Cuboid { .. } | Shape::Surface { .. } => 1.0,
         }
     }
 
@@ -258,7 +339,28 @@ impl<const D: usize> Shape<D> {
     /// face the lattice continues for a layer, so that the support of a fluid particle in the
     /// concave corner between the box and its wall is filled; those ghosts are mirrored across
     /// the wall too.
+    ///
+    /// A polygon's or mesh's fixed ghosts are the points `origin + (k + ½) Δx` of the fluid's
+    /// lattice that lie inside it and within `layer` of an open facet, each mirrored
+    /// across the closest point `c` of the open facets: image `2 c − x`, vectors reflected about
+    /// the normal `(c − x)/|c − x|` (at an edge or a vertex, the direction to it).
     pub fn fixed_ghosts(&self, dx: f64, layer: f64) -> Vec<FixedGhost<D>> {
+        if let Shape::Surface { surface, origin, .. } = self {
+            let (min, max) = surface.bounds();
+            // The lattice cells from the one holding `min` to the one holding `max`.
+            let from = min.zip_map(origin, |m, o| o + ((m - o) / dx).floor() * dx);
+            let to = max.zip_map(origin, |m, o| o + ((m - o) / dx).floor() * dx + dx);
+            let volume = dx.powi(D as i32);
+            let inside = crate::lattice::regular(&from, &to, dx).into_iter().filter(|x| surface.contains(x));
+            return inside
+                .filter_map(|x| {
+                    let c = surface.closest(&x, true).filter(|c| c.distance < layer)?;
+                    let n = if c.distance > 0.0 { (c.point - x) / c.distance } else { surface.normal(c.facet) };
+                    let image = c.point * 2.0 - x;
+                    Some(FixedGhost { position: x, image, reflection: Reflection::Across(n), past_wall: false, volume })
+                })
+                .collect();
+        }
         let Shape::Cuboid { min, max, closed } = self else { return Vec::new() };
         let volume: f64 = crate::lattice::fitted_spacing(min, max, dx).iter().product();
         let mut ghosts = Vec::new();
@@ -285,7 +387,8 @@ impl<const D: usize> Shape<D> {
                         reversed |= 1 << a;
                     }
                 }
-                ghosts.push(FixedGhost { position: x, image, reversed, past_wall, volume });
+                let reflection = Reflection::Axes(reversed);
+                ghosts.push(FixedGhost { position: x, image, reflection, past_wall, volume });
             }
         });
         ghosts
@@ -345,12 +448,16 @@ impl<const D: usize> Shape<D> {
         match self {
             Shape::Ball { centre, .. } => *centre,
             Shape::Cuboid { min, max, .. } => (min + max) * 0.5,
+            Shape::Surface { surface, .. } => {
+                let (min, max) = surface.bounds();
+                (min + max) * 0.5
+            }
         }
     }
 }
 
 /// A fixed body and its wall condition.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct Body<const D: usize> {
     pub shape: Shape<D>,
     pub condition: WallCondition,
@@ -465,7 +572,8 @@ mod tests {
             let image = g.image;
             assert!(shape.signed_distance(&image) > 0.0 && image[1] > 0.0, "{x:?} → {image:?}");
             assert_eq!(g.past_wall, x[1] < 0.0);
-            assert_eq!(g.reversed & 0b10 != 0, x[1] < 0.0 || (0.3 - x[1]) < (x[0] - 0.8).min(1.2 - x[0]));
+            let Reflection::Axes(reversed) = g.reflection else { panic!("a box's ghosts mirror along axes") };
+            assert_eq!(reversed & 0b10 != 0, x[1] < 0.0 || (0.3 - x[1]) < (x[0] - 0.8).min(1.2 - x[0]));
         }
         // Under the middle of the top face the layer holds the rows within 0.05 m: 0.29, 0.27
         // and 0.25 lie within it, 0.23 does not.

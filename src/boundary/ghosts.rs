@@ -39,7 +39,7 @@
 //! whenever the ghost positions are refreshed.
 
 use super::coupling::Coupling;
-use crate::boundary::bodies::{mirror_velocity, reflect, Body, FixedGhost};
+use crate::boundary::bodies::{mirror_velocity, reflect, Body, FixedGhost, Reflection};
 use crate::domain::Vector;
 use crate::kernel::Kernel;
 use crate::neighbours::NeighbourSearch;
@@ -253,7 +253,8 @@ impl<const D: usize> GhostWalls<D> {
             }
             let under_a_box = boxes.iter().any(|(lo, hi)| (0..D).all(|a| x[a] > lo[a] && x[a] < hi[a]));
             if past_walls != 0 && beyond_sq.sqrt() < layer && !under_a_box {
-                fixed.push(FixedGhost { position: x, image, reversed, past_wall: true, volume });
+                let reflection = Reflection::Axes(reversed);
+                fixed.push(FixedGhost { position: x, image, reflection, past_wall: true, volume });
                 owners.push(FixedOwner::Walls(past_walls));
             }
         });
@@ -524,23 +525,12 @@ impl<const D: usize> GhostWalls<D> {
         }
     }
 
-    /// `v` with the components along the axes of `mask` reversed.
-    #[inline]
-    fn reverse_axes(mut v: Vector<D>, mask: u8) -> Vector<D> {
-        for a in 0..D {
-            if mask & (1 << a) != 0 {
-                v[a] = -v[a];
-            }
-        }
-        v
-    }
-
     /// A fixed ghost's velocity from the interpolated `u` under `condition`: free slip
-    /// reverses the components along its mirror axes, no slip all of them.
+    /// mirrors it as the image is mirrored, no slip reverses all of it.
     #[inline]
-    fn fixed_velocity(u: Vector<D>, mask: u8, condition: WallCondition) -> Vector<D> {
+    fn fixed_velocity(u: Vector<D>, reflection: &Reflection<D>, condition: WallCondition) -> Vector<D> {
         match condition {
-            WallCondition::FreeSlip => Self::reverse_axes(u, mask),
+            WallCondition::FreeSlip => reflection.apply(u),
             WallCondition::NoSlip => -u,
         }
     }
@@ -637,7 +627,7 @@ impl<const D: usize> GhostWalls<D> {
         let sources = &*velocity;
         viscous[n_mirror..].par_iter_mut().zip(self.fixed.par_iter()).enumerate().for_each(|(k, (out, ghost))| {
             let u = self.interpolate(k, Vector::<D>::zeros(), |j| sources[j]);
-            *out = Self::fixed_velocity(u, ghost.reversed, self.fixed_condition(k));
+            *out = Self::fixed_velocity(u, &ghost.reflection, self.fixed_condition(k));
         });
         self.viscous_velocity = viscous;
         self.mirror_velocities(velocity, first, offset);
@@ -655,7 +645,7 @@ impl<const D: usize> GhostWalls<D> {
         fixed.enumerate().for_each(|(k, (out, ghost))| {
             let u = self.interpolate(k, Vector::<D>::zeros(), |j| sources[j]);
             let condition = self.pressure_condition(self.fixed_condition(k));
-            *out = Self::fixed_velocity(u - offset, ghost.reversed, condition) + offset;
+            *out = Self::fixed_velocity(u - offset, &ghost.reflection, condition) + offset;
         });
     }
 
@@ -699,7 +689,7 @@ impl<const D: usize> GhostWalls<D> {
         let base = first + self.sources.len();
         for (k, ghost) in self.fixed.iter().enumerate() {
             let value = self.interpolate(k, Vector::<D>::zeros(), |j| values[j]) - offset;
-            values[base + k] = Self::reverse_axes(value, ghost.reversed) + offset;
+            values[base + k] = ghost.reflection.apply(value) + offset;
         }
     }
 
@@ -937,21 +927,22 @@ mod tests {
             assert!(inside(&ghost.image), "{ghost:?}");
             assert!((ghost.volume - 0.01).abs() < 1e-15);
             // The image is the mirror across every wall the ghost lies past.
+            let Reflection::Axes(reversed) = ghost.reflection else { panic!("a wall ghost mirrors along axes") };
             let mut mirrored = ghost.position;
             for a in 0..2 {
-                if ghost.reversed & (1 << a) != 0 {
+                if reversed & (1 << a) != 0 {
                     let face = if ghost.position[a] > 1.0 { 1.0 } else { 0.0 };
                     mirrored[a] = 2.0 * face - mirrored[a];
                 }
             }
             assert!((mirrored - ghost.image).norm() < 1e-12, "{ghost:?}");
             let FixedOwner::Walls(mask) = *owner else { panic!("a wall ghost owned by a body: {owner:?}") };
-            assert_eq!(mask.count_ones(), ghost.reversed.count_ones());
+            assert_eq!(mask.count_ones(), reversed.count_ones());
         }
         // A corner ghost under the no-slip right wall takes its condition; the floor alone is free-slip.
         let corner = ghosts.fixed.iter().position(|g| g.position.x > 1.0 && g.position.y < 0.0).unwrap();
         assert_eq!(ghosts.fixed_condition(corner), WallCondition::NoSlip);
-        let floor = ghosts.fixed.iter().position(|g| g.reversed == 0b10).unwrap();
+        let floor = ghosts.fixed.iter().position(|g| g.reflection == Reflection::Axes(0b10)).unwrap();
         assert_eq!(ghosts.fixed_condition(floor), WallCondition::FreeSlip);
         // The walls are not mirrored any more: a particle near them has no mirror ghost.
         let mut with_fixed = ghosts;

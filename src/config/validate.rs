@@ -212,25 +212,7 @@ impl Scene {
             }
             Block::Polygon { vertices } => {
                 only_in("polygon", 2)?;
-                if vertices.len() < 3 {
-                    return Err(invalid(
-                        format!("{key}.vertices"),
-                        format!("needs at least 3 vertices, got {}", vertices.len()),
-                    ));
-                }
-                for (k, vertex) in vertices.iter().enumerate() {
-                    self.check_vector(&format!("{key}.vertices[{k}]"), vertex)?;
-                }
-                let points: Vec<_> = vertices.iter().map(|v| nalgebra::Vector2::new(v[0], v[1])).collect();
-                if let Some((e, f)) = crate::geometry::polygon_self_intersection(&points) {
-                    return Err(invalid(
-                        format!("{key}.vertices"),
-                        format!("cross themselves: the edge from vertex {e} meets the edge from vertex {f}"),
-                    ));
-                }
-                if crate::geometry::polygon_area(&points) == 0.0 {
-                    return Err(invalid(format!("{key}.vertices"), "enclose no area"));
-                }
+                self.check_polygon(&format!("{key}.vertices"), vertices)?;
             }
             Block::Difference { of, minus } => {
                 self.validate_block(&format!("{key}.of"), of)?;
@@ -241,6 +223,28 @@ impl Scene {
                     self.validate_block(&format!("{key}.minus[{m}]"), block)?;
                 }
             }
+        }
+        Ok(())
+    }
+
+    /// A polygon's `vertices` (the key `key`): at least 3, each a finite point, the polygon
+    /// simple and of non-zero area.
+    fn check_polygon(&self, key: &str, vertices: &[Vec<f64>]) -> Result<(), SceneError> {
+        if vertices.len() < 3 {
+            return Err(invalid(key, format!("needs at least 3 vertices, got {}", vertices.len())));
+        }
+        for (k, vertex) in vertices.iter().enumerate() {
+            self.check_vector(&format!("{key}[{k}]"), vertex)?;
+        }
+        let points: Vec<_> = vertices.iter().map(|v| nalgebra::Vector2::new(v[0], v[1])).collect();
+        if let Some((e, f)) = crate::geometry::polygon_self_intersection(&points) {
+            return Err(invalid(
+                key,
+                format!("cross themselves: the edge from vertex {e} meets the edge from vertex {f}"),
+            ));
+        }
+        if crate::geometry::polygon_area(&points) == 0.0 {
+            return Err(invalid(key, "enclose no area"));
         }
         Ok(())
     }
@@ -705,6 +709,7 @@ impl Scene {
                 self.validate_ball(body, &key, centre, *radius, layer)?
             }
             BodySpec::Box { min, max, .. } => self.validate_box(&key, min, max, layer)?,
+            BodySpec::Polygon { vertices, .. } => self.validate_polygon_body(&key, vertices, layer)?,
         }
         let (centre, radius) = body.bounding_ball();
         for (other, earlier) in self.bodies.iter().enumerate().take(k) {
@@ -777,18 +782,7 @@ impl Scene {
     fn validate_box(&self, key: &str, min: &[f64], max: &[f64], layer: f64) -> Result<(), SceneError> {
         self.check_vector(&format!("{key}.min"), min)?;
         self.check_vector(&format!("{key}.max"), max)?;
-        if let SchemeSpec::SemiImplicitIsph(SemiImplicitIsphConfig { solver, .. }) = &self.scheme {
-            if !matches!(solver, PpeSolver::BiCgStab { .. }) {
-                return Err(invalid(
-                    "scheme.solver",
-                    format!(
-                        "{key} is a box, whose fixed ghosts interpolate their pressure from the fluid: the PPE \
-                         matrix is then not symmetric, so conjugate gradient and Cholesky do not apply; use \
-                         solver = {{ kind = \"bicgstab\" }}"
-                    ),
-                ));
-            }
-        }
+        self.check_fixed_ghost_solver(key, "box")?;
         let walled =
             |a: usize, is_max: bool| self.walls.faces().iter().any(|&(axis, m, _, _)| axis == a && m == is_max);
         let mut open_faces = 0;
@@ -845,6 +839,87 @@ impl Scene {
         }
         if open_faces == 0 {
             return Err(invalid(key.to_string(), "every face of the box is on a wall: it holds no fluid boundary"));
+        }
+        Ok(())
+    }
+
+    /// A polygon body: 2D, a simple polygon inside the domain; a vertex on a domain face only on
+    /// a walled one, and two ghost layers off every face without a wall (its ghosts are not
+    /// wrapped across a seam); at least one edge off the walls; standing on a wall, fixed wall
+    /// ghosts; with the semi-implicit scheme, the BiCGStab solver (as for a box).
+    fn validate_polygon_body(&self, key: &str, vertices: &[Vec<f64>], layer: f64) -> Result<(), SceneError> {
+        if self.dimension != 2 {
+            return Err(invalid(
+                format!("{key}.shape"),
+                format!("a polygon is a 2D body, the scene is {}D", self.dimension),
+            ));
+        }
+        self.check_polygon(&format!("{key}.vertices"), vertices)?;
+        self.check_fixed_ghost_solver(key, "polygon")?;
+        let walled =
+            |a: usize, is_max: bool| self.walls.faces().iter().any(|&(axis, m, _, _)| axis == a && m == is_max);
+        // Bit 2 a + is_max set: the vertex lies on that walled face.
+        let mut on_wall = vec![0u8; vertices.len()];
+        for (k, vertex) in vertices.iter().enumerate() {
+            for (a, &value) in vertex.iter().enumerate() {
+                let (lo, hi) = (self.domain.min[a], self.domain.max[a]);
+                let tolerance = 1e-9 * (hi - lo);
+                let at = format!("{key}.vertices[{k}][{a}]");
+                if value < lo - tolerance || value > hi + tolerance {
+                    return Err(invalid(
+                        at,
+                        format!("the polygon leaves the domain ({lo} to {hi} on axis {a}); got {}", value),
+                    ));
+                }
+                for (end, is_max, face) in [("min", false, lo), ("max", true, hi)] {
+                    let gap = (value - face).abs();
+                    if gap <= tolerance && walled(a, is_max) {
+                        on_wall[k] |= 1 << (2 * a + is_max as usize);
+                    } else if !walled(a, is_max) && gap < 2.0 * layer {
+                        return Err(invalid(
+                            at,
+                            format!(
+                                "the polygon comes closer than 2 ghost layers ({:.4e} m) to the domain's {end} face on \
+                                 axis {a}, which has no wall",
+                                2.0 * layer
+                            ),
+                        ));
+                    }
+                }
+            }
+        }
+        let n = vertices.len();
+        if (0..n).all(|k| on_wall[k] & on_wall[(k + 1) % n] != 0) {
+            return Err(invalid(key.to_string(), "every edge of the polygon is on a wall: it holds no fluid boundary"));
+        }
+        // Mirror ghosts of a wall are the fluid's images, and there is no fluid over the part of
+        // the wall the polygon covers: the hole they leave under its edge set a tank at rest
+        // with a beach moving (measured: 0.094 √(gH) against 0.009 without the beach).
+        if on_wall.iter().any(|&w| w != 0) && self.walls.ghosts != WallGhosts::Fixed {
+            return Err(invalid(
+                "walls.ghosts",
+                format!(
+                    "{key} is a polygon standing on a wall: it needs the walls' fixed ghosts, which continue under \
+                     it (ghosts = \"fixed\"); mirror ghosts leave a hole there"
+                ),
+            ));
+        }
+        Ok(())
+    }
+
+    /// With the semi-implicit scheme a body with fixed ghosts (a box, a polygon) needs BiCGStab.
+    fn check_fixed_ghost_solver(&self, key: &str, what: &str) -> Result<(), SceneError> {
+        if let SchemeSpec::SemiImplicitIsph(SemiImplicitIsphConfig { solver, .. }) = &self.scheme {
+            if !matches!(solver, PpeSolver::BiCgStab { .. }) {
+                return Err(invalid(
+                    "scheme.solver",
+                    format!(
+                        "{key} is a {what}, whose fixed ghosts interpolate their pressure from the fluid: the PPE \
+                         matrix is then not symmetric, so conjugate gradient and Cholesky do not apply; use \
+                         solver = {{ kind = \"bicgstab\" }}"
+                    ),
+                ));
+            }
         }
         Ok(())
     }

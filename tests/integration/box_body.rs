@@ -14,7 +14,7 @@ const G: f64 = 9.81;
 const RHO: f64 = 1000.0;
 
 /// Explicit ISPH with Marrone's detector and XSPH: the treatment of most of these tanks.
-const EXPLICIT: &str = r#"
+pub(crate) const EXPLICIT: &str = r#"
         [free_surface]
         detector = { kind = "marrone" }
         [stabilisation]
@@ -52,22 +52,28 @@ const SEMI_IMPLICIT: &str = r#"
 /// A tank of `extent` with a free surface at `depth`, Marrone's detector, and a box of
 /// `box_min`–`box_max` standing on its floor.
 fn tank(dimension: usize, dx: f64, extent: &[f64], depth: f64, box_min: &[f64], box_max: &[f64], extra: &str) -> Scene {
-    Scene::from_toml(&tank_text(dimension, dx, extent, depth, box_min, box_max, &format!("{EXPLICIT}\n{extra}")))
-        .unwrap()
+    let body = box_body(box_min, box_max);
+    Scene::from_toml(&tank_text(dimension, dx, extent, depth, &body, &format!("{EXPLICIT}\n{extra}"))).unwrap()
 }
 
-/// The scene text of [`tank`], with `treatment` ([`EXPLICIT`] or [`DELTA_SPH`], which end
-/// in the `[time]` table, and the run's `end` after it).
-fn tank_text(
-    dimension: usize,
-    dx: f64,
-    extent: &[f64],
-    depth: f64,
-    box_min: &[f64],
-    box_max: &[f64],
-    treatment: &str,
-) -> String {
-    let list = |v: &[f64]| format!("[{}]", v.iter().map(|x| format!("{x}")).collect::<Vec<_>>().join(", "));
+/// `[a, b, …]`.
+pub(crate) fn list(v: &[f64]) -> String {
+    format!("[{}]", v.iter().map(|x| format!("{x}")).collect::<Vec<_>>().join(", "))
+}
+
+/// The body table of a free-slip box `box_min`–`box_max`.
+fn box_body(box_min: &[f64], box_max: &[f64]) -> String {
+    format!(r#"{{ shape = "box", min = {}, max = {}, condition = "free_slip" }}"#, list(box_min), list(box_max))
+}
+
+/// The distance from `x` to the box `box_min`–`box_max` (zero inside) [m].
+fn distance_to_box(x: &[f64], box_min: &[f64], box_max: &[f64]) -> f64 {
+    (0..x.len()).map(|a| (box_min[a] - x[a]).max(x[a] - box_max[a]).max(0.0).powi(2)).sum::<f64>().sqrt()
+}
+
+/// The scene text of [`tank`] with the body table `body`, and `treatment` ([`EXPLICIT`] or
+/// [`DELTA_SPH`], which end in the `[time]` table, and the run's `end` after it).
+pub(crate) fn tank_text(dimension: usize, dx: f64, extent: &[f64], depth: f64, body: &str, treatment: &str) -> String {
     let up = dimension - 1;
     let mut fluid_max = extent.to_vec();
     fluid_max[up] = depth;
@@ -82,7 +88,7 @@ fn tank_text(
     let text = format!(
         r#"
         dimension = {dimension}
-        bodies = [{{ shape = "box", min = {box_min}, max = {box_max}, condition = "free_slip" }}]
+        bodies = [{body}]
         [domain]
         min = {zero}
         max = {extent}
@@ -98,8 +104,6 @@ fn tank_text(
         {walls}
         {treatment}
         "#,
-        box_min = list(box_min),
-        box_max = list(box_max),
         zero = list(&vec![0.0; dimension]),
         extent = list(extent),
         fluid_max = list(&fluid_max),
@@ -196,8 +200,8 @@ fn the_load_on_a_box_in_water_at_rest_is_the_weight_of_the_water_above_it() {
 }
 
 /// Runs `scene` to its end: the largest fluid speed over the run, and the largest within 0.15 m
-/// of the box (`box_min`–`box_max`), over √(g H).
-fn largest_speed<const D: usize>(scene: &Scene, depth: f64, box_min: &[f64], box_max: &[f64]) -> (f64, f64) {
+/// of the body (`distance` from it), over √(g H).
+pub(crate) fn largest_speed<const D: usize>(scene: &Scene, depth: f64, distance: impl Fn(&[f64]) -> f64) -> (f64, f64) {
     let mut simulation = Simulation::<D>::new(scene).unwrap();
     let (mut largest, mut near): (f64, f64) = (0.0, 0.0);
     while !simulation.finished() {
@@ -205,9 +209,7 @@ fn largest_speed<const D: usize>(scene: &Scene, depth: f64, box_min: &[f64], box
         largest = largest.max(simulation.max_speed());
         let p = &simulation.world.particles;
         for i in p.range(Kind::Fluid) {
-            let x = p.position[i];
-            let outside = (0..D).map(|a| (box_min[a] - x[a]).max(x[a] - box_max[a]).max(0.0).powi(2)).sum::<f64>();
-            if outside.sqrt() < 0.15 {
+            if distance(p.position[i].as_slice()) < 0.15 {
                 near = near.max(p.velocity[i].norm());
             }
         }
@@ -218,19 +220,18 @@ fn largest_speed<const D: usize>(scene: &Scene, depth: f64, box_min: &[f64], box
     (largest / scale, near / scale)
 }
 
-/// The largest speeds of [`largest_speed`] in the tank `text` with its box and without it.
-fn speeds_with_and_without_the_box<const D: usize>(
+/// The largest speeds of [`largest_speed`] in the tank `text` with its body and without it.
+pub(crate) fn speeds_with_and_without_the_body<const D: usize>(
     text: &str,
     depth: f64,
-    box_min: &[f64],
-    box_max: &[f64],
+    distance: impl Fn(&[f64]) -> f64 + Copy,
 ) -> [(f64, f64); 2] {
-    let with = largest_speed::<D>(&Scene::from_toml(text).unwrap(), depth, box_min, box_max);
+    let with = largest_speed::<D>(&Scene::from_toml(text).unwrap(), depth, distance);
     let i = text.find("bodies =").unwrap();
     let j = i + text[i..].find('\n').unwrap();
     let scene = Scene::from_toml(&format!("{}{}", &text[..i], &text[j..])).unwrap();
-    let without = largest_speed::<D>(&scene, depth, box_min, box_max);
-    eprintln!("largest speed (anywhere, near the box) / √(gH): with the box {with:?}, without {without:?}");
+    let without = largest_speed::<D>(&scene, depth, distance);
+    eprintln!("largest speed (anywhere, near the body) / √(gH): with the body {with:?}, without {without:?}");
     [with, without]
 }
 
@@ -241,8 +242,9 @@ fn a_tank_at_rest_with_a_box_on_its_floor_stays_at_rest_in_2d() {
     // measured: 9.04e-3 √(gH) anywhere (8.96e-3 without the box, the surface's noise) and
     // 1.30e-3 within 0.15 m of the box (1.30e-3 in the same place without it).
     let (min, max) = ([0.8, 0.0], [1.2, 0.3]);
-    let text = tank_text(2, 0.05, &[2.0, 1.2], 1.0, &min, &max, &format!("{EXPLICIT}\nend = 2.0"));
-    let [(speed, near), (plain, plain_near)] = speeds_with_and_without_the_box::<2>(&text, 1.0, &min, &max);
+    let text = tank_text(2, 0.05, &[2.0, 1.2], 1.0, &box_body(&min, &max), &format!("{EXPLICIT}\nend = 2.0"));
+    let [(speed, near), (plain, plain_near)] =
+        speeds_with_and_without_the_body::<2>(&text, 1.0, |x| distance_to_box(x, &min, &max));
     assert!(speed < 1.1 * plain && speed < 0.01, "largest speed {speed} √(gH), {plain} without the box");
     assert!(near < 1.5 * plain_near && near < 3e-3, "near the box {near} √(gH), {plain_near} without it");
 }
@@ -252,8 +254,9 @@ fn a_tank_at_rest_with_a_box_on_its_floor_stays_at_rest_in_3d() {
     let (min, max) = ([0.5, 0.3, 0.0], [0.9, 0.7, 0.2]);
     // To 0.5 s at Δx = 0.05, measured: 1.59e-2 √(gH) anywhere (1.59e-2 without the box) and
     // 1.63e-3 within 0.15 m of the box (1.38e-3 in the same place without it).
-    let text = tank_text(3, 0.05, &[1.4, 1.0, 0.7], 0.5, &min, &max, &format!("{EXPLICIT}\nend = 0.5"));
-    let [(speed, near), (plain, plain_near)] = speeds_with_and_without_the_box::<3>(&text, 0.5, &min, &max);
+    let text = tank_text(3, 0.05, &[1.4, 1.0, 0.7], 0.5, &box_body(&min, &max), &format!("{EXPLICIT}\nend = 0.5"));
+    let [(speed, near), (plain, plain_near)] =
+        speeds_with_and_without_the_body::<3>(&text, 0.5, |x| distance_to_box(x, &min, &max));
     assert!(speed < 1.1 * plain && speed < 0.02, "largest speed {speed} √(gH), {plain} without the box");
     assert!(near < 1.5 * plain_near && near < 3e-3, "near the box {near} √(gH), {plain_near} without it");
 }
@@ -268,9 +271,16 @@ fn a_tank_at_rest_with_a_box_on_its_floor_stays_near_rest_with_delta_sph() {
     // measured at 2 s, 1.11e-2 √(gH) anywhere and 8.1e-3 within 0.15 m of the box. With
     // mirror ghosts (an earlier branch, Δx = 0.025) δ-SPH reached 4e-2 √(gH) by 0.5 s here.
     let (min, max) = ([0.8, 0.0], [1.2, 0.3]);
-    let scene = Scene::from_toml(&tank_text(2, 0.05, &[2.0, 1.2], 1.0, &min, &max, &format!("{DELTA_SPH}\nend = 2.0")))
-        .unwrap();
-    let (speed, near) = largest_speed::<2>(&scene, 1.0, &min, &max);
+    let scene = Scene::from_toml(&tank_text(
+        2,
+        0.05,
+        &[2.0, 1.2],
+        1.0,
+        &box_body(&min, &max),
+        &format!("{DELTA_SPH}\nend = 2.0"),
+    ))
+    .unwrap();
+    let (speed, near) = largest_speed::<2>(&scene, 1.0, |x| distance_to_box(x, &min, &max));
     eprintln!("δ-SPH, largest speed (anywhere, near the box) / √(gH): {speed}, {near}");
     assert!(speed < 0.02 && near < 0.02, "largest speed {speed} √(gH), {near} near the box");
 }
@@ -281,8 +291,9 @@ fn a_tank_at_rest_with_a_box_on_its_floor_stays_at_rest_with_semi_implicit_isph(
     // Δx = 0.05, measured: 8.60e-3 √(gH) anywhere (8.60e-3 without the box) and 2.12e-4
     // within 0.15 m of the box (2.11e-4 without it).
     let (min, max) = ([0.8, 0.0], [1.2, 0.3]);
-    let text = tank_text(2, 0.05, &[2.0, 1.2], 1.0, &min, &max, &format!("{SEMI_IMPLICIT}\nend = 2.0"));
-    let [(speed, near), (plain, plain_near)] = speeds_with_and_without_the_box::<2>(&text, 1.0, &min, &max);
+    let text = tank_text(2, 0.05, &[2.0, 1.2], 1.0, &box_body(&min, &max), &format!("{SEMI_IMPLICIT}\nend = 2.0"));
+    let [(speed, near), (plain, plain_near)] =
+        speeds_with_and_without_the_body::<2>(&text, 1.0, |x| distance_to_box(x, &min, &max));
     assert!(speed < 1.1 * plain && speed < 0.01, "largest speed {speed} √(gH), {plain} without the box");
     assert!(near < 1.5 * plain_near && near < 3e-3, "near the box {near} √(gH), {plain_near} without it");
 }
@@ -295,7 +306,7 @@ fn a_box_ppe_left_without_a_surface_is_an_error_not_a_diverging_solve() {
     // layer stop sinking, this run completes and the test needs another surface-free case.)
     let (min, max) = ([0.8, 0.0], [1.2, 0.3]);
     let treatment = SEMI_IMPLICIT.replace("compressed_above = inf", "compressed_above = 1.0");
-    let text = tank_text(2, 0.05, &[2.0, 1.2], 1.0, &min, &max, &format!("{treatment}\nend = 2.0"));
+    let text = tank_text(2, 0.05, &[2.0, 1.2], 1.0, &box_body(&min, &max), &format!("{treatment}\nend = 2.0"));
     let mut simulation = Simulation::<2>::new(&Scene::from_toml(&text).unwrap()).unwrap();
     while !simulation.finished() {
         if let Err(error) = simulation.advance() {
@@ -316,7 +327,7 @@ fn a_box_ppe_left_without_a_surface_is_an_error_not_a_diverging_solve() {
 #[test]
 fn bad_boxes_are_rejected_by_key() {
     let text = |box_min: &[f64], box_max: &[f64]| {
-        tank_text(2, 0.05, &[2.0, 1.2], 1.0, box_min, box_max, &format!("{EXPLICIT}\nend = 1.0"))
+        tank_text(2, 0.05, &[2.0, 1.2], 1.0, &box_body(box_min, box_max), &format!("{EXPLICIT}\nend = 1.0"))
     };
     let cases: [(&[f64], &[f64], &str); 5] = [
         // min ≥ max

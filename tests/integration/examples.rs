@@ -385,3 +385,95 @@ fn study_run_writes_every_bodys_loads() {
     }
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// The fluid's energy, kinetic plus potential above the floor, `Σ m (|u|²/2 + g y)` [J/m].
+fn energy(sim: &Simulation<2>) -> f64 {
+    let p = &sim.world.particles;
+    p.range(Kind::Fluid).map(|i| p.mass[i] * (0.5 * p.velocity[i].norm_squared() + 9.81 * p.position[i][1])).sum()
+}
+
+/// Runs `sim` to its end, calling `each` after every step, and checks that the fluid's energy
+/// stays within 1 % of its start (a dam break only loses energy; the explicit scheme gains a
+/// few tenths of a per cent, the tank without its body as much) and that no particle is inside a
+/// wall or body after any step. Returns the largest energy over the start's, and when.
+fn run_bounded(sim: &mut Simulation<2>, mut each: impl FnMut(&Simulation<2>)) -> (f64, f64) {
+    let start = energy(sim);
+    let mut largest: (f64, f64) = (0.0, 0.0);
+    while !sim.finished() {
+        sim.advance().unwrap();
+        if energy(sim) / start > largest.0 {
+            largest = (energy(sim) / start, sim.time);
+        }
+        let n = sim.world.fluid_count();
+        let ghosts = sim.world.ghosts.as_ref().unwrap();
+        assert!(
+            ghosts.penetration(&sim.world.particles.position[..n]).is_none(),
+            "a particle inside at step {}",
+            sim.step
+        );
+        each(sim);
+    }
+    assert!(largest.0 <= 1.01, "the energy rose to {largest:?} of its start");
+    largest
+}
+
+#[test]
+fn a_dam_break_runs_up_a_sloped_beach_and_stays_out_of_it() {
+    let mut scene = example("sloped_beach.toml");
+    scene.resolution.dx = 0.025;
+    scene.time.end = 1.2;
+    let mut sim = Simulation::<2>::new(&scene).unwrap();
+    // The run-up: the highest fluid particle over the slope, away from the right wall's jet.
+    let mut run_up: f64 = 0.0;
+    let largest = run_bounded(&mut sim, |sim| {
+        let p = &sim.world.particles;
+        let over_the_slope = p.range(Kind::Fluid).map(|i| p.position[i]).filter(|x| x[0] > 1.0 && x[0] < 1.9);
+        run_up = over_the_slope.fold(run_up, |top, x| top.max(x[1]));
+    });
+    let final_energy = energy(&sim);
+    println!(
+        "run-up {run_up:.3} m over the slope; energy at most {largest:?} of its start; {} wall put-backs in {} steps",
+        sim.world.wall_put_backs, sim.step
+    );
+    scene.bodies.clear();
+    let mut flat = Simulation::<2>::new(&scene).unwrap();
+    println!("without the beach: energy at most {:?} of its start", run_bounded(&mut flat, |_| {}));
+    // The slope reaches 0.45 m at x = 1.9 m: the surge climbs to the right wall. Measured at
+    // revision 4b34d6d + the polygon body: run-up 0.569 m; the energy at most 1.0027 of its
+    // start, at t = 0.035 s, the same with and without the beach (the explicit scheme's start);
+    // 5,934 wall put-backs in 1,636 steps (2,714 in 2,350 at Δx = 0.02 with shifting, 1,999 of
+    // them on the beach: the surge's toe and the splash, as on the planar walls, issue 27).
+    assert!(run_up > 0.4, "the surge reached {run_up} m up the beach");
+    assert!(final_energy.is_finite());
+}
+
+#[test]
+fn a_dam_break_in_an_l_shaped_tank_strikes_the_overhang_from_below() {
+    let mut scene = example("l_tank.toml");
+    scene.resolution.dx = 0.025;
+    scene.time.end = 1.2;
+    let mut sim = Simulation::<2>::new(&scene).unwrap();
+    // The overhang's load, upward when the surge strikes its underside [N/m].
+    let mut strike: (f64, f64) = (0.0, 0.0);
+    let mut loads = Vec::new();
+    while !sim.finished() {
+        sim.advance().unwrap();
+        loads.push((sim.time, sim.world.body_loads(None)[0].total()[1]));
+    }
+    for &(t, up) in &loads {
+        if up > strike.1 {
+            strike = (t, up);
+        }
+    }
+    let mut again = Simulation::<2>::new(&scene).unwrap();
+    let largest = run_bounded(&mut again, |_| {});
+    println!(
+        "the overhang's largest upward load {:.1} N/m at t = {:.3} s; energy at most {largest:?} of its start; {} \
+         wall put-backs in {} steps",
+        strike.1, strike.0, again.world.wall_put_backs, again.step
+    );
+    // The column's weight is 1000 × 9.81 × 0.32 = 3139 N/m. Measured: 3,386 N/m upward at
+    // t = 0.508 s; the energy at most 1.0054 of its start, at t = 0.021 s; 4,058 wall put-backs
+    // in 1,918 steps (most under the overhang, where the surge's splash meets it).
+    assert!(strike.1 > 0.3 * 3139.0, "the overhang's largest upward load was {} N/m", strike.1);
+}

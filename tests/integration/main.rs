@@ -16,6 +16,7 @@ mod jacobi_lag;
 mod neighbour_search;
 mod operators_mms;
 mod plan;
+mod polygon_body;
 mod ppe_mms;
 mod reproducible;
 mod restart;

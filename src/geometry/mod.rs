@@ -13,6 +13,8 @@
 
 use crate::domain::Vector;
 
+pub mod surface;
+
 /// A solid in `D` dimensions [m].
 #[derive(Debug, Clone, PartialEq)]
 pub enum Solid<const D: usize> {
