@@ -2,7 +2,7 @@
 //! lattice (cut around bodies, fitted to their surfaces), the walls and their ghosts, the
 //! neighbour list — and into the scheme its `[scheme]` declares.
 
-use crate::boundary::{Body, BodySpec, GhostWalls, PlanarWall, Shape};
+use crate::boundary::{Body, BodySpec, GhostWalls, PlanarWall, Shape, WallCondition};
 use crate::config::{InitialPressure, InitialVelocity, Scene, SceneError, ShiftCorrection, WallGhosts};
 use crate::domain::{Domain, Vector};
 use crate::error::invalid;
@@ -66,7 +66,12 @@ pub fn fluid<const D: usize>(scene: &Scene) -> Result<Setup<D>, SceneError> {
     let mass = rho0 * dx.powi(D as i32);
     let mut particles = Particles::new();
     // Next to a body the fluid starts on layers fitted to its surface, the lattice beyond.
-    let bodies: Vec<_> = scene.bodies.iter().map(|b| body::<D>(b, scene).shape).collect();
+    let bodies = scene
+        .bodies
+        .iter()
+        .enumerate()
+        .map(|(k, b)| body::<D>(b, k, scene).map(|b| b.shape))
+        .collect::<Result<Vec<_>, _>>()?;
     // A box has no fitted layers: the lattice is kept to its points half a spacing or more
     // off the faces, as next to a planar wall. A polygon's or mesh's fixed ghosts continue the
     // fluid's lattice inside it, so the fluid keeps every point outside.
@@ -77,7 +82,7 @@ pub fn fluid<const D: usize>(scene: &Scene) -> Result<Setup<D>, SceneError> {
     };
     let fields = InitialFields::parse(scene)?;
     for (b, block) in scene.fluid.blocks.iter().enumerate() {
-        let solid = block.solid::<D>();
+        let solid = block.solid::<D>().map_err(|e| invalid(format!("fluid.blocks[{b}]"), e.to_string()))?;
         let (min, max) = solid.bounds();
         let mut points = lattice::regular(&min, &max, dx);
         // A box's lattice is its own points (the last row may sit on `max` when the length is
@@ -176,9 +181,10 @@ fn initial_state<const D: usize>(
     Ok((velocity, pressure))
 }
 
-/// Body `spec` in `D` dimensions, in `scene` (a box's faces and a polygon's edges on its walls
-/// closed).
-pub fn body<const D: usize>(spec: &BodySpec, scene: &Scene) -> Body<D> {
+/// Body `spec` in `D` dimensions, in `scene` (a box's faces and a polygon's or mesh's facets
+/// on its walls closed); an STL body's file is read (an error names `bodies[k].file`, `k` its
+/// index).
+pub fn body<const D: usize>(spec: &BodySpec, k: usize, scene: &Scene) -> Result<Body<D>, SceneError> {
     let to_vector = |v: &[f64]| Vector::<D>::from_iterator(v.iter().copied());
     let faces = scene.walls.faces();
     let on_wall = |a: usize, is_max: bool, value: f64| {
@@ -186,7 +192,15 @@ pub fn body<const D: usize>(spec: &BodySpec, scene: &Scene) -> Body<D> {
         let face = if is_max { scene.domain.max[a] } else { scene.domain.min[a] };
         (value - face).abs() <= tolerance && faces.iter().any(|&(axis, m, _, _)| axis == a && m == is_max)
     };
-    match spec {
+    let closed = |facet: &[Vector<D>]| {
+        (0..D).any(|a| [false, true].into_iter().any(|m| facet.iter().all(|v| on_wall(a, m, v[a]))))
+    };
+    let surface_body = |surface: Surface<D>, condition: WallCondition| {
+        let surface = surface.closing(|facet| closed(facet));
+        let (reach, origin) = (BODY_EXACT_REACH * scene.h(), to_vector(&scene.domain.min));
+        Body { shape: Shape::Surface { surface: Arc::new(surface), reach, origin }, condition }
+    };
+    Ok(match spec {
         BodySpec::Circle { centre, radius, condition } | BodySpec::Sphere { centre, radius, condition } => {
             Body { shape: Shape::Ball { centre: to_vector(centre), radius: *radius }, condition: *condition }
         }
@@ -196,14 +210,14 @@ pub fn body<const D: usize>(spec: &BodySpec, scene: &Scene) -> Body<D> {
         }
         BodySpec::Polygon { vertices, condition } => {
             let vertices: Vec<_> = vertices.iter().map(|v| to_vector(v)).collect();
-            let surface = Surface::polygon(&vertices).closing(|facet| {
-                (0..D).any(|a| [false, true].into_iter().any(|m| facet.iter().all(|v| on_wall(a, m, v[a]))))
-            });
-            let reach = BODY_EXACT_REACH * scene.h();
-            let origin = to_vector(&scene.domain.min);
-            Body { shape: Shape::Surface { surface: Arc::new(surface), reach, origin }, condition: *condition }
+            surface_body(Surface::polygon(&vertices), *condition)
         }
-    }
+        BodySpec::Stl { file, scale, offset, condition } => {
+            let surface = crate::geometry::stl::read::<D>(file, *scale, offset)
+                .map_err(|e| invalid(format!("bodies[{k}].file"), e.to_string()))?;
+            surface_body(surface, *condition)
+        }
+    })
 }
 /// The world of a validated scene: its fluid, walls, ghosts and first neighbour list.
 pub fn world<const D: usize>(scene: &Scene) -> Result<World<D>, SimulationError> {
@@ -287,7 +301,13 @@ pub fn world_from<const D: usize>(scene: &Scene, setup: Setup<D>) -> Result<Worl
     }
     let rho0 = scene.fluid.density;
     let body_force = scene.body_force_at_start().as_deref().map(to_vector);
-    let bodies: Vec<_> = scene.bodies.iter().map(|b| body::<D>(b, scene)).collect();
+    let bodies = scene
+        .bodies
+        .iter()
+        .enumerate()
+        .map(|(k, b)| body::<D>(b, k, scene))
+        .collect::<Result<Vec<_>, _>>()
+        .map_err(SimulationError::Scene)?;
     wall_names.extend((0..bodies.len()).map(|k| format!("bodies[{k}]")));
     let ghosts = (!walls.is_empty() || !bodies.is_empty()).then(|| {
         let ghosts = GhostWalls::new(walls, scene.walls.no_slip, body_force.map(|f| f * rho0)).with_bodies(bodies);

@@ -65,6 +65,17 @@ pub enum BodySpec {
     /// beach, a step, the inner wall of an L-shaped tank. Its edges on a walled domain face are
     /// closed; it has fixed ghosts inside it along its other edges.
     Polygon { vertices: Vec<Vec<f64>>, condition: WallCondition },
+    /// A closed triangle mesh in a 3D scene: an STL file (binary or ASCII, its path relative to
+    /// the scene file's directory), each vertex `v` placed at `scale v + offset` [m]. Its facets
+    /// on a walled domain face are closed; it has fixed ghosts inside it along the others.
+    Stl {
+        file: std::path::PathBuf,
+        #[serde(default = "crate::config::unit_scale")]
+        scale: f64,
+        #[serde(default, skip_serializing_if = "Vec::is_empty")]
+        offset: Vec<f64>,
+        condition: WallCondition,
+    },
 }
 
 impl BodySpec {
@@ -82,12 +93,24 @@ impl BodySpec {
                 max[axis] += shift;
             }
             BodySpec::Polygon { vertices, .. } => vertices.iter_mut().for_each(|v| v[axis] += shift),
+            BodySpec::Stl { offset, .. } => {
+                offset.resize(offset.len().max(axis + 1), 0.0);
+                offset[axis] += shift;
+            }
         }
     }
 
-    /// A ball around the body: (centre, radius) [m].
+    /// A ball around the body: (centre, radius) [m]. An STL body's mesh is read for it; one
+    /// that cannot be read (validation reports why) is a point at its offset.
     pub fn bounding_ball(&self) -> (Vec<f64>, f64) {
         match self {
+            BodySpec::Stl { file, scale, offset, .. } => match crate::geometry::stl::read::<3>(file, *scale, offset) {
+                Ok(surface) => {
+                    let (min, max) = surface.bounds();
+                    bounding_ball_of_box(min.as_slice(), max.as_slice())
+                }
+                Err(_) => ((0..3).map(|a| offset.get(a).copied().unwrap_or(0.0)).collect(), 0.0),
+            },
             BodySpec::Circle { centre, radius, .. } | BodySpec::Sphere { centre, radius, .. } => {
                 (centre.clone(), *radius)
             }
@@ -110,6 +133,7 @@ impl BodySpec {
             BodySpec::Sphere { .. } => "sphere",
             BodySpec::Box { .. } => "box",
             BodySpec::Polygon { .. } => "polygon",
+            BodySpec::Stl { .. } => "stl",
         }
     }
 }

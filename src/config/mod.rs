@@ -43,6 +43,7 @@ use crate::boundary::bodies::BodySpec;
 use crate::boundary::damping::DampingZoneSpec;
 pub use crate::boundary::ghosts::{NoSlipTreatment, WallCondition};
 pub use crate::free_surface::FreeSurfaceDetector;
+use crate::geometry::stl::MeshError;
 use crate::kernel::KernelKind;
 use crate::operators::PressurePairs;
 pub use crate::operators::{LaplacianForm, PressureGradientForm};
@@ -481,27 +482,38 @@ pub enum Block {
     Polygon { vertices: Vec<Vec<f64>> },
     /// `of` without the blocks `minus` (fluid with a hole); its lattice is `of`'s.
     Difference { of: std::boxed::Box<Block>, minus: Vec<Block> },
+    /// The solid a closed triangle mesh bounds (3D): an STL file, binary or ASCII, its path
+    /// relative to the scene file's directory, each vertex `v` placed at `scale v + offset`
+    /// [m] (default 1 and none).
+    Stl {
+        file: std::path::PathBuf,
+        #[serde(default = "unit_scale")]
+        scale: f64,
+        #[serde(default, skip_serializing_if = "Vec::is_empty")]
+        offset: Vec<f64>,
+    },
 }
 
 impl Block {
     /// The box `(min, max)` that bounds the block in a scene of `dimension` 2 or 3 [m].
-    pub fn bounds(&self, dimension: usize) -> (Vec<f64>, Vec<f64>) {
+    pub fn bounds(&self, dimension: usize) -> Result<(Vec<f64>, Vec<f64>), MeshError> {
         fn plain<const D: usize>(
             (lo, hi): (crate::domain::Vector<D>, crate::domain::Vector<D>),
         ) -> (Vec<f64>, Vec<f64>) {
             (lo.iter().copied().collect(), hi.iter().copied().collect())
         }
-        match dimension {
-            2 => plain(self.solid::<2>().bounds()),
-            _ => plain(self.solid::<3>().bounds()),
-        }
+        Ok(match dimension {
+            2 => plain(self.solid::<2>()?.bounds()),
+            _ => plain(self.solid::<3>()?.bounds()),
+        })
     }
 
-    /// The solid this block fills, in `D` dimensions (the block is assumed validated).
-    pub fn solid<const D: usize>(&self) -> crate::geometry::Solid<D> {
+    /// The solid this block fills, in `D` dimensions (the block is assumed validated); an STL
+    /// block's file is read and checked each time.
+    pub fn solid<const D: usize>(&self) -> Result<crate::geometry::Solid<D>, MeshError> {
         use crate::geometry::Solid;
         let v = |c: &[f64]| crate::domain::Vector::<D>::from_fn(|a, _| c[a]);
-        match self {
+        Ok(match self {
             Block::Box { min, max } => Solid::Box { min: v(min), max: v(max) },
             Block::Disc { centre, radius } | Block::Sphere { centre, radius } => {
                 Solid::Ball { centre: v(centre), radius: *radius }
@@ -509,11 +521,31 @@ impl Block {
             Block::Cylinder { from, to, radius } => Solid::Cylinder { from: v(from), to: v(to), radius: *radius },
             Block::Polygon { vertices } => Solid::Polygon { vertices: vertices.iter().map(|p| v(p)).collect() },
             Block::Difference { of, minus } => Solid::Difference {
-                of: std::boxed::Box::new(of.solid()),
-                minus: minus.iter().map(Block::solid).collect(),
+                of: std::boxed::Box::new(of.solid()?),
+                minus: minus.iter().map(Block::solid).collect::<Result<_, _>>()?,
             },
+            Block::Stl { file, scale, offset } => {
+                Solid::Surface(std::sync::Arc::new(crate::geometry::stl::read(file, *scale, offset)?))
+            }
+        })
+    }
+
+    /// Makes a relative STL path relative to `directory` instead (the scene file's).
+    fn resolve_paths(&mut self, directory: &Path) {
+        match self {
+            Block::Stl { file, .. } if file.is_relative() => *file = directory.join(&*file),
+            Block::Difference { of, minus } => {
+                of.resolve_paths(directory);
+                minus.iter_mut().for_each(|m| m.resolve_paths(directory));
+            }
+            _ => {}
         }
     }
+}
+
+/// The default scale of an STL file's vertices.
+pub(crate) fn unit_scale() -> f64 {
+    1.0
 }
 
 /// The effects a scene declares.
@@ -545,14 +577,26 @@ impl Scene {
     }
 
     /// Reads, parses and validates a scene file.
+    /// The scene in the file at `path`, its STL paths taken relative to the file's directory.
     pub fn from_file(path: &Path) -> Result<Self, SceneError> {
         let text = std::fs::read_to_string(path)
             .map_err(|source| SceneError::Io { path: path.display().to_string(), source })?;
-        Self::parse(&text, Some(path.display().to_string()))
+        Self::parse(&text, Some(path))
     }
 
-    fn parse(text: &str, path: Option<String>) -> Result<Self, SceneError> {
-        let scene: Scene = toml::from_str(text).map_err(|e| SceneError::Parse { path, message: e.to_string() })?;
+    fn parse(text: &str, path: Option<&Path>) -> Result<Self, SceneError> {
+        let mut scene: Scene = toml::from_str(text)
+            .map_err(|e| SceneError::Parse { path: path.map(|p| p.display().to_string()), message: e.to_string() })?;
+        if let Some(directory) = path.and_then(Path::parent) {
+            scene.fluid.blocks.iter_mut().for_each(|b| b.resolve_paths(directory));
+            for body in &mut scene.bodies {
+                if let BodySpec::Stl { file, .. } = body {
+                    if file.is_relative() {
+                        *file = directory.join(&*file);
+                    }
+                }
+            }
+        }
         scene.validate()?;
         Ok(scene)
     }

@@ -93,7 +93,7 @@ impl Scene {
         for (b, block) in self.fluid.blocks.iter().enumerate() {
             let key = format!("fluid.blocks[{b}]");
             self.validate_block(&key, block)?;
-            let (lo_block, hi_block) = block.bounds(dim);
+            let (lo_block, hi_block) = block.bounds(dim).map_err(|e| invalid(key.clone(), e.to_string()))?;
             for a in 0..dim {
                 let (lo, hi) = (self.domain.min[a], self.domain.max[a]);
                 if let Block::Box { min, max } = block {
@@ -214,6 +214,10 @@ impl Scene {
                 only_in("polygon", 2)?;
                 self.check_polygon(&format!("{key}.vertices"), vertices)?;
             }
+            Block::Stl { file, scale, offset } => {
+                only_in("stl", 3)?;
+                self.check_stl(key, file, *scale, offset)?;
+            }
             Block::Difference { of, minus } => {
                 self.validate_block(&format!("{key}.of"), of)?;
                 if minus.is_empty() {
@@ -225,6 +229,20 @@ impl Scene {
             }
         }
         Ok(())
+    }
+
+    /// An STL mesh at `key`: a positive scale, a finite offset, and a file that reads and
+    /// bounds a solid ([`crate::geometry::stl`]; its error names `key.file`).
+    fn check_stl(&self, key: &str, file: &Path, scale: f64, offset: &[f64]) -> Result<(), SceneError> {
+        if !(scale.is_finite() && scale > 0.0) {
+            return Err(invalid(format!("{key}.scale"), format!("must be positive, got {scale}")));
+        }
+        if !offset.is_empty() {
+            self.check_vector(&format!("{key}.offset"), offset)?;
+        }
+        crate::geometry::stl::read::<3>(file, scale, offset)
+            .map(|_| ())
+            .map_err(|e| invalid(format!("{key}.file"), format!("{}: {e}", file.display())))
     }
 
     /// A polygon's `vertices` (the key `key`): at least 3, each a finite point, the polygon
@@ -372,8 +390,8 @@ impl Scene {
                 .blocks
                 .iter()
                 .map(|block| match self.dimension {
-                    2 => block.solid::<2>().volume(),
-                    _ => block.solid::<3>().volume(),
+                    2 => block.solid::<2>().map_or(0.0, |s| s.volume()),
+                    _ => block.solid::<3>().map_or(0.0, |s| s.volume()),
                 })
                 .sum(),
             FluidSource::Particles { volume } => volume,
@@ -710,6 +728,7 @@ impl Scene {
             }
             BodySpec::Box { min, max, .. } => self.validate_box(&key, min, max, layer)?,
             BodySpec::Polygon { vertices, .. } => self.validate_polygon_body(&key, vertices, layer)?,
+            BodySpec::Stl { file, scale, offset, .. } => self.validate_stl_body(&key, file, *scale, offset, layer)?,
         }
         let (centre, radius) = body.bounding_ball();
         for (other, earlier) in self.bodies.iter().enumerate().take(k) {
@@ -901,6 +920,70 @@ impl Scene {
                 format!(
                     "{key} is a polygon standing on a wall: it needs the walls' fixed ghosts, which continue under \
                      it (ghosts = \"fixed\"); mirror ghosts leave a hole there"
+                ),
+            ));
+        }
+        Ok(())
+    }
+
+    /// An STL body: 3D, a mesh that bounds a solid ([`Scene::check_stl`]), its bounding box
+    /// inside the domain; on a domain face only on a walled one, and then with fixed wall
+    /// ghosts; two ghost layers off every face without a wall; with the semi-implicit scheme,
+    /// BiCGStab.
+    fn validate_stl_body(
+        &self,
+        key: &str,
+        file: &Path,
+        scale: f64,
+        offset: &[f64],
+        layer: f64,
+    ) -> Result<(), SceneError> {
+        if self.dimension != 3 {
+            return Err(invalid(
+                format!("{key}.shape"),
+                format!("an stl body is 3D, the scene is {}D", self.dimension),
+            ));
+        }
+        self.check_stl(key, file, scale, offset)?;
+        self.check_fixed_ghost_solver(key, "stl mesh")?;
+        let surface = crate::geometry::stl::read::<3>(file, scale, offset)
+            .map_err(|e| invalid(format!("{key}.file"), e.to_string()))?;
+        let (min, max) = surface.bounds();
+        let walled =
+            |a: usize, is_max: bool| self.walls.faces().iter().any(|&(axis, m, _, _)| axis == a && m == is_max);
+        let mut on_a_wall = false;
+        for a in 0..3 {
+            let (lo, hi) = (self.domain.min[a], self.domain.max[a]);
+            let tolerance = 1e-9 * (hi - lo);
+            for (end, is_max, value, face) in [("min", false, min[a], lo), ("max", true, max[a], hi)] {
+                let outside = if is_max { value > face + tolerance } else { value < face - tolerance };
+                if outside {
+                    return Err(invalid(
+                        format!("{key}.file"),
+                        format!("the mesh leaves the domain ({lo} to {hi} on axis {a}): its {end} is {value}"),
+                    ));
+                }
+                let gap = (value - face).abs();
+                if gap <= tolerance && walled(a, is_max) {
+                    on_a_wall = true;
+                } else if !walled(a, is_max) && gap < 2.0 * layer {
+                    return Err(invalid(
+                        format!("{key}.file"),
+                        format!(
+                            "the mesh comes closer than 2 ghost layers ({:.4e} m) to the domain's {end} face on axis \
+                             {a}, which has no wall",
+                            2.0 * layer
+                        ),
+                    ));
+                }
+            }
+        }
+        if on_a_wall && self.walls.ghosts != WallGhosts::Fixed {
+            return Err(invalid(
+                "walls.ghosts",
+                format!(
+                    "{key} is a mesh standing on a wall: it needs the walls' fixed ghosts, which continue under it \
+                     (ghosts = \"fixed\"); mirror ghosts leave a hole there"
                 ),
             ));
         }

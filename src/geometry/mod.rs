@@ -13,6 +13,7 @@
 
 use crate::domain::Vector;
 
+pub mod stl;
 pub mod surface;
 
 /// A solid in `D` dimensions [m].
@@ -29,6 +30,8 @@ pub enum Solid<const D: usize> {
     Polygon { vertices: Vec<Vector<D>> },
     /// `of` without any of `minus`.
     Difference { of: Box<Solid<D>>, minus: Vec<Solid<D>> },
+    /// The inside of a closed surface (a triangle mesh from STL in 3D).
+    Surface(std::sync::Arc<surface::Surface<D>>),
 }
 
 impl<const D: usize> Solid<D> {
@@ -44,6 +47,7 @@ impl<const D: usize> Solid<D> {
             }
             Solid::Polygon { vertices } => polygon_contains(vertices, x),
             Solid::Difference { of, minus } => of.contains(x) && !minus.iter().any(|m| m.contains(x)),
+            Solid::Surface(surface) => surface.contains(x),
         }
     }
 
@@ -64,6 +68,7 @@ impl<const D: usize> Solid<D> {
                 vertices.iter().fold((first, first), |(lo, hi), v| (lo.inf(v), hi.sup(v)))
             }
             Solid::Difference { of, .. } => of.bounds(),
+            Solid::Surface(surface) => surface.bounds(),
         }
     }
 
@@ -81,6 +86,7 @@ impl<const D: usize> Solid<D> {
             Solid::Cylinder { from, to, radius } => std::f64::consts::PI * radius * radius * (to - from).norm(),
             Solid::Polygon { vertices } => polygon_area(vertices).abs(),
             Solid::Difference { of, minus } => (of.volume() - minus.iter().map(Solid::volume).sum::<f64>()).max(0.0),
+            Solid::Surface(surface) => surface.volume(),
         }
     }
 }

@@ -135,6 +135,25 @@ impl<const D: usize> Surface<D> {
         self.open[k]
     }
 
+    /// The volume enclosed (area in 2D) [m^D]: the divergence theorem over the facets,
+    /// `Σ (a · n) |facet| / D`.
+    pub fn volume(&self) -> f64 {
+        let measure = |f: &Facet<D>| {
+            let s: &[Vector<D>] = f;
+            if D == 2 {
+                (s[1] - s[0]).norm()
+            } else {
+                let (u, v) = (s[1] - s[0], s[2] - s[0]);
+                let cross = Vector::<D>::from_fn(|a, _| {
+                    let (i, j) = ((a + 1) % 3, (a + 2) % 3);
+                    u[i] * v[j] - u[j] * v[i]
+                });
+                0.5 * cross.norm()
+            }
+        };
+        self.facets.iter().zip(&self.normals).map(|(f, n)| f[0].dot(n) * measure(f)).sum::<f64>() / D as f64
+    }
+
     /// The smallest axis-aligned box `(min, max)` holding the surface [m].
     pub fn bounds(&self) -> (Vector<D>, Vector<D>) {
         (self.min, self.max)

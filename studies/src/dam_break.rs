@@ -960,7 +960,7 @@ fn tank_at_rest(dir: &Path, args: &DamBreakArgs) -> Result<()> {
     let quick = args.common.quick;
     let base = scene("tank_at_rest.toml")?;
     let (g, rho) = (GRAVITY, base.fluid.density);
-    let depth = base.fluid.blocks[0].bounds(base.dimension).1[1];
+    let depth = base.fluid.blocks[0].bounds(base.dimension)?.1[1];
     let mut table = Table::new([
         "detector",
         "density_relaxation",

@@ -343,7 +343,7 @@ fn gravity_and_depth(scene: &Scene) -> Result<(f64, f64), String> {
     if g <= 0.0 {
         return Err("the metric needs a body force (gravity)".into());
     }
-    let (bottom, top) = fluid_extent(scene);
+    let (bottom, top) = fluid_extent(scene)?;
     if top <= bottom {
         return Err("the metric needs fluid blocks of positive height".into());
     }
@@ -351,11 +351,11 @@ fn gravity_and_depth(scene: &Scene) -> Result<(f64, f64), String> {
 }
 
 /// The lowest bottom and the highest top of the fluid blocks along the last axis.
-fn fluid_extent(scene: &Scene) -> (f64, f64) {
+fn fluid_extent(scene: &Scene) -> Result<(f64, f64), String> {
     let last = scene.dimension - 1;
-    scene.fluid.blocks.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), block| {
-        let (min, max) = block.bounds(scene.dimension);
-        (lo.min(min[last]), hi.max(max[last]))
+    scene.fluid.blocks.iter().try_fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), block| {
+        let (min, max) = block.bounds(scene.dimension).map_err(|e| e.to_string())?;
+        Ok((lo.min(min[last]), hi.max(max[last])))
     })
 }
 
@@ -363,7 +363,7 @@ fn fluid_extent(scene: &Scene) -> (f64, f64) {
 fn hydrostatic<const D: usize>(simulation: &Simulation<D>) -> Result<[f64; 3]> {
     let scene = &simulation.scene;
     let (g, depth) = gravity_and_depth(scene).map_err(anyhow::Error::msg)?;
-    let (bottom, top) = fluid_extent(scene);
+    let (bottom, top) = fluid_extent(scene).map_err(anyhow::Error::msg)?;
     let rho0 = simulation.world.rho0;
     let p = &simulation.world.particles;
     let deviations: Vec<f64> = p

@@ -23,6 +23,7 @@ mod restart;
 mod riemann_sph;
 mod scene_errors;
 mod semi_implicit_isph;
+mod stl_body;
 mod vtk_meshio;
 mod walls;
 mod wcsph;
