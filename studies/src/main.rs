@@ -9,6 +9,7 @@ mod common;
 mod cylinder;
 mod dam_break;
 mod dam_break_3d;
+mod examples;
 mod free_surface;
 mod hard_cases;
 mod jacobi_lag;

@@ -10,8 +10,8 @@
 
 use crate::reading::{Goal, Headline, Rule};
 use crate::{
-    box_at_rest, cavity, channel_flows, cylinder, dam_break, dam_break_3d, free_surface, hard_cases, jacobi_lag,
-    operators, report, scheme_cost, taylor_green,
+    box_at_rest, cavity, channel_flows, cylinder, dam_break, dam_break_3d, examples, free_surface, hard_cases,
+    jacobi_lag, operators, report, scheme_cost, taylor_green,
 };
 use crate::{CommonArgs, ReportArgs, RunArgs, SceneArgs, SpecArgs, SweepArgs};
 use anyhow::Result;
@@ -137,6 +137,14 @@ pub static DRIVERS: &[&dyn Driver] = &[
         rules: &[],
         headline: None,
         run: crate::run_scene_file,
+    },
+    &Study::<CommonArgs> {
+        name: "examples",
+        description: "The example scenes of a user's own case (studies/scenes/examples/), each run, pictured and costed.",
+        report_files: &["table.md"],
+        rules: &[],
+        headline: None,
+        run: examples::run,
     },
     &Study::<taylor_green::TaylorGreenArgs> {
         name: "taylor-green",
