@@ -1,5 +1,7 @@
-//! Rigid bodies immersed in the fluid (a cylinder in 2D, a sphere in 3D, a box in either),
-//! their ghosts and the force the fluid exerts on them.
+//! Rigid bodies immersed in the fluid (a cylinder in 2D, a sphere in 3D, a box in either, a
+//! polygon in 2D, a triangle mesh from STL in 3D), their ghosts and the force the fluid exerts
+//! on them. A body may stand on the walls, so it also serves as a wall that is not a face of the
+//! domain (a sloped beach, the inner corner of an L-shaped tank).
 //!
 //! A body is described by its signed distance `φ(x)` (positive in the fluid, in m) and the
 //! outward unit normal `n(x)` at the closest point of its surface.
@@ -39,7 +41,15 @@
 //! (normal component reversed about the local normal), no-slip `u_g = −u`. As for planar
 //! walls, De Leffe's split uses the no-slip rule in the viscous term only.
 //!
-//! New convex shapes are new variants of [`Shape`]: each needs `φ`, `n`, and either the mirror
+//! **Polygons and meshes: fixed ghosts on the fluid's lattice.** A [`Shape::Surface`] (any
+//! closed polygon or triangle mesh, convex or not) has fixed ghosts at the points of the fluid's
+//! own lattice inside it within the ghost layer of its open facets, each mirrored across the
+//! closest point `c` of them, `x_m = 2 c − x`, its vectors reflected about the normal there; the
+//! fluid keeps every lattice point outside, so fluid and ghosts start as one lattice wherever
+//! the surface cuts it (a tank at rest with a 1 : 2 beach stays at rest as well as without it,
+//! `tests/integration/polygon_body.rs`).
+//!
+//! New shapes are new variants of [`Shape`]: each needs `φ`, `n`, and either the mirror
 //! Jacobian `J` or a lattice of fixed ghosts.
 
 use super::ghosts::WallCondition;
@@ -49,7 +59,7 @@ use serde::{Deserialize, Serialize};
 use std::sync::Arc;
 
 /// A body as a scene declares it (`bodies = [{ shape = "circle", … }]`): fixed, with mirror
-/// ghosts (circle, sphere) or fixed ghosts (box).
+/// ghosts (circle, sphere) or fixed ghosts (box, polygon, STL mesh).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "shape", rename_all = "snake_case", deny_unknown_fields)]
 pub enum BodySpec {
