@@ -256,11 +256,14 @@ impl<const D: usize> Shape<D> {
             Shape::Surface { surface, reach, .. } => {
                 let outside_box = surface.distance_to_bounds(x);
                 if outside_box > *reach {
-                    outside_box
-                } else if surface.contains(x) {
-                    -surface.closest(x, true).map_or(0.0, |c| c.distance)
-                } else {
-                    surface.closest(x, false).map_or(outside_box, |c| c.distance)
+                    return outside_box;
+                }
+                match surface.closest(x, false) {
+                    Some(c) if (x - c.point).dot(&c.pseudonormal) < 0.0 => {
+                        -surface.closest(x, true).map_or(0.0, |open| open.distance)
+                    }
+                    Some(c) => c.distance,
+                    None => outside_box,
                 }
             }
         }
@@ -317,8 +320,10 @@ impl<const D: usize> Shape<D> {
                 }
             }
             Shape::Surface { surface, .. } => {
-                let inside = surface.contains(x);
-                match surface.closest(x, inside) {
+                let nearest = surface.closest(x, false);
+                let inside = nearest.is_some_and(|c| (x - c.point).dot(&c.pseudonormal) < 0.0);
+                let nearest = if inside { surface.closest(x, true) } else { nearest };
+                match nearest {
                     Some(c) if c.distance > 0.0 => (x - c.point) / if inside { -c.distance } else { c.distance },
                     Some(c) => surface.normal(c.facet),
                     None => first_axis(),

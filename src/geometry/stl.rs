@@ -3,7 +3,7 @@
 //! (watertight and consistently oriented), no triangle without area, and no triangle crossing
 //! another. The surface they make is a [`Surface`] in 3D (a fluid block or a body).
 
-use super::surface::{Facet, Surface};
+use super::surface::Surface;
 use crate::domain::Vector;
 use std::collections::HashMap;
 use std::path::Path;
@@ -45,9 +45,9 @@ pub fn read<const D: usize>(path: &Path, scale: f64, offset: &[f64]) -> Result<S
         mesh.vertices.iter().map(|v| std::array::from_fn(|a| scale * f64::from(v.0[a]) + shift(a))).collect();
     let faces: Vec<[usize; 3]> = mesh.faces.iter().map(|f| f.vertices).collect();
     check_closed(&vertices, &faces)?;
-    let facets: Vec<Facet<D>> =
-        faces.iter().map(|f| std::array::from_fn(|k| Vector::<D>::from_fn(|a, _| vertices[f[k]][a]))).collect();
-    Ok(Surface::triangles(facets))
+    let points = vertices.iter().map(|v| Vector::<D>::from_fn(|a, _| v[a])).collect();
+    let faces = faces.iter().map(|f| std::array::from_fn(|k| f[k])).collect();
+    Ok(Surface::mesh(points, faces))
 }
 
 /// Checks that the triangles `faces` (indices into `vertices` [m]) bound a solid: see the

@@ -20,60 +20,6 @@ fn box_triangles(lo: [f64; 3], hi: [f64; 3]) -> Vec<Triangle> {
     quads.iter().flat_map(|q| [[q[0], q[1], q[2]], [q[0], q[2], q[3]]]).map(|t| t.map(corner)).collect()
 }
 
-/// An icosphere of `radius` about `centre`: the icosahedron's faces split `levels` times, the
-/// vertices pushed onto the sphere.
-fn sphere_triangles(centre: [f64; 3], radius: f64, levels: usize) -> Vec<Triangle> {
-    let phi = (1.0 + 5f64.sqrt()) / 2.0;
-    let v = [
-        [-1.0, phi, 0.0],
-        [1.0, phi, 0.0],
-        [-1.0, -phi, 0.0],
-        [1.0, -phi, 0.0],
-        [0.0, -1.0, phi],
-        [0.0, 1.0, phi],
-        [0.0, -1.0, -phi],
-        [0.0, 1.0, -phi],
-        [phi, 0.0, -1.0],
-        [phi, 0.0, 1.0],
-        [-phi, 0.0, -1.0],
-        [-phi, 0.0, 1.0],
-    ];
-    let faces = [
-        [0, 11, 5],
-        [0, 5, 1],
-        [0, 1, 7],
-        [0, 7, 10],
-        [0, 10, 11],
-        [1, 5, 9],
-        [5, 11, 4],
-        [11, 10, 2],
-        [10, 7, 6],
-        [7, 1, 8],
-        [3, 9, 4],
-        [3, 4, 2],
-        [3, 2, 6],
-        [3, 6, 8],
-        [3, 8, 9],
-        [4, 9, 5],
-        [2, 4, 11],
-        [6, 2, 10],
-        [8, 6, 7],
-        [9, 8, 1],
-    ];
-    let unit = |p: Vector3<f64>| p / p.norm();
-    let mut triangles: Vec<[Vector3<f64>; 3]> = faces.iter().map(|f| f.map(|i| unit(Vector3::from(v[i])))).collect();
-    for _ in 0..levels {
-        triangles = triangles
-            .iter()
-            .flat_map(|[a, b, c]| {
-                let (ab, bc, ca) = (unit(a + b), unit(b + c), unit(c + a));
-                [[*a, ab, ca], [ab, *b, bc], [ca, bc, *c], [ab, bc, ca]]
-            })
-            .collect();
-    }
-    triangles.iter().map(|t| t.map(|p| std::array::from_fn(|a| centre[a] + radius * p[a]))).collect()
-}
-
 /// A path in the temporary directory unique to this test process and `name`.
 fn temporary(name: &str) -> PathBuf {
     std::env::temp_dir().join(format!("exisph-stl-{}-{name}", std::process::id()))
@@ -111,7 +57,8 @@ fn write_ascii(name: &str, triangles: &[Triangle]) -> PathBuf {
 #[test]
 fn a_cube_and_a_sphere_read_from_binary_and_ascii_stl_hold_the_lattice_inside_them() {
     let cube = box_triangles([0.1, 0.2, 0.3], [0.7, 0.6, 0.9]);
-    let sphere = sphere_triangles([0.5, 0.5, 0.5], 0.4, 3);
+    let icosphere = exisph::geometry::surface::Surface::icosphere(&Vector3::repeat(0.5), 0.4, 3);
+    let sphere: Vec<Triangle> = icosphere.facets().iter().map(|f| f.map(|v| [v[0], v[1], v[2]])).collect();
     let lattice = exisph::lattice::regular(&Vector3::repeat(0.0), &Vector3::repeat(1.0), 1.0 / 40.0);
     for (name, path) in [("binary", write_binary("cube.stl", &cube)), ("ascii", write_ascii("cube-ascii.stl", &cube))] {
         let solid = Solid::Surface(Arc::new(stl::read::<3>(&path, 1.0, &[]).unwrap()));
