@@ -369,7 +369,7 @@ impl<const D: usize> FacetGrid<D> {
             let lo = f.iter().fold(f[0], |lo, v| lo.inf(v));
             let hi = f.iter().fold(f[0], |hi, v| hi.sup(v));
             let (from, to) = (grid.cell_of(&lo), grid.cell_of(&hi));
-            grid.for_each_in(&from, &to, |c| lists[c].push(k));
+            grid.for_each_in(&from, &to, |index| lists[grid.linear(index)].push(k));
         }
         grid.starts.push(0);
         for list in &lists {
@@ -390,11 +390,11 @@ impl<const D: usize> FacetGrid<D> {
         (0..D).fold(0, |linear, a| linear * self.counts[a] + index[a])
     }
 
-    /// Calls `visit` with the linear index of every cell from `from` to `to` (inclusive).
-    fn for_each_in(&self, from: &[usize; D], to: &[usize; D], mut visit: impl FnMut(usize)) {
+    /// Calls `visit` with the index of every cell from `from` to `to` (inclusive).
+    fn for_each_in(&self, from: &[usize; D], to: &[usize; D], mut visit: impl FnMut(&[usize; D])) {
         let mut index = *from;
         loop {
-            visit(self.linear(&index));
+            visit(&index);
             let mut a = D;
             loop {
                 if a == 0 {
@@ -421,31 +421,14 @@ impl<const D: usize> FacetGrid<D> {
         for ring in 0..=widest {
             let from: [usize; D] = std::array::from_fn(|a| centre[a].saturating_sub(ring));
             let to: [usize; D] = std::array::from_fn(|a| (centre[a] + ring).min(self.counts[a] - 1));
-            let mut index = from;
-            loop {
-                let on_ring = (0..D).any(|a| index[a].abs_diff(centre[a]) == ring);
-                if on_ring {
-                    let c = self.linear(&index);
+            self.for_each_in(&from, &to, |index| {
+                if (0..D).any(|a| index[a].abs_diff(centre[a]) == ring) {
+                    let c = self.linear(index);
                     for &k in &self.members[self.starts[c]..self.starts[c + 1]] {
                         best = offer(k);
                     }
                 }
-                let mut a = D;
-                let done = loop {
-                    if a == 0 {
-                        break true;
-                    }
-                    a -= 1;
-                    if index[a] < to[a] {
-                        index[a] += 1;
-                        break false;
-                    }
-                    index[a] = from[a];
-                };
-                if done {
-                    break;
-                }
-            }
+            });
             // Every point of a cell `ring + 1` cells away is at least `ring` cells away.
             if best.is_some_and(|d| d <= ring as f64 * self.cell) {
                 return;
