@@ -80,7 +80,7 @@ pub enum BodySpec {
     /// on a walled domain face are closed; it has fixed ghosts inside it along the others.
     Stl {
         file: std::path::PathBuf,
-        #[serde(default = "crate::config::unit_scale")]
+        #[serde(default = "crate::geometry::stl::unit_scale")]
         scale: f64,
         #[serde(default, skip_serializing_if = "Vec::is_empty")]
         offset: Vec<f64>,

@@ -487,7 +487,7 @@ pub enum Block {
     /// [m] (default 1 and none).
     Stl {
         file: std::path::PathBuf,
-        #[serde(default = "unit_scale")]
+        #[serde(default = "crate::geometry::stl::unit_scale")]
         scale: f64,
         #[serde(default, skip_serializing_if = "Vec::is_empty")]
         offset: Vec<f64>,
@@ -541,11 +541,6 @@ impl Block {
             _ => {}
         }
     }
-}
-
-/// The default scale of an STL file's vertices.
-pub(crate) fn unit_scale() -> f64 {
-    1.0
 }
 
 /// The effects a scene declares.

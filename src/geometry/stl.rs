@@ -31,6 +31,11 @@ pub enum MeshError {
     SelfIntersecting { first: usize, second: usize },
 }
 
+/// The default scale of an STL file's vertices (a scene's `scale`): none.
+pub fn unit_scale() -> f64 {
+    1.0
+}
+
 /// The checked surface of the STL file at `path`, in a `D`-dimensional scene (3D only), each
 /// vertex `v` placed at `scale v + offset` [m] (`offset` empty for none).
 pub fn read<const D: usize>(path: &Path, scale: f64, offset: &[f64]) -> Result<Surface<D>, MeshError> {
