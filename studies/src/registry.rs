@@ -142,8 +142,31 @@ pub static DRIVERS: &[&dyn Driver] = &[
         name: "examples",
         description: "The example scenes of a user's own case (studies/scenes/examples/), each run, pictured and costed.",
         report_files: &["table.md"],
-        rules: &[],
-        headline: None,
+        rules: &[
+            Rule::Extreme {
+                file: "table.csv",
+                column: "wall_put_backs",
+                goal: Goal::Highest,
+                by: &[],
+                label: &["example"],
+            },
+            Rule::Extreme {
+                file: "table.csv",
+                column: "Mparticle_steps_per_s",
+                goal: Goal::Lowest,
+                by: &[],
+                label: &["example"],
+            },
+        ],
+        headline: Some(Headline::Extreme {
+            what: "most wall put-backs in an example",
+            file: "table.csv",
+            column: "wall_put_backs",
+            goal: Goal::Highest,
+            by: &[],
+            label: &["example"],
+            target: None,
+        }),
         run: examples::run,
     },
     &Study::<taylor_green::TaylorGreenArgs> {

@@ -396,7 +396,7 @@ fn energy(sim: &Simulation<2>) -> f64 {
 /// stays within 1 % of its start (a dam break only loses energy; the explicit scheme gains a
 /// few tenths of a per cent, the tank without its body as much) and that no particle is inside a
 /// wall or body after any step. Returns the largest energy over the start's, and when.
-fn run_bounded(sim: &mut Simulation<2>, mut each: impl FnMut(&Simulation<2>)) -> (f64, f64) {
+fn run_bounded(sim: &mut Simulation<2>, mut each: impl FnMut(&mut Simulation<2>)) -> (f64, f64) {
     let start = energy(sim);
     let mut largest: (f64, f64) = (0.0, 0.0);
     while !sim.finished() {
@@ -435,9 +435,6 @@ fn a_dam_break_runs_up_a_sloped_beach_and_stays_out_of_it() {
         "run-up {run_up:.3} m over the slope; energy at most {largest:?} of its start; {} wall put-backs in {} steps",
         sim.world.wall_put_backs, sim.step
     );
-    scene.bodies.clear();
-    let mut flat = Simulation::<2>::new(&scene).unwrap();
-    println!("without the beach: energy at most {:?} of its start", run_bounded(&mut flat, |_| {}));
     // The slope reaches 0.45 m at x = 1.9 m: the surge climbs to the right wall. Measured at
     // revision 4b34d6d + the polygon body: run-up 0.569 m; the energy at most 1.0027 of its
     // start, at t = 0.035 s, the same with and without the beach (the explicit scheme's start);
@@ -455,22 +452,16 @@ fn a_dam_break_in_an_l_shaped_tank_strikes_the_overhang_from_below() {
     let mut sim = Simulation::<2>::new(&scene).unwrap();
     // The overhang's load, upward when the surge strikes its underside [N/m].
     let mut strike: (f64, f64) = (0.0, 0.0);
-    let mut loads = Vec::new();
-    while !sim.finished() {
-        sim.advance().unwrap();
-        loads.push((sim.time, sim.world.body_loads(None)[0].total()[1]));
-    }
-    for &(t, up) in &loads {
+    let largest = run_bounded(&mut sim, |sim| {
+        let up = sim.world.body_loads(None)[0].total()[1];
         if up > strike.1 {
-            strike = (t, up);
+            strike = (sim.time, up);
         }
-    }
-    let mut again = Simulation::<2>::new(&scene).unwrap();
-    let largest = run_bounded(&mut again, |_| {});
+    });
     println!(
         "the overhang's largest upward load {:.1} N/m at t = {:.3} s; energy at most {largest:?} of its start; {} \
          wall put-backs in {} steps",
-        strike.1, strike.0, again.world.wall_put_backs, again.step
+        strike.1, strike.0, sim.world.wall_put_backs, sim.step
     );
     // The column's weight is 1000 × 9.81 × 0.32 = 3139 N/m. Measured: 3,386 N/m upward at
     // t = 0.508 s; the energy at most 1.0054 of its start, at t = 0.021 s; 4,058 wall put-backs

@@ -2,7 +2,7 @@
 //! lattice inside them, every bad mesh named by its key, an STL box on a tank floor against the
 //! `box` body (code to code), and the pier example.
 
-use super::box_body::{list, speeds_with_and_without_the_body, tank_text, EXPLICIT};
+use super::box_body::{list, tank_text, EXPLICIT};
 use exisph::config::Scene;
 use exisph::geometry::{stl, Solid};
 use exisph::particles::Kind;
@@ -139,36 +139,44 @@ fn every_bad_mesh_is_named_by_its_key() {
 }
 
 #[test]
-fn an_stl_box_on_the_floor_holds_a_tank_at_rest_as_the_box_body_does() {
+fn an_stl_box_on_the_floor_has_the_box_bodys_ghosts_and_load() {
     let (min, max) = ([0.5, 0.3, 0.0], [0.9, 0.7, 0.2]);
     let path = write_binary("floor-box.stl", &box_triangles(min, max));
     let box_table =
         format!(r#"{{ shape = "box", min = {}, max = {}, condition = "free_slip" }}"#, list(&min), list(&max));
     // The hydrostatic load: the water above the box's top, 0.3 m deep over 0.4 × 0.4 m.
-    // Measured: −467.81 N from both, −0.65 % off it (the STL box's ghosts are the box body's:
-    // the fluid's lattice inside it); at rest to 0.5 s, 1.73e-2 √(gH) anywhere (1.73e-2
-    // without the box) and 1.72e-3 near it (1.71e-3 there without it).
+    // Measured: −467.81 N from both, −0.65 % off it. The STL box's fixed ghosts are the box
+    // body's (the fluid's lattice inside it, the same images), so a run with one is a run with
+    // the other: to 0.5 s at rest (an earlier form of this test), 1.73e-2 √(gH) anywhere with
+    // either and without the box, and 1.72e-3 near it (1.71e-3 there without it).
     let weight = 1000.0 * 9.81 * 0.3 * 0.16;
-    let mut loads = Vec::new();
+    let mut runs = Vec::new();
     for body in [stl_body(&path, ""), box_table] {
         let mut simulation = Simulation::<3>::new(&Scene::from_toml(&tank(&body, 0.5)).unwrap()).unwrap();
         let force = simulation.world.body_loads(None)[0].total();
         eprintln!("{body}: load {force:?} N, {:+.2} % off the water above", 100.0 * (-force[2] / weight - 1.0));
-        loads.push(force);
+        let world = &simulation.world;
+        let ghosts = world.ghosts.as_ref().unwrap();
+        let p = &world.particles;
+        let first = p.range(Kind::Ghost).start;
+        let mut body_ghosts: Vec<[f64; 3]> = (first..p.len())
+            .filter(|&g| ghosts.body_of(g - first).is_some())
+            .map(|g| [p.position[g][0], p.position[g][1], p.position[g][2]])
+            .collect();
+        body_ghosts.sort_by(|a, b| a.partial_cmp(b).unwrap());
+        runs.push((force, body_ghosts));
     }
-    let (stl_load, box_load) = (loads[0], loads[1]);
+    let ((stl_load, stl_ghosts), (box_load, box_ghosts)) = (&runs[0], &runs[1]);
+    assert_eq!(stl_ghosts.len(), box_ghosts.len(), "as many ghosts stand for the STL box as for the box");
+    let furthest = stl_ghosts
+        .iter()
+        .zip(box_ghosts)
+        .map(|(a, b)| (0..3).map(|k| (a[k] - b[k]).abs()).fold(0.0, f64::max))
+        .fold(0.0, f64::max);
+    assert!(furthest < 1e-9, "the STL box's ghosts are {furthest} m from the box's");
     assert!((stl_load[2] + weight).abs() < 0.03 * weight, "STL box: {stl_load:?} against {weight}");
-    assert!((stl_load[2] - box_load[2]).abs() < 0.03 * weight, "STL {stl_load:?}, box {box_load:?}");
+    assert!((stl_load[2] - box_load[2]).abs() < 1e-9 * weight, "STL {stl_load:?}, box {box_load:?}");
     assert!(stl_load[0].abs() < 0.01 * weight && stl_load[1].abs() < 0.01 * weight, "{stl_load:?}");
-    // At rest to 0.5 s, as the box body's test: near the body no faster than without it.
-    let near = |x: &[f64]| (0..3).map(|a| (min[a] - x[a]).max(x[a] - max[a]).max(0.0).powi(2)).sum::<f64>().sqrt();
-    let text = tank(&stl_body(&path, ""), 0.5);
-    let [(speed, near_speed), (plain, plain_near)] = speeds_with_and_without_the_body::<3>(&text, 0.5, near);
-    assert!(speed < 1.1 * plain && speed < 0.02, "largest speed {speed} √(gH), {plain} without the box");
-    assert!(
-        near_speed < 1.5 * plain_near && near_speed < 3e-3,
-        "near the box {near_speed} √(gH), {plain_near} without"
-    );
 }
 
 #[test]
